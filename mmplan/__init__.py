@@ -1,0 +1,1 @@
+"""mmplan: multi-modal (walk/fly) energy-optimal planning for legged-aerial robots."""

@@ -1,0 +1,233 @@
+"""Experiment files: YAML parsed once, here, into frozen, typed models.
+
+Nothing below this module reads files or the environment; everything else
+receives an :class:`Experiment` (or one of its parts).  Units are SI and named
+in the field comments.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any, Iterable, Optional
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from mmplan.errors import ConfigError
+from mmplan.modes import Mode
+
+Vec3 = tuple[float, float, float]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Bounds(_Model):
+    min: Vec3  # m, lower corner of the world
+    max: Vec3  # m, upper corner; flat ground is the plane z = min[2]
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "Bounds":
+        for axis, lo, hi in zip("xyz", self.min, self.max):
+            if not hi > lo:
+                raise ValueError(f"max.{axis} ({hi}) must exceed min.{axis} ({lo})")
+        return self
+
+
+class Box(_Model):
+    center: Vec3  # m
+    size: Vec3  # m, full edge lengths along x, y, z
+    walkable: bool = False  # its top face is a platform the robot can walk on
+    name: Optional[str] = None
+
+    @field_validator("size")
+    @classmethod
+    def _positive(cls, v: Vec3) -> Vec3:
+        if min(v) <= 0:
+            raise ValueError(f"every size must be > 0, got {list(v)}")
+        return v
+
+
+class WorldConfig(_Model):
+    bounds: Bounds
+    boxes: tuple[Box, ...] = ()
+
+
+class PoseConfig(_Model):
+    position: Vec3  # m, base point: z is the feet height
+    mode: Mode = Mode.WALK
+    yaw: float = 0.0  # rad, heading about +z
+
+
+class PlannerConfig(_Model):
+    walk_nodes: int = Field(300, ge=0)  # N_w, nodes on walkable surfaces (paper: 300)
+    fly_nodes: int = Field(300, ge=0)  # N_f, nodes in free space (paper: 300)
+    radius: float = Field(4.0, gt=0)  # m, R: neighbours within this distance are connected (paper: 4)
+    seed: int = Field(0, ge=0)  # seeds the node sampler; same seed, same path, bit for bit
+    modes: tuple[Mode, ...] = (Mode.WALK, Mode.FLY)  # locomotion modes the path may use
+
+    @field_validator("modes")
+    @classmethod
+    def _non_empty(cls, v: tuple[Mode, ...]) -> tuple[Mode, ...]:
+        if not v:
+            raise ValueError("at least one of walk, fly")
+        return tuple(dict.fromkeys(v))
+
+
+class BodyShape(_Model):
+    size: Vec3  # m, length (along heading), width, height of the collision box above the feet
+
+    @field_validator("size")
+    @classmethod
+    def _positive(cls, v: Vec3) -> Vec3:
+        if min(v) <= 0:
+            raise ValueError(f"every size must be > 0, got {list(v)}")
+        return v
+
+
+class RobotConfig(_Model):
+    """Collision geometry per mode.
+
+    Husky Carbon stands about 0.45 m tall with a 0.6 m x 0.4 m footprint in
+    legged mode; in aerial mode the legs fold out sideways to carry the
+    knee propellers, spanning about 0.9 m x 0.9 m at 0.3 m height
+    (Ramezani et al. 2021, "Generative design of NU's Husky Carbon").
+    """
+
+    walk: BodyShape = BodyShape(size=(0.60, 0.40, 0.45))
+    fly: BodyShape = BodyShape(size=(0.90, 0.90, 0.30))
+    clearance_m: float = Field(0.02, ge=0)  # m, gap kept between the collision box and the surface below the feet
+
+
+class CostConfig(_Model):
+    """Parameters of the energy model (see README, "Cost model").
+
+    Defaults are hand-set for a Husky-Carbon-class robot until
+    ``mmplan costs calibrate`` derives them from the reduced-order model:
+    mass 4.4 kg (body mass of the public Husky MATLAB model); walking at
+    0.3 m/s for 60 W of joint power (cost of transport about 4.6, typical of
+    servo-driven quadrupeds of this size); hover power 650 W from momentum
+    theory, T^1.5 / (FM sqrt(2 rho A)) with T = m g, four 10-inch rotors
+    (A = 0.203 m^2), rho = 1.225 kg/m^3 and figure of merit FM = 0.6;
+    cruise at 1 m/s; a 3 s transformation at 40 W of joint power.
+    """
+
+    mass_kg: float = Field(4.4, gt=0)  # kg, m
+    gravity_mps2: float = Field(9.81, gt=0)  # m/s^2, g
+    walk_speed_mps: float = Field(0.3, gt=0)  # m/s, trot speed
+    walk_power_W: float = Field(60.0, ge=0)  # W, joint power while trotting (P_j)
+    flight_speed_mps: float = Field(1.0, gt=0)  # m/s, v_f
+    hover_power_W: float = Field(650.0, ge=0)  # W, P_f
+    transition_time_s: float = Field(3.0, ge=0)  # s, t_t, one walk<->fly transformation
+    transition_power_W: float = Field(40.0, ge=0)  # W, P_t, joint power while transforming
+    source: str = "defaults"  # where these numbers came from (defaults, calibrated table, file)
+
+
+class Experiment(_Model):
+    world: WorldConfig
+    start: PoseConfig
+    goal: PoseConfig
+    planner: PlannerConfig = PlannerConfig()
+    robot: RobotConfig = RobotConfig()
+    costs: CostConfig = CostConfig()
+    name: str = "experiment"
+
+
+def _valid_fields_at(model: type[BaseModel], loc: Iterable[Any]) -> Optional[list[str]]:
+    """Field names of the sub-model an error location points into (for 'valid: ...')."""
+    current: Any = model
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        fields = getattr(current, "model_fields", None)
+        if fields is None or part not in fields:
+            break
+        annotation = fields[part].annotation
+        nested = [a for a in getattr(annotation, "__args__", (annotation,)) if isinstance(a, type) and issubclass(a, BaseModel)]
+        if not nested and isinstance(annotation, type) and issubclass(annotation, BaseModel):
+            nested = [annotation]
+        if not nested:
+            break
+        current = nested[0]
+    fields = getattr(current, "model_fields", None)
+    return sorted(fields) if fields else None
+
+
+def _format_validation_error(err: ValidationError, source: str) -> str:
+    first = err.errors()[0]
+    loc = [p for p in first["loc"]]
+    field = ".".join(str(p) for p in loc) or "<top level>"
+    if first["type"] == "extra_forbidden":
+        valid = _valid_fields_at(Experiment, loc[:-1])
+        hint = f" (valid: {', '.join(valid)})" if valid else ""
+        return f"{source}: unknown field '{field}'{hint}"
+    if first["type"] == "missing" and loc and isinstance(loc[-1], int):
+        parent = ".".join(str(p) for p in loc[:-1])
+        return f"{source}: {parent}: expected {loc[-1] + 1} or more values (x, y, z)"
+    if first["type"] == "missing":
+        return f"{source}: missing required field '{field}'"
+    msg = first["msg"].removeprefix("Value error, ")
+    if first["type"] == "enum":
+        msg = "must be one of " + ", ".join(m.value for m in Mode)
+    value = first.get("input")
+    return f"{source}: {field} = {value!r}: {msg}"
+
+
+def _apply_override(raw: dict, assignment: str) -> None:
+    """Apply one ``--set a.b.c=value`` (value parsed as YAML) to the raw mapping."""
+    if "=" not in assignment:
+        raise ConfigError(f"--set {assignment!r}: expected KEY=VALUE, e.g. planner.seed=3")
+    key, _, text = assignment.partition("=")
+    parts = key.strip().split(".")
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        raise ConfigError(f"--set {key}: value {text!r} is not valid YAML") from None
+    node = raw
+    for part in parts[:-1]:
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        if not isinstance(child, dict):
+            raise ConfigError(f"--set {key}: '{part}' is not a section")
+        node = child
+    node[parts[-1]] = value
+
+
+def experiment_from_dict(raw: Any, source: str = "experiment", overrides: Iterable[str] = ()) -> Experiment:
+    """Validate a parsed YAML mapping (plus ``--set`` overrides) into an Experiment."""
+    if not isinstance(raw, dict):
+        kind = "empty" if raw is None else type(raw).__name__
+        raise ConfigError(f"{source}: expected a YAML mapping with world, start, goal; got {kind}")
+    raw = copy.deepcopy(raw)
+    for assignment in overrides:
+        _apply_override(raw, assignment)
+    raw.setdefault("name", Path(source).stem)
+    try:
+        return Experiment.model_validate(raw)
+    except ValidationError as err:
+        raise ConfigError(_format_validation_error(err, source)) from None
+
+
+def load_experiment(path: str | Path, overrides: Iterable[str] = ()) -> Experiment:
+    """Read and validate an experiment YAML file.
+
+    ``overrides`` are ``"section.key=value"`` strings applied before
+    validation, as ``mmplan plan --set`` does.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ConfigError(f"{path}: not valid YAML{where}") from None
+    return experiment_from_dict(raw, str(path), overrides)
