@@ -1,0 +1,141 @@
+"""What a planning query returns: ``PlanResult`` and its JSON form.
+
+The JSON keys are a stable, documented interface (README, "Result JSON").
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mmplan.costs.energy import EnergyBreakdown
+from mmplan.modes import Mode
+
+SOLVED = "solved"
+NO_PATH = "no_path"
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    position: np.ndarray  # (3,) m, base point (z = feet height)
+    yaw: float  # rad, heading about +z
+    mode: Mode
+
+    def to_dict(self) -> dict:
+        return {"position": [float(v) for v in self.position], "yaw": float(self.yaw), "mode": self.mode.value}
+
+
+@dataclass(frozen=True)
+class Roadmap:
+    """The MM-PRM graph: node base points, Mode.index per node, undirected edges (i, j)."""
+
+    positions: np.ndarray  # (n, 3) m
+    modes: np.ndarray  # (n,) Mode.index
+    edges: np.ndarray  # (m, 2) node indices
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.positions)
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.edges)
+
+    def count(self, mode: Mode) -> int:
+        return int(np.count_nonzero(self.modes == mode.index))
+
+    def to_dict(self) -> dict:
+        return {
+            "nodes": self.n_nodes,
+            "edges": self.n_edges,
+            "walk_nodes": self.count(Mode.WALK),
+            "fly_nodes": self.count(Mode.FLY),
+        }
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A maximal run of consecutive edges in one locomotion mode."""
+
+    mode: Mode
+    first: int  # waypoint index where it starts
+    last: int  # waypoint index where it ends
+    length_m: float
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    status: str  # SOLVED or NO_PATH
+    message: str
+    energy_J: float  # directed energy of the waypoints (= breakdown.total_J), nan without a path
+    breakdown: EnergyBreakdown
+    waypoints: tuple[Waypoint, ...]
+    roadmap: Roadmap
+    timing_s: dict
+    cost_model: dict
+    robot: dict
+    seed: int
+    modes: tuple[Mode, ...]
+    experiment: str = ""
+    roadmap_weight_J: float = float("nan")  # Σ of PRM's symmetric edge weights along the path
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def solved(self) -> bool:
+        return self.status == SOLVED
+
+    def positions(self) -> np.ndarray:
+        return np.array([w.position for w in self.waypoints]).reshape(-1, 3)
+
+    def mode_indices(self) -> np.ndarray:
+        return np.array([w.mode.index for w in self.waypoints], dtype=np.int64)
+
+    def segments(self) -> list[Segment]:
+        """Edges grouped into walk and fly runs (an edge with a fly end is flown)."""
+        out: list[Segment] = []
+        for i in range(len(self.waypoints) - 1):
+            a, b = self.waypoints[i], self.waypoints[i + 1]
+            mode = Mode.WALK if a.mode is Mode.WALK and b.mode is Mode.WALK else Mode.FLY
+            length = float(np.linalg.norm(b.position - a.position))
+            if out and out[-1].mode is mode:
+                prev = out[-1]
+                out[-1] = Segment(mode, prev.first, i + 1, prev.length_m + length)
+            else:
+                out.append(Segment(mode, i, i + 1, length))
+        return out
+
+    def to_dict(self) -> dict:
+        b = self.breakdown
+        return {
+            "experiment": self.experiment,
+            "status": self.status,
+            "message": self.message,
+            "energy_J": None if not self.solved else float(self.energy_J),
+            "energy_breakdown": {
+                "walk_J": b.walk_J,
+                "fly_J": b.fly_J + b.climb_J,
+                "fly_cruise_J": b.fly_J,
+                "fly_climb_J": b.climb_J,
+                "transition_J": b.transition_J,
+                "transitions": b.transitions,
+            },
+            "distance_m": {"walk": b.walk_m, "fly": b.fly_m},
+            "waypoints": [w.to_dict() for w in self.waypoints],
+            "roadmap": self.roadmap.to_dict(),
+            "timing_s": dict(self.timing_s),
+            "cost_model": self.cost_model,
+            "robot": self.robot,
+            "modes": [m.value for m in self.modes],
+            "seed": self.seed,
+            **({"extra": self.extra} if self.extra else {}),
+        }
+
+    def write_json(self, path: str | Path) -> None:
+        """Write atomically: a reader never sees half a file."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        tmp.replace(path)

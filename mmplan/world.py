@@ -1,0 +1,185 @@
+"""The world: axis-aligned boxes in a bounded volume above flat ground.
+
+Knows geometry only — boxes, walkable surfaces, an fcl collision manager and
+an exact vectorised sweep test — and nothing about OMPL or costs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import fcl
+import numpy as np
+
+from mmplan.config import WorldConfig
+
+GROUND_SURFACE_ID = 0
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A flat, walkable rectangle: the ground (id 0) or a platform top (id >= 1)."""
+
+    surface_id: int
+    z_m: float
+    xy_min: tuple[float, float]
+    xy_max: tuple[float, float]
+    box_index: int | None  # index into World.boxes, None for the ground
+
+    @property
+    def name(self) -> str:
+        return "ground" if self.box_index is None else f"platform top of box {self.box_index}"
+
+    def area_m2(self, margin_m: float) -> float:
+        """Area of the rectangle shrunk by ``margin_m`` on every side (0 if nothing is left)."""
+        dx = self.xy_max[0] - self.xy_min[0] - 2 * margin_m
+        dy = self.xy_max[1] - self.xy_min[1] - 2 * margin_m
+        return max(dx, 0.0) * max(dy, 0.0)
+
+    def contains_xy(self, x: float, y: float, margin_m: float) -> bool:
+        return (
+            self.xy_min[0] + margin_m <= x <= self.xy_max[0] - margin_m
+            and self.xy_min[1] + margin_m <= y <= self.xy_max[1] - margin_m
+        )
+
+
+class World:
+    """Boxes (``box_center_m``, ``box_half_m``: (n, 3)), bounds and walkable surfaces."""
+
+    def __init__(self, config: WorldConfig):
+        self.config = config
+        self.bounds_min_m = np.array(config.bounds.min, dtype=float)
+        self.bounds_max_m = np.array(config.bounds.max, dtype=float)
+        self.box_center_m = np.array([b.center for b in config.boxes], dtype=float).reshape(-1, 3)
+        self.box_half_m = np.array([b.size for b in config.boxes], dtype=float).reshape(-1, 3) / 2.0
+        self.box_walkable = np.array([b.walkable for b in config.boxes], dtype=bool)
+        ground = Surface(
+            GROUND_SURFACE_ID,
+            float(self.bounds_min_m[2]),
+            (float(self.bounds_min_m[0]), float(self.bounds_min_m[1])),
+            (float(self.bounds_max_m[0]), float(self.bounds_max_m[1])),
+            None,
+        )
+        platforms = []
+        for i in np.flatnonzero(self.box_walkable):
+            lo = self.box_center_m[i] - self.box_half_m[i]
+            hi = self.box_center_m[i] + self.box_half_m[i]
+            platforms.append(Surface(len(platforms) + 1, float(hi[2]), (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), int(i)))
+        self.surfaces: tuple[Surface, ...] = (ground, *platforms)
+
+    @property
+    def n_boxes(self) -> int:
+        return len(self.box_center_m)
+
+    @cached_property
+    def collision_manager(self) -> fcl.DynamicAABBTreeCollisionManager:
+        """fcl broad-phase manager over every box (built on first use)."""
+        manager = fcl.DynamicAABBTreeCollisionManager()
+        self._fcl_objects = [
+            fcl.CollisionObject(fcl.Box(*(2 * h)), fcl.Transform(c))
+            for c, h in zip(self.box_center_m, self.box_half_m)
+        ]
+        manager.registerObjects(self._fcl_objects)
+        manager.setup()
+        return manager
+
+    def collides(self, obj: fcl.CollisionObject) -> bool:
+        """True if an fcl object overlaps any box."""
+        if self.n_boxes == 0:
+            return False
+        data = fcl.CollisionData(request=fcl.CollisionRequest())
+        self.collision_manager.collide(obj, data, fcl.defaultCollisionCallback)
+        return bool(data.result.is_collision)
+
+    def surface_under(self, p_m: np.ndarray, margin_m: float, tol_m: float = 1e-6) -> Surface | None:
+        """The walkable surface a base point stands on (z within ``tol_m``), its xy at least ``margin_m`` inside."""
+        x, y, z = (float(v) for v in p_m)
+        for surface in self.surfaces:
+            if abs(z - surface.z_m) <= tol_m and surface.contains_xy(x, y, margin_m):
+                return surface
+        return None
+
+    def box_containing(self, p_m: np.ndarray) -> int | None:
+        """Index of a box whose interior contains the point, if any."""
+        if self.n_boxes == 0:
+            return None
+        inside = np.all(np.abs(np.asarray(p_m, dtype=float) - self.box_center_m) < self.box_half_m, axis=1)
+        hits = np.flatnonzero(inside)
+        return int(hits[0]) if hits.size else None
+
+
+def swept_boxes_collide(
+    world: World,
+    a_m: np.ndarray,
+    b_m: np.ndarray,
+    half_length_m: float,
+    half_width_m: float,
+    z_bottom_m: float,
+    height_m: float,
+    chunk: int = 8192,
+) -> np.ndarray:
+    """Exact test of a translating, heading-aligned robot box against every world box.
+
+    The robot box has half extents (half_length, half_width) about its base
+    point, its long axis along the edge's horizontal direction
+    u = (b - a)_xy / |(b - a)_xy| (u = +x when the edge is vertical), and spans
+    z in [p_z + z_bottom, p_z + z_bottom + height].  Translating it from a to b
+    sweeps the convex hull of its two end copies, which meets an obstacle O iff
+    the base-point segment meets the Minkowski sum O ⊕ (−B).  For upright boxes
+    that sum is an octagonal prism: the xy half-planes have the normals
+    ±x, ±y, ±u, ±w (w ⟂ u) with support h(n) = n·o + |n_x| h_x + |n_y| h_y +
+    |n·u| L/2 + |n·w| W/2, and z lies in [o_z − h_z − z_bottom − height,
+    o_z + h_z − z_bottom].  Cyrus–Beck clipping of the segment against those
+    ten half-spaces gives the answer; only overlap of positive length (open
+    interiors) counts, so touching is not a collision.
+
+    ``a_m``, ``b_m``: (m, 3) base points.  Returns (m,) bool.
+    """
+    a_m = np.asarray(a_m, dtype=float).reshape(-1, 3)
+    b_m = np.asarray(b_m, dtype=float).reshape(-1, 3)
+    out = np.zeros(len(a_m), dtype=bool)
+    if world.n_boxes == 0 or len(a_m) == 0:
+        return out
+    for start in range(0, len(a_m), chunk):
+        sl = slice(start, start + chunk)
+        out[sl] = _swept_chunk(world, a_m[sl], b_m[sl], half_length_m, half_width_m, z_bottom_m, height_m)
+    return out
+
+
+def _swept_chunk(world, a, b, half_l, half_w, z_bottom, height):
+    d = b - a
+    dxy = d[:, :2]
+    norm = np.hypot(dxy[:, 0], dxy[:, 1])
+    u = np.where(norm[:, None] > 1e-9, dxy / np.maximum(norm, 1e-300)[:, None], np.array([1.0, 0.0]))
+    w = np.stack([-u[:, 1], u[:, 0]], axis=1)
+    ex = np.broadcast_to(np.array([1.0, 0.0]), u.shape)
+    ey = np.broadcast_to(np.array([0.0, 1.0]), u.shape)
+    normals = np.stack([ex, -ex, ey, -ey, u, -u, w, -w], axis=1)  # (m, 8, 2)
+    oc = world.box_center_m[:, :2]  # (k, 2)
+    oh = world.box_half_m[:, :2]
+    # support of the obstacle rectangle plus the rotated robot rectangle
+    n_dot_o = np.einsum("mpj,kj->mkp", normals, oc)  # (m, k, 8)
+    rect = np.abs(normals[..., 0])[:, None, :] * oh[None, :, 0, None] + np.abs(normals[..., 1])[:, None, :] * oh[None, :, 1, None]
+    robot = np.abs(np.einsum("mpj,mj->mp", normals, u)) * half_l + np.abs(np.einsum("mpj,mj->mp", normals, w)) * half_w
+    h = n_dot_o + rect + robot[:, None, :]  # (m, k, 8)
+    n_dot_a = np.einsum("mpj,mj->mp", normals, a[:, :2])[:, None, :]
+    n_dot_d = np.einsum("mpj,mj->mp", normals, dxy)[:, None, :]
+    m, k = len(a), world.n_boxes
+    z_lo = np.broadcast_to(world.box_center_m[:, 2] - world.box_half_m[:, 2] - z_bottom - height, (m, k))
+    z_hi = np.broadcast_to(world.box_center_m[:, 2] + world.box_half_m[:, 2] - z_bottom, (m, k))
+    a_z = np.broadcast_to(a[:, 2:3], (m, k))
+    d_z = np.broadcast_to(d[:, 2:3], (m, k))
+    # half-spaces n·p < c: the eight xy ones, then z < z_hi and -z < -z_lo
+    nA = np.concatenate([np.broadcast_to(n_dot_a, (m, k, 8)), a_z[..., None], -a_z[..., None]], axis=2)
+    nD = np.concatenate([np.broadcast_to(n_dot_d, (m, k, 8)), d_z[..., None], -d_z[..., None]], axis=2)
+    c = np.concatenate([h, z_hi[..., None], -z_lo[..., None]], axis=2)
+    slack = c - nA  # > 0 where the start point satisfies the half-space
+    parallel = np.abs(nD) < 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = slack / nD
+    t_enter = np.max(np.where(~parallel & (nD < 0), t, 0.0), axis=2)
+    t_exit = np.min(np.where(~parallel & (nD > 0), t, 1.0), axis=2)
+    blocked_parallel = np.any(parallel & (slack <= 0), axis=2)
+    hit = (t_enter < t_exit) & ~blocked_parallel
+    return np.any(hit, axis=1)

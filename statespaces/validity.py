@@ -1,0 +1,247 @@
+"""Validity: which states and edges of the walk/fly space the world allows.
+
+State rule (both modes): the turn-in-place cylinder of the mode's body
+(radius r = ½·hypot(length, width), from clearance to clearance + height
+above the base point) lies inside the world bounds and overlaps no box.  A
+walk state must also stand on a walkable surface: z equals the ground's or a
+platform top's height and xy lies at least r inside that rectangle.
+
+Edge rule (a → b, straight line, |p_b − p_a| ≤ R):
+- walk → walk: both on the same surface; the walking body box, heading along
+  the edge, sweeps free (needs walk among the allowed modes);
+- anything with a fly end: the robot transforms where it stands at a walk
+  end (so the fly body must be valid there), and the flying body box, heading
+  along the edge, sweeps free (needs fly among the allowed modes).
+
+The sweep is exact: fcl against the convex hull of the two end boxes for a
+single edge (``edge_rejection``) and a vectorised Minkowski-sum clip for a
+batch (``batch_edge_validity``); tests hold the two to the same answers.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable, Optional
+
+import fcl
+import numpy as np
+import ompl.base as ob
+from scipy.spatial import ConvexHull
+
+from mmplan.modes import Mode
+from mmplan.world import World, swept_boxes_collide
+from mmplan.statespaces.robot import BodyBox, RobotShape
+from mmplan.statespaces.space import read_mode, read_position
+
+_EPS = 1e-9
+
+
+def _cylinder_object(body: BodyBox, p_m) -> fcl.CollisionObject:
+    centre = np.array([p_m[0], p_m[1], p_m[2] + body.clearance_m + body.height_m / 2.0])
+    return fcl.CollisionObject(fcl.Cylinder(body.turn_radius_m, body.height_m), fcl.Transform(centre))
+
+
+def state_rejection(world: World, shape: RobotShape, p_m, mode: Mode) -> Optional[str]:
+    """Why the state (base point ``p_m``, ``mode``) is invalid, or None if it is valid."""
+    body = shape.body(mode)
+    p = np.asarray(p_m, dtype=float)
+    r = body.turn_radius_m
+    lo, hi = world.bounds_min_m, world.bounds_max_m
+    if not (lo[0] + r <= p[0] <= hi[0] - r and lo[1] + r <= p[1] <= hi[1] - r):
+        return f"outside the world bounds (the {mode.value} body needs {r:.2f} m from the x/y walls)"
+    if p[2] < lo[2] - _EPS or p[2] + body.top_m > hi[2]:
+        return f"outside the world bounds in z (the {mode.value} body spans z + [{body.clearance_m:.2f}, {body.top_m:.2f}] m)"
+    if mode is Mode.WALK and world.surface_under(p, margin_m=r) is None:
+        heights = sorted({s.z_m for s in world.surfaces})
+        return (
+            "not on a walkable surface (walk states stand on the ground or a platform top, "
+            f"at least {r:.2f} m inside its edges; surface heights: {', '.join(f'{h:g}' for h in heights)} m)"
+        )
+    if world.collides(_cylinder_object(body, p)):
+        box = world.box_containing(p + np.array([0.0, 0.0, body.clearance_m + body.height_m / 2]))
+        where = f" box {box}" if box is not None else " a box"
+        return f"in collision: the {mode.value} body overlaps{where}"
+    return None
+
+
+def _heading_axes(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    d = b[:2] - a[:2]
+    n = float(np.hypot(d[0], d[1]))
+    u = d / n if n > 1e-9 else np.array([1.0, 0.0])
+    return u, np.array([-u[1], u[0]])
+
+
+def _swept_hull_object(body: BodyBox, a: np.ndarray, b: np.ndarray) -> fcl.CollisionObject:
+    u, w = _heading_axes(a, b)
+    corners = []
+    for p in (a, b):
+        for sl in (-0.5, 0.5):
+            for sw in (-0.5, 0.5):
+                xy = p[:2] + sl * body.length_m * u + sw * body.width_m * w
+                for z in (body.clearance_m, body.top_m):
+                    corners.append((xy[0], xy[1], p[2] + z))
+    pts = np.array(corners)
+    hull = ConvexHull(pts)
+    faces = np.hstack([np.full((len(hull.simplices), 1), 3), hull.simplices]).ravel()
+    return fcl.CollisionObject(fcl.Convex(pts, len(hull.simplices), faces), fcl.Transform())
+
+
+def edge_mode(mode_a: Mode, mode_b: Mode) -> Mode:
+    """The locomotion an edge uses: walk only between two walk states."""
+    return Mode.WALK if (mode_a is Mode.WALK and mode_b is Mode.WALK) else Mode.FLY
+
+
+def edge_rejection(
+    world: World,
+    shape: RobotShape,
+    radius_m: float,
+    allowed_modes: Iterable[Mode],
+    p_a, mode_a: Mode, p_b, mode_b: Mode,
+) -> Optional[str]:
+    """Why the straight edge a → b is invalid (None if valid); fcl on the exact swept hull."""
+    a = np.asarray(p_a, dtype=float)
+    b = np.asarray(p_b, dtype=float)
+    if float(np.linalg.norm(b - a)) > radius_m:
+        return f"longer than R = {radius_m} m"
+    kind = edge_mode(mode_a, mode_b)
+    if kind not in tuple(allowed_modes):
+        return f"needs {kind.value}, which is not among the allowed modes"
+    for p, m in ((a, mode_a), (b, mode_b)):
+        reason = state_rejection(world, shape, p, m)
+        if reason:
+            return f"end state {reason}"
+    if kind is Mode.WALK:
+        r = shape.walk.turn_radius_m
+        sa, sb = world.surface_under(a, r), world.surface_under(b, r)
+        if sa is None or sb is None or sa.surface_id != sb.surface_id:
+            return "walk edge between different surfaces"
+    else:
+        for p, m in ((a, mode_a), (b, mode_b)):
+            if m is Mode.WALK and state_rejection(world, shape, p, Mode.FLY):
+                return "no room to transform at the walk end"
+    if np.allclose(a, b):
+        return None
+    if world.collides(_swept_hull_object(shape.body(kind), a, b)):
+        return "swept body hits a box"
+    return None
+
+
+def transform_clearance(world: World, shape: RobotShape, p_m: np.ndarray) -> np.ndarray:
+    """(n,) bool: the fly body is valid at each base point (room to transform in place)."""
+    return np.array([state_rejection(world, shape, p, Mode.FLY) is None for p in np.asarray(p_m).reshape(-1, 3)], dtype=bool)
+
+
+def batch_edge_validity(
+    world: World,
+    shape: RobotShape,
+    radius_m: float,
+    allowed_modes: Iterable[Mode],
+    positions_m: np.ndarray,
+    modes: np.ndarray,
+    surface_ids: np.ndarray,
+    can_transform: np.ndarray,
+    pairs: np.ndarray,
+) -> np.ndarray:
+    """(m,) bool validity of edges between *valid* nodes, by the same rules as ``edge_rejection``.
+
+    ``modes`` holds Mode.index per node, ``surface_ids`` the surface a walk
+    node stands on (-1 for fly nodes), ``can_transform`` whether the fly body
+    fits at a node; ``pairs`` is (m, 2) node indices.
+    """
+    allowed = tuple(allowed_modes)
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    ia, ib = pairs[:, 0], pairs[:, 1]
+    a, b = positions_m[ia], positions_m[ib]
+    within = np.linalg.norm(b - a, axis=1) <= radius_m
+    walk_a = modes[ia] == Mode.WALK.index
+    walk_b = modes[ib] == Mode.WALK.index
+    is_walk_edge = walk_a & walk_b
+    ok = within.copy()
+    ok &= np.where(is_walk_edge, Mode.WALK in allowed, Mode.FLY in allowed)
+    ok &= ~is_walk_edge | (surface_ids[ia] == surface_ids[ib])
+    ok &= is_walk_edge | ((~walk_a | can_transform[ia]) & (~walk_b | can_transform[ib]))
+    for kind, select in ((Mode.WALK, is_walk_edge), (Mode.FLY, ~is_walk_edge)):
+        idx = np.flatnonzero(ok & select)
+        if idx.size == 0:
+            continue
+        body = shape.body(kind)
+        hit = swept_boxes_collide(world, a[idx], b[idx], body.length_m / 2, body.width_m / 2, body.clearance_m, body.height_m)
+        ok[idx[hit]] = False
+    return ok
+
+
+class WorldValidityChecker(ob.StateValidityChecker):
+    """OMPL StateValidityChecker: ``state_rejection`` is None."""
+
+    def __init__(self, si: ob.SpaceInformation, world: World, shape: RobotShape):
+        super().__init__(si)
+        self._world = world
+        self._shape = shape
+
+    def isValid(self, state) -> bool:
+        return state_rejection(self._world, self._shape, read_position(state), read_mode(state)) is None
+
+
+class MultiModalMotionValidator(ob.MotionValidator):
+    """OMPL MotionValidator for walk, fly and transition edges.
+
+    Edges between roadmap nodes are answered from ``table`` (decided in one
+    vectorised pass when the roadmap is drawn); any other edge (start and
+    goal connections) goes through fcl via ``edge_rejection``.
+    """
+
+    def __init__(self, si, world: World, shape: RobotShape, radius_m: float, allowed_modes, table: "EdgeTable"):
+        super().__init__(si)
+        self._world = world
+        self._shape = shape
+        self._radius_m = radius_m
+        self._allowed = tuple(allowed_modes)
+        self._table = table
+        self.direct_checks = 0
+
+    def checkMotion(self, s1, s2) -> bool:
+        pa, pb = read_position(s1), read_position(s2)
+        known = self._table.lookup(pa, pb)
+        if known is not None:
+            return known
+        self.direct_checks += 1
+        return edge_rejection(self._world, self._shape, self._radius_m, self._allowed, pa, read_mode(s1), pb, read_mode(s2)) is None
+
+
+class EdgeTable:
+    """Validity and weight of every candidate edge among the drawn roadmap nodes.
+
+    Nodes are keyed by their exact base position (continuous random draws
+    never coincide); ``lookup`` returns None for a pair it does not know.
+    """
+
+    def __init__(self, positions_m: np.ndarray, pairs: np.ndarray, valid: np.ndarray, weights_J: np.ndarray):
+        self._index = {tuple(map(float, p)): i for i, p in enumerate(positions_m)}
+        self._valid: dict[tuple[int, int], float] = {}
+        for (i, j), v, w in zip(pairs.tolist(), valid.tolist(), weights_J.tolist()):
+            if v:
+                self._valid[(i, j) if i < j else (j, i)] = w
+        self.n_nodes = len(positions_m)
+
+    def _key(self, pa, pb) -> Optional[tuple[int, int]]:
+        i = self._index.get(pa)
+        j = self._index.get(pb)
+        if i is None or j is None:
+            return None
+        return (i, j) if i < j else (j, i)
+
+    def lookup(self, pa, pb) -> Optional[bool]:
+        key = self._key(pa, pb)
+        if key is None:
+            return None
+        if key in self._valid:
+            return True
+        # Pairs never screened are farther apart than R: invalid by the length rule.
+        return False
+
+    def weight(self, pa, pb) -> Optional[float]:
+        key = self._key(pa, pb)
+        return None if key is None else self._valid.get(key)
+
+    @property
+    def n_valid(self) -> int:
+        return len(self._valid)
