@@ -1,0 +1,104 @@
+"""Settings of the closed-loop tracking simulation (``mmplan simulate``).
+
+Frozen, typed, ``extra="forbid"`` like the rest of the experiment schema;
+the Experiment carries one as ``simulation: SimulationConfig``.  Units are
+SI and named in the comments.  Defaults are tuned for the reduced-order
+Husky Carbon model (``mmplan.sim.rom``) at the default control rate.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ReferenceGovernorConfig(_Model):
+    """The explicit RG of paper eqs. 4-6 on the stance legs' joint references."""
+
+    enabled: bool = True  # off: the nominal leg references go to the joints unchanged (ablation)
+    alpha_r: float = Field(60.0, ge=0)  # 1/s, α_r: direct convergence of x_w to x_r
+    alpha_t: float = Field(60.0, ge=0)  # 1/s, α_t: sliding along the constraint boundary
+    alpha_n: float = Field(120.0, ge=0)  # 1/s, α_n: return onto the boundary along the normals
+    mu: Optional[float] = Field(None, gt=0)  # friction-pyramid coefficient; None: the model's dry (kinetic) coefficient
+    margin_N: float = Field(0.5, ge=0)  # N, the RG keeps μ f_z - |f_t| >= margin_N (a safety band inside the pyramid)
+    feasibility_tol: float = Field(1e-9, ge=0)  # N, round-off accepted on h = 0
+
+
+class WalkConfig(_Model):
+    """Trot gait and the unicycle-style waypoint controller."""
+
+    speed_mps: float = Field(0.3, gt=0)  # m/s, commanded forward speed (the planner's walk speed)
+    accel_mps2: float = Field(0.3, gt=0)  # m/s^2, ramp of the commanded speed
+    yaw_rate_max_radps: float = Field(0.6, gt=0)  # rad/s, commanded turn rate limit
+    heading_kp: float = Field(1.5, ge=0)  # 1/s, yaw-rate command per rad of heading error
+    turn_in_place_rad: float = Field(0.35, gt=0)  # rad, walk forward only once facing the waypoint within this
+    waypoint_tolerance_m: float = Field(0.12, gt=0)  # m, an intermediate walk waypoint counts as reached
+    gait_period_s: float = Field(0.36, gt=0)  # s, one full trot cycle (two diagonal stances)
+    step_height_m: float = Field(0.05, gt=0)  # m, swing-foot apex above the touchdown height
+    stand_height_m: Optional[float] = Field(None, gt=0)  # m, body COM above the feet; None: the model's standing height
+    raibert_k: float = Field(0.03, ge=0)  # s, foot placement gain on the body-velocity error
+    height_kp: float = Field(1.0, ge=0)  # 1/s, body height error -> vertical foot rate
+    attitude_kp: float = Field(1.0, ge=0)  # m/(rad·s), roll/pitch error -> vertical foot rate
+    lateral_kp: float = Field(1.0, ge=0)  # 1/s, cross-track velocity error -> lateral stance-foot rate
+
+
+class FlightConfig(_Model):
+    """Quadrotor controller on the four knee thrusters."""
+
+    speed_mps: float = Field(1.0, gt=0)  # m/s, cruise speed along a flight segment (the planner's v_f)
+    accel_mps2: float = Field(0.8, gt=0)  # m/s^2, ramp of the along-path speed
+    waypoint_tolerance_m: float = Field(0.2, gt=0)  # m, an intermediate fly waypoint counts as reached
+    landing_tolerance_m: float = Field(0.1, gt=0)  # m, horizontal error allowed before the final descent
+    kp_pos: float = Field(4.0, ge=0)  # 1/s^2, position gain
+    kd_pos: float = Field(4.0, ge=0)  # 1/s, velocity gain
+    kp_att: float = Field(60.0, ge=0)  # 1/s^2, roll/pitch gain
+    kd_att: float = Field(14.0, ge=0)  # 1/s, roll/pitch rate gain
+    kp_yaw: float = Field(8.0, ge=0)  # 1/s^2, yaw gain
+    kd_yaw: float = Field(5.0, ge=0)  # 1/s, yaw rate gain
+    max_tilt_rad: float = Field(0.35, gt=0, lt=1.2)  # rad, commanded roll/pitch limit
+    max_thrust_N: float = Field(40.0, gt=0)  # N, per thruster
+    descent_speed_mps: float = Field(0.3, gt=0)  # m/s, final vertical descent to touchdown
+    takeoff_height_m: float = Field(0.3, ge=0)  # m, vertical climb before heading along the first flight edge
+
+
+class TransformConfig(_Model):
+    """The fixed-time transformation routines (paper Fig. 7B/C)."""
+
+    crouch_s: float = Field(1.0, gt=0)  # s, legs raised until the landing gear touches (and the reverse: stand up)
+    reorient_s: float = Field(1.0, gt=0)  # s, hip frontal rotation and leg length to the UAV configuration (and back)
+    settle_s: float = Field(0.3, ge=0)  # s, hold after each phase
+    fly_phi_rad: float = Field(1.5708, ge=0, le=1.75)  # rad, |hip frontal angle| in the UAV configuration (legs sideways)
+    fly_psi_rad: float = Field(0.12, ge=0, le=0.5)  # rad, |hip sagittal tilt| of the rotors in the UAV configuration (yaw authority)
+    fly_leg_length_m: Optional[float] = Field(None, gt=0)  # m, leg length in the UAV configuration; None: the model's minimum + 25 %
+    gear_height_m: float = Field(0.08, gt=0)  # m, body COM above the ground when resting on the landing gear
+
+
+class SimulationConfig(_Model):
+    """Closed-loop tracking of a plan on the reduced-order model."""
+
+    control_rate_Hz: float = Field(500.0, gt=0)  # Hz, controller and RG update rate (ROM steps at its own dt)
+    goal_tolerance_m: float = Field(0.15, gt=0)  # m, the run ends once the base point is this close to the goal
+    max_time_s: float = Field(600.0, gt=0)  # s, simulated-time budget
+    time_scale_max: float = Field(4.0, gt=0)  # max_time_s is also capped at this times the plan's nominal duration + 60 s
+    record_rate_Hz: float = Field(100.0, gt=0)  # Hz, samples written to the trajectory file
+    contact_force_N: float = Field(1.0, ge=0)  # N, a foot with f_z above this is in stance for the friction check
+    cone_tolerance_N: float = Field(1e-3, ge=0)  # N, a stance foot violates its pyramid when the margin is below -this
+    slip_speed_mps: float = Field(0.02, gt=0)  # m/s, a stance foot faster than this over the ground is slipping
+    collision_tolerance_m: float = Field(0.01, ge=0)  # m, body-box penetration into a world box counted as collision
+    output_dir: Path = Path("out/sim")  # trajectory, summary and figures go here (one sub-folder per experiment)
+    rg: ReferenceGovernorConfig = ReferenceGovernorConfig()
+    walk: WalkConfig = WalkConfig()
+    fly: FlightConfig = FlightConfig()
+    transform: TransformConfig = TransformConfig()
+
+    @model_validator(mode="after")
+    def _record_not_faster(self) -> "SimulationConfig":
+        if self.record_rate_Hz > self.control_rate_Hz:
+            raise ValueError(f"record_rate_Hz ({self.record_rate_Hz}) must not exceed control_rate_Hz ({self.control_rate_Hz})")
+        return self
