@@ -21,9 +21,3 @@ class WorldError(MmplanError):
 
 class ModelError(MmplanError):
     """The dynamics hit a state the model cannot represent (e.g. Euler-angle singularity)."""
-
-
-class NoPathError(MmplanError):
-    """The goal cannot be reached from the start on the roadmap."""
-
-    exit_code = 1

@@ -1,0 +1,149 @@
+"""The ``mmplan`` command line: a thin layer over the Python API.
+
+Exit codes: 0 success, 1 no path, 2 bad input (one line on stderr, no
+traceback).  Long work shows progress on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from mmplan.config import Experiment, load_experiment
+from mmplan.errors import ConfigError, MmplanError
+from mmplan.modes import Mode
+
+
+def _parse_modes(text: str) -> tuple[Mode, ...]:
+    names = [t.strip() for t in text.replace("+", ",").split(",") if t.strip()]
+    try:
+        return tuple(Mode(n) for n in names)
+    except ValueError:
+        raise ConfigError(f"--modes {text!r}: use walk, fly or walk,fly") from None
+
+
+def _experiment(args) -> Experiment:
+    overrides = list(args.set or [])
+    if getattr(args, "modes", None):
+        modes = _parse_modes(args.modes)
+        overrides.append("planner.modes=[" + ",".join(m.value for m in modes) + "]")
+    return load_experiment(args.experiment, overrides)
+
+
+def format_plan(result, experiment: Experiment) -> str:
+    from mmplan.costs.energy import EnergyModel, path_energy
+
+    r = result
+    rm = r.roadmap
+    lines = [
+        f"{experiment.name}: seed {r.seed}, modes {'+'.join(m.value for m in r.modes)}, costs from {experiment.costs.source}",
+        f"roadmap: {rm.n_nodes} nodes ({rm.count(Mode.WALK)} walk, {rm.count(Mode.FLY)} fly), {rm.n_edges} edges,"
+        f" R = {experiment.planner.radius:g} m, built in {r.timing_s['roadmap']:.2f} s",
+    ]
+    if not r.solved:
+        lines.append(r.message)
+        return "\n".join(lines)
+    lines.append(f"path: {len(r.waypoints)} waypoints, {len(r.segments())} segments")
+    model = EnergyModel.from_config(experiment.costs)
+    pos = r.positions()
+    modes = r.mode_indices()
+    for n, seg in enumerate(r.segments(), 1):
+        e = path_energy(model, pos[seg.first : seg.last + 1], modes[seg.first : seg.last + 1])
+        a, b = pos[seg.first], pos[seg.last]
+        lines.append(
+            f"  {n:2d}. {seg.mode.value:4s} {seg.length_m:6.2f} m  "
+            f"[{a[0]:5.2f} {a[1]:5.2f} {a[2]:4.2f}] -> [{b[0]:5.2f} {b[1]:5.2f} {b[2]:4.2f}]  "
+            f"{e.walk_J + e.fly_J + e.climb_J:8.1f} J"
+        )
+    b = r.breakdown
+    lines.append(
+        f"energy: {r.energy_J:.1f} J = walk {b.walk_J:.1f} + fly {b.fly_J:.1f} + climb {b.climb_J:.1f}"
+        f" + transitions {b.transition_J:.1f} ({b.transitions})"
+    )
+    lines.append(f"distance: walk {b.walk_m:.2f} m, fly {b.fly_m:.2f} m")
+    t = r.timing_s
+    lines.append(f"timing: roadmap {t['roadmap']:.3f} s, query {t['query']:.3f} s, total {t['total']:.3f} s")
+    return "\n".join(lines)
+
+
+def cmd_plan(args) -> int:
+    from mmplan.planner import plan
+
+    experiment = _experiment(args)
+    result = plan(experiment)
+    if args.json:
+        result.write_json(args.json)
+    print(format_plan(result, experiment))
+    if not result.solved:
+        return 1
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from mmplan.planner import plan
+
+    experiment = _experiment(args)
+    rows = []
+    for label, modes in (("multi-modal", (Mode.WALK, Mode.FLY)), ("flight only", (Mode.FLY,)), ("walking only", (Mode.WALK,))):
+        r = plan(experiment, modes=modes)
+        rows.append((label, r))
+    print(f"{experiment.name}: seed {experiment.planner.seed}, N_w = {experiment.planner.walk_nodes}, N_f = {experiment.planner.fly_nodes}, R = {experiment.planner.radius:g} m")
+    print(f"{'':14s} {'energy [J]':>11s} {'walk [m]':>9s} {'fly [m]':>8s} {'trans.':>6s} {'time [s]':>9s}")
+    for label, r in rows:
+        energy = f"{r.energy_J:11.1f}" if r.solved else f"{'no path':>11s}"
+        b = r.breakdown
+        print(f"{label:14s} {energy} {b.walk_m:9.2f} {b.fly_m:8.2f} {b.transitions:6d} {r.timing_s['total']:9.3f}")
+    mm, fly = rows[0][1], rows[1][1]
+    if mm.solved and fly.solved:
+        print(f"multi-modal saves {100 * (1 - mm.energy_J / fly.energy_J):.1f}% of the flight-only energy (paper, env A: 32%, 9600 J vs 14200 J)")
+    if args.json:
+        import json
+
+        out = {label: r.to_dict() for label, r in rows}
+        tmp = Path(args.json + ".tmp")
+        tmp.write_text(json.dumps(out, indent=2) + "\n")
+        tmp.replace(args.json)
+    return 0 if mm.solved else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mmplan", description="Energy-optimal walk/fly planning for legged-aerial robots.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def experiment_args(p):
+        p.add_argument("experiment", help="experiment YAML file (see configs/)")
+        p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field, e.g. planner.seed=3 (repeatable)")
+
+    p = sub.add_parser("plan", help="build the MM-PRM roadmap and find the energy-optimal path")
+    experiment_args(p)
+    p.add_argument("--json", metavar="FILE", help="write the result as JSON")
+    p.add_argument("--modes", help="walk, fly or walk,fly (default: the experiment's planner.modes)")
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("compare", help="multi-modal against flight-only and walking-only, side by side")
+    experiment_args(p)
+    p.add_argument("--json", metavar="FILE", help="write all three results as JSON")
+    p.set_defaults(func=cmd_compare)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code = args.func(args)
+    except MmplanError as err:
+        print(f"mmplan: error: {err}", file=sys.stderr)
+        code = err.exit_code
+    except KeyboardInterrupt:
+        print("mmplan: interrupted", file=sys.stderr)
+        code = 130
+    gc.collect()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
