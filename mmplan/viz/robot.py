@@ -36,10 +36,10 @@ LEG_COLOR = 0x3A3A3A
 GEAR_COLOR = 0x2A2A2A
 PROP_COLOR = 0x141414
 
-PROP_RADIUS_M = 0.127  # 10-inch propellers
+PROP_RADIUS_M = 0.11  # drawn a little under the 10-inch (0.127 m) propellers
 PROP_THICKNESS_M = 0.012
 PROP_OFFSET_M = 0.045  # from the knee along the leg's outward lateral axis
-LINK_RADIUS_M = 0.018
+LINK_RADIUS_M = 0.022
 TRANSITION_PHASES = (0.4, 0.8)  # crouch until s=0.4, rotate hips until s=0.8, then set leg length
 
 

@@ -1,0 +1,174 @@
+"""Viewing plans: Meshcat scenes (optional extra ``mmplan[viz]``) and matplotlib figures.
+
+Nothing in the core imports this package.  meshcat is imported lazily inside
+the functions that need it; without it they raise
+:class:`mmplan.errors.MmplanError` with the install hint.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import io
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any, Optional
+
+from mmplan.config import Experiment
+from mmplan.errors import MmplanError
+
+MESHCAT_MISSING = "meshcat is not installed: pip install 'mmplan[viz]'"
+
+__all__ = ["view", "MESHCAT_MISSING", "MeshcatSession"]
+
+
+def _import_meshcat() -> Any:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=DeprecationWarning)
+        try:
+            import meshcat
+            import meshcat.animation  # noqa: F401
+            import meshcat.geometry  # noqa: F401
+            import meshcat.transformations  # noqa: F401
+        except ImportError:
+            raise MmplanError(MESHCAT_MISSING) from None
+    return meshcat
+
+
+def _parent_death_signal() -> None:  # runs in the server child before exec (Linux)
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+class MeshcatSession:
+    """A meshcat server that this process owns and always stops.
+
+    meshcat 0.3.2 starts its server in a new session and only kills it from an
+    atexit hook (so a signal leaves it running) and its ``vis.close()`` raises
+    AttributeError.  Here the server is started with a parent-death signal,
+    stopped from ``close()``, from atexit, and on SIGTERM / SIGHUP.
+    """
+
+    def __init__(self) -> None:
+        meshcat = _import_meshcat()
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.path.dirname(os.path.dirname(os.path.abspath(meshcat.__file__)))
+        env["PYTHONWARNINGS"] = "ignore::DeprecationWarning"
+        self.server_proc: Optional[subprocess.Popen] = subprocess.Popen(
+            [sys.executable, "-u", "-m", "meshcat.servers.zmqserver"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            env=env,
+            start_new_session=True,
+            preexec_fn=_parent_death_signal if sys.platform.startswith("linux") else None,
+        )
+        atexit.register(self.close)
+        try:
+            zmq_url = web_url = None
+            deadline = time.monotonic() + 30.0
+            while zmq_url is None or web_url is None:
+                line = self.server_proc.stdout.readline().decode("utf-8", "replace").strip()
+                if not line and self.server_proc.poll() is not None:
+                    raise MmplanError(f"the meshcat server exited early (code {self.server_proc.returncode})")
+                if time.monotonic() > deadline:
+                    raise MmplanError("the meshcat server did not start within 30 s")
+                if line.startswith("zmq_url="):
+                    zmq_url = line.partition("=")[2]
+                elif line.startswith("web_url="):
+                    web_url = line.partition("=")[2]
+            with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+                warnings.filterwarnings("ignore", category=DeprecationWarning)
+                self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+            self.web_url: str = web_url
+        except BaseException:
+            self.close()
+            raise
+
+    def close(self) -> None:
+        proc, self.server_proc = self.server_proc, None
+        if proc is None:
+            return
+        vis = getattr(self, "vis", None)
+        if vis is not None:
+            with contextlib.suppress(Exception):
+                vis.window.zmq_socket.close(linger=0)
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        if proc.stdout is not None:
+            proc.stdout.close()
+        with contextlib.suppress(Exception):
+            atexit.unregister(self.close)
+
+    def __enter__(self) -> "MeshcatSession":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def _raise_exit(signum: int, _frame: Any) -> None:
+    raise SystemExit(128 + signum)
+
+
+def view(
+    experiment: Experiment,
+    result: Any,
+    *,
+    html_path: Optional[str | os.PathLike] = None,
+    trajectory: Any = None,
+    show_edges: bool = False,
+) -> str | None:
+    """Show the world, roadmap, planned path and animated robot in Meshcat.
+
+    With ``html_path`` the scene (animation included) is written as a
+    standalone page that opens offline, and its path is returned.  Without it
+    a meshcat server is started, its URL printed, and the call blocks until
+    Ctrl-C; the server is stopped on the way out (also on SIGTERM / SIGHUP).
+    ``trajectory`` (a simulated record with ``t_s``, ``x``, ``q_k``, ``mode``)
+    is animated instead of the kinematic playback of the path.
+    """
+    from mmplan.viz.scene import build_scene, draw_scene
+
+    spec = build_scene(experiment, result, trajectory=trajectory, show_edges=show_edges)
+    for note in spec.notes:
+        print(f"mmplan view: {note}", file=sys.stderr)
+    if html_path is not None:
+        out = Path(html_path)
+        with MeshcatSession() as session:
+            draw_scene(session.vis, spec, autoplay=True)
+            html = session.vis.static_html()
+        try:
+            out.write_text(html, encoding="utf-8")
+        except OSError as exc:
+            raise MmplanError(f"{out}: cannot write ({exc.strerror})") from None
+        return str(out)
+
+    previous = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
+    with MeshcatSession() as session:
+        try:
+            for s in previous:
+                signal.signal(s, _raise_exit)
+            draw_scene(session.vis, spec, autoplay=True)
+            print(f"Meshcat: open {session.web_url}  (animation controls: Open Controls > Animations; Ctrl-C to stop)", flush=True)
+            while True:
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    return None

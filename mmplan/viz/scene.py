@@ -1,0 +1,358 @@
+"""What the Meshcat scene contains, then (separately) how it is sent to meshcat.
+
+:func:`build_scene` is pure: it decides which objects appear, where, and in
+which colour, from an experiment, a plan result and optionally a simulated
+trajectory; tests inspect the :class:`SceneSpec` without a browser.
+:func:`draw_scene` sends a spec to a ``meshcat.Visualizer`` (imported
+lazily by the caller).
+
+Everything is drawn below one node, ``/mmplan``, shifted so the world's
+centre sits at the viewer origin: meshcat 0.3.2's orbit camera always looks
+at the origin, so this is how the camera frames the scene.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional, Sequence
+
+import numpy as np
+
+from mmplan.config import Experiment
+from mmplan.modes import Mode
+from mmplan.viz import playback as pb
+from mmplan.viz import robot as rb
+
+# Colours (0xRRGGBB).  The screenshot test looks for the path colours (drawn
+# unlit, so their pixels are exact) and the robot body colour.
+GROUND_COLOR = 0xDCDCDC
+OBSTACLE_COLOR = 0x8C96A5
+PLATFORM_COLOR = 0xC9A66B
+WALK_NODE_COLOR = 0x2CA02C
+FLY_NODE_COLOR = 0x1F77B4
+EDGE_COLOR = 0x9A9A9A
+PATH_COLOR = {Mode.WALK: 0xFF6600, Mode.FLY: 0xE6007E}
+START_COLOR = 0x00C8C8
+GOAL_COLOR = 0x8000FF
+
+PATH_RADIUS_M = 0.06
+NODE_SIZE_M = 0.2
+MARKER_RADIUS_M = 0.15
+GROUND_THICKNESS_M = 0.02
+
+ROOT = "mmplan"
+
+
+@dataclass(frozen=True)
+class BoxItem:
+    name: str  # path below /mmplan
+    center_W: np.ndarray  # (3,) m
+    size_m: np.ndarray  # (3,) m, full edge lengths
+    color: int
+    opacity: float = 1.0
+
+
+@dataclass(frozen=True)
+class PointsItem:
+    name: str
+    positions_W: np.ndarray  # (n, 3) m
+    color: int
+    size_m: float
+
+
+@dataclass(frozen=True)
+class LinesItem:
+    """Thin line segments (roadmap edges)."""
+
+    name: str
+    starts_W: np.ndarray  # (m, 3)
+    ends_W: np.ndarray  # (m, 3)
+    color: int
+
+
+@dataclass(frozen=True)
+class TubeItem:
+    """A path segment drawn as an unlit cylinder from start_W to end_W."""
+
+    name: str
+    start_W: np.ndarray  # (3,)
+    end_W: np.ndarray  # (3,)
+    radius_m: float
+    color: int
+    mode: Mode
+
+
+@dataclass(frozen=True)
+class SphereItem:
+    name: str
+    center_W: np.ndarray
+    radius_m: float
+    color: int
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    position_W: np.ndarray  # (3,) m
+    target_W: np.ndarray  # (3,) m; also the world point placed at the viewer origin
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    geometry: rb.RobotGeometry
+    parts: tuple[rb.PartShape, ...]
+    frames: pb.RobotFrames
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    boxes: tuple[BoxItem, ...]
+    points: tuple[PointsItem, ...]
+    lines: tuple[LinesItem, ...]
+    tubes: tuple[TubeItem, ...]
+    spheres: tuple[SphereItem, ...]
+    camera: CameraSpec
+    robot: RobotSpec
+    notes: tuple[str, ...] = field(default=())  # what was left out and why (printed by view)
+
+    def item(self, name: str) -> Any:
+        for group in (self.boxes, self.points, self.lines, self.tubes, self.spheres):
+            for it in group:
+                if it.name == name:
+                    return it
+        raise KeyError(name)
+
+
+def world_items(experiment: Experiment) -> list[BoxItem]:
+    """Ground slab plus every world box; walkable platforms get their own tint."""
+    lo = np.asarray(experiment.world.bounds.min, dtype=float)
+    hi = np.asarray(experiment.world.bounds.max, dtype=float)
+    ground = BoxItem(
+        "world/ground",
+        np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2] - GROUND_THICKNESS_M / 2]),
+        np.array([hi[0] - lo[0], hi[1] - lo[1], GROUND_THICKNESS_M]),
+        GROUND_COLOR,
+    )
+    items = [ground]
+    for i, box in enumerate(experiment.world.boxes):
+        kind = "platform" if box.walkable else "obstacle"
+        items.append(
+            BoxItem(
+                f"world/{kind}_{i:03d}",
+                np.asarray(box.center, dtype=float),
+                np.asarray(box.size, dtype=float),
+                PLATFORM_COLOR if box.walkable else OBSTACLE_COLOR,
+                1.0 if box.walkable else 0.85,
+            )
+        )
+    return items
+
+
+def roadmap_items(roadmap: Any, show_edges: bool) -> tuple[list[PointsItem], list[LinesItem]]:
+    """Walk and fly nodes in two colours; edges (optional) as thin grey lines."""
+    if roadmap is None:
+        return [], []
+    positions = np.asarray(roadmap.positions, dtype=float).reshape(-1, 3)
+    modes = np.asarray(roadmap.modes).reshape(-1)
+    points = []
+    for mode, color in ((Mode.WALK, WALK_NODE_COLOR), (Mode.FLY, FLY_NODE_COLOR)):
+        sel = positions[modes == mode.index]
+        if len(sel):
+            # nodes on surfaces are lifted by half a marker so the floor does not hide them
+            shown = sel + np.array([0.0, 0.0, NODE_SIZE_M / 2.0]) if mode is Mode.WALK else sel
+            points.append(PointsItem(f"roadmap/{mode.value}_nodes", shown, color, NODE_SIZE_M))
+    lines = []
+    edges = np.asarray(getattr(roadmap, "edges", np.zeros((0, 2))), dtype=int).reshape(-1, 2)
+    if show_edges and len(edges):
+        lines.append(LinesItem("roadmap/edges", positions[edges[:, 0]], positions[edges[:, 1]], EDGE_COLOR))
+    return points, lines
+
+
+def segment_mode(mode_a: Mode, mode_b: Mode) -> Mode:
+    """Mode of the path between two waypoints: flying if either end flies (take-off / landing)."""
+    return Mode.FLY if Mode.FLY in (Mode(mode_a), Mode(mode_b)) else Mode.WALK
+
+
+def path_items(waypoints: Sequence[Any]) -> list[TubeItem]:
+    """The planned path, one tube per waypoint segment, coloured by mode."""
+    tubes = []
+    for i in range(len(waypoints) - 1):
+        a = np.asarray(waypoints[i].position, dtype=float).reshape(3)
+        b = np.asarray(waypoints[i + 1].position, dtype=float).reshape(3)
+        if np.linalg.norm(b - a) < 1e-9:
+            continue  # a transformation in place
+        mode = segment_mode(waypoints[i].mode, waypoints[i + 1].mode)
+        # lift the tube off the ground so it is not hidden in the floor
+        lift = np.array([0.0, 0.0, PATH_RADIUS_M])
+        tubes.append(TubeItem(f"path/segment_{i:03d}", a + lift, b + lift, PATH_RADIUS_M, PATH_COLOR[mode], mode))
+    return tubes
+
+
+def camera_for(experiment: Experiment, points_W: Sequence[np.ndarray] = ()) -> CameraSpec:
+    """A camera looking down at about 40 degrees from the south-west, framing the world."""
+    lo = np.asarray(experiment.world.bounds.min, dtype=float)
+    hi = np.asarray(experiment.world.bounds.max, dtype=float)
+    content = [lo[:2], hi[:2]]
+    target = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+    tops = [b.center[2] + b.size[2] / 2 for b in experiment.world.boxes]
+    tops += [float(p[2]) for p in points_W]
+    z_top = max(tops + [lo[2] + 1.0])
+    target[2] = lo[2] + 0.3 * (z_top - lo[2])
+    half_xy = 0.5 * float(np.linalg.norm(np.asarray(content[1]) - np.asarray(content[0])))
+    radius = math.hypot(half_xy, 0.5 * (z_top - lo[2]))
+    # meshcat's default vertical fov is 75 deg; a bounding sphere is loose for a flat world, hence 1.0
+    distance = 1.0 * radius / math.sin(math.radians(75.0 / 2.0))
+    direction = np.array([-0.45, -0.75, 0.85])
+    direction /= np.linalg.norm(direction)
+    return CameraSpec(position_W=target + distance * direction, target_W=target)
+
+
+def _robot_frames(experiment: Experiment, result: Any, trajectory: Any, geom: rb.RobotGeometry) -> tuple[pb.RobotFrames, list[str]]:
+    notes = []
+    if trajectory is not None:
+        return pb.trajectory_playback(trajectory), notes
+    waypoints = tuple(getattr(result, "waypoints", ()) or ()) if result is not None else ()
+    if waypoints:
+        return pb.kinematic_playback(experiment, waypoints, geom), notes
+    notes.append("no path to play: the robot stands at the start")
+    s = experiment.start
+    return pb.static_frame(np.asarray(s.position, dtype=float), s.yaw, s.mode, geom), notes
+
+
+def build_scene(experiment: Experiment, result: Any = None, *, trajectory: Any = None, show_edges: bool = False) -> SceneSpec:
+    """Decide every object of the scene (no meshcat involved)."""
+    geom = rb.geometry_from_config(experiment.robot)
+    boxes = world_items(experiment)
+    roadmap = getattr(result, "roadmap", None) if result is not None else None
+    points, lines = roadmap_items(roadmap, show_edges)
+    waypoints = tuple(getattr(result, "waypoints", ()) or ()) if result is not None else ()
+    tubes = path_items(waypoints)
+    spheres = [
+        SphereItem("markers/start", np.asarray(experiment.start.position, dtype=float) + [0, 0, MARKER_RADIUS_M], MARKER_RADIUS_M, START_COLOR),
+        SphereItem("markers/goal", np.asarray(experiment.goal.position, dtype=float) + [0, 0, MARKER_RADIUS_M], MARKER_RADIUS_M, GOAL_COLOR),
+    ]
+    frames, notes = _robot_frames(experiment, result, trajectory, geom)
+    status = getattr(result, "status", None)
+    if result is not None and status not in (None, "solved"):
+        notes.insert(0, f"plan status {status}: no path drawn")
+    camera = camera_for(experiment, [np.asarray(w.position, dtype=float) for w in waypoints] + list(frames.p_WB))
+    return SceneSpec(
+        boxes=tuple(boxes),
+        points=tuple(points),
+        lines=tuple(lines),
+        tubes=tuple(tubes),
+        spheres=tuple(spheres),
+        camera=camera,
+        robot=RobotSpec(geom, rb.part_shapes(geom), frames),
+        notes=tuple(notes),
+    )
+
+
+def robot_base_transforms_W(frames: pb.RobotFrames) -> np.ndarray:
+    """(T, 4, 4) poses T_WB of the body for every frame."""
+    out = np.zeros((len(frames.t_s), 4, 4))
+    for k in range(len(frames.t_s)):
+        r, p, y = frames.rpy_WB[k]
+        out[k] = rb.transform(rb.rot_rpy(float(r), float(p), float(y)), frames.p_WB[k])
+    return out
+
+
+# ---------------------------------------------------------------- meshcat side
+
+
+def _cylinder_pose(start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Pose for a meshcat Cylinder (axis +y, centred) spanning start -> end."""
+    axis = end - start
+    y = axis / np.linalg.norm(axis)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(y[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = np.cross(y, helper)
+    x /= np.linalg.norm(x)
+    z = np.cross(x, y)
+    return rb.transform(np.column_stack([x, y, z]), 0.5 * (start + end))
+
+
+def _f32_3n(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(a, dtype=np.float32).T)
+
+
+def _hex_rgb(color: int) -> np.ndarray:
+    return np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255], dtype=float) / 255.0
+
+
+def draw_scene(vis: Any, spec: SceneSpec, *, autoplay: bool = True) -> None:
+    """Send a scene to a meshcat Visualizer: world, roadmap, path, robot, animation, camera."""
+    import meshcat.geometry as g
+    import meshcat.transformations as tf
+    from meshcat.animation import Animation
+
+    root = vis[ROOT]
+    vis["/Grid"].set_property("visible", False)  # meshcat's grid sits at the viewer origin, not ours
+    vis["/Axes"].set_property("visible", False)
+    vis["/Background"].set_property("top_color", [0.93, 0.95, 0.98])
+    vis["/Background"].set_property("bottom_color", [0.70, 0.76, 0.84])
+    # meshcat's point lights sit near the viewer origin with a 10 m range: light the scene from above instead
+    vis["/Lights/AmbientLight/<object>"].set_property("intensity", 0.55)
+    vis["/Lights/FillLight/<object>"].set_property("position", [-6.0, -10.0, 14.0])
+    vis["/Lights/FillLight/<object>"].set_property("intensity", 0.45)
+    root.set_transform(tf.translation_matrix([-float(c) for c in spec.camera.target_W]))
+
+    for box in spec.boxes:
+        node = root[box.name]
+        node.set_object(g.Box([float(s) for s in box.size_m]), g.MeshLambertMaterial(color=box.color, opacity=box.opacity))
+        node.set_transform(tf.translation_matrix([float(c) for c in box.center_W]))
+    for pts in spec.points:
+        colors = np.repeat(_hex_rgb(pts.color)[None, :], len(pts.positions_W), axis=0)
+        root[pts.name].set_object(g.PointsGeometry(_f32_3n(pts.positions_W), color=_f32_3n(colors)), g.PointsMaterial(size=pts.size_m))
+    for ln in spec.lines:
+        seg = np.empty((2 * len(ln.starts_W), 3))
+        seg[0::2], seg[1::2] = ln.starts_W, ln.ends_W
+        root[ln.name].set_object(g.LineSegments(g.PointsGeometry(_f32_3n(seg)), g.LineBasicMaterial(color=ln.color, opacity=0.5)))
+    for tube in spec.tubes:
+        length = float(np.linalg.norm(tube.end_W - tube.start_W))
+        node = root[tube.name]
+        node.set_object(g.Cylinder(length, tube.radius_m), g.MeshBasicMaterial(color=tube.color))
+        node.set_transform(_cylinder_pose(tube.start_W, tube.end_W))
+    for sph in spec.spheres:
+        node = root[sph.name]
+        node.set_object(g.Sphere(sph.radius_m), g.MeshLambertMaterial(color=sph.color))
+        node.set_transform(tf.translation_matrix([float(c) for c in sph.center_W]))
+
+    _draw_robot(vis, root, spec.robot, autoplay=autoplay, g=g, Animation=Animation)
+
+    # Camera: the "rotated" frame of meshcat's camera is y-up, so W (x, y, z) -> (x, z, -y).
+    rel = spec.camera.position_W - spec.camera.target_W
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [float(rel[0]), float(rel[2]), float(-rel[1])])
+
+
+def _draw_robot(vis: Any, root: Any, robot: RobotSpec, *, autoplay: bool, g: Any, Animation: Any) -> None:
+    geom, frames = robot.geometry, robot.frames
+    node = root["robot"]
+    static_B = rb.static_part_transforms_B(geom)
+    for part in robot.parts:
+        if part.kind == "box":
+            shape = g.Box(list(part.size_m))
+        else:
+            shape = g.Cylinder(part.size_m[1], part.size_m[0])
+        material = g.MeshLambertMaterial(color=part.color, opacity=part.opacity)
+        if part.name.startswith("base/"):
+            node[part.name].set_object(shape, material)
+            node[part.name].set_transform(static_B[part.name])
+        else:
+            node["legs"][part.name].set_object(shape, material)
+    T_WB = robot_base_transforms_W(frames)
+    legs0 = rb.leg_part_transforms_B(frames.q_legs[0], geom)
+    node["base"].set_transform(T_WB[0])
+    node["legs"].set_transform(T_WB[0])
+    for name, T in legs0.items():
+        node["legs"][name].set_transform(T)
+    if len(frames.t_s) < 2:
+        return
+    anim = Animation(default_framerate=frames.fps)
+    for k in range(len(frames.t_s)):
+        with anim.at_frame(vis, k) as frame:
+            f_root = frame[ROOT]["robot"]
+            f_root["base"].set_transform(T_WB[k])
+            f_root["legs"].set_transform(T_WB[k])
+            for name, T in rb.leg_part_transforms_B(frames.q_legs[k], geom).items():
+                f_root["legs"][name].set_transform(T)
+    vis.set_animation(anim, play=autoplay, repetitions=1)
