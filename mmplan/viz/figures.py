@@ -1,0 +1,205 @@
+"""Matplotlib figures (Agg, PNG) after the paper's Figs. 4-7.
+
+- :func:`figure_roadmap`: the MM-PRM graph in a world (Fig. 4);
+- :func:`figure_node_comparison`: node sets of MM-PRM against a uniform grid (Fig. 5);
+- :func:`figure_paths`: planned paths in several environments, coloured by mode (Fig. 6);
+- :func:`figure_tracking`: a simulated trajectory, its position states and heading (Fig. 7 A).
+
+Figures are built on :class:`matplotlib.figure.Figure` (no pyplot state), so
+they work headless and never change the caller's backend.  Each function
+writes the PNG and returns its path.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any, Iterable, Optional, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+from mmplan.config import Experiment
+from mmplan.errors import MmplanError
+from mmplan.modes import Mode
+from mmplan.viz import scene as sc
+
+PRM_NODE_COLOR = "#1f77b4"
+GRID_NODE_COLOR = "#7f7f7f"
+DPI = 110
+
+
+def _hex(color: int) -> str:
+    return f"#{color:06x}"
+
+
+def _box_faces(center: Sequence[float], size: Sequence[float]) -> list[np.ndarray]:
+    c, h = np.asarray(center, float), np.asarray(size, float) / 2.0
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h + c
+    idx = [(0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5)]
+    return [corners[list(f)] for f in idx]
+
+
+def _draw_world(ax: Any, experiment: Experiment) -> None:
+    lo = np.asarray(experiment.world.bounds.min, float)
+    hi = np.asarray(experiment.world.bounds.max, float)
+    for box in experiment.world.boxes:
+        color = _hex(sc.PLATFORM_COLOR if box.walkable else sc.OBSTACLE_COLOR)
+        poly = Poly3DCollection(_box_faces(box.center, box.size), facecolor=color, edgecolor="#4d4d4d", linewidths=0.5, alpha=0.35)
+        ax.add_collection3d(poly)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(tuple(np.maximum(hi - lo, 1e-6)))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.view_init(elev=32, azim=-120)
+
+
+def _draw_path(ax: Any, waypoints: Sequence[Any], linewidth: float = 3.0) -> set[Mode]:
+    drawn: set[Mode] = set()
+    for i in range(len(waypoints) - 1):
+        a = np.asarray(waypoints[i].position, float)
+        b = np.asarray(waypoints[i + 1].position, float)
+        mode = sc.segment_mode(waypoints[i].mode, waypoints[i + 1].mode)
+        label = f"path ({mode.value})" if mode not in drawn else None
+        ax.plot([a[0], b[0]], [a[1], b[1]], [a[2], b[2]], color=_hex(sc.PATH_COLOR[mode]), linewidth=linewidth, label=label, zorder=5, solid_capstyle="round")
+        drawn.add(mode)
+    return drawn
+
+
+def _draw_start_goal(ax: Any, experiment: Experiment) -> None:
+    s, g = np.asarray(experiment.start.position, float), np.asarray(experiment.goal.position, float)
+    ax.scatter([s[0]], [s[1]], [s[2]], color=_hex(sc.START_COLOR), s=50, marker="o", label="start", depthshade=False, zorder=6)
+    ax.scatter([g[0]], [g[1]], [g[2]], color=_hex(sc.GOAL_COLOR), s=80, marker="*", label="goal", depthshade=False, zorder=6)
+
+
+def _save(fig: Figure, path: str | os.PathLike) -> Path:
+    out = Path(path)
+    try:
+        fig.savefig(out, dpi=DPI, format="png")
+    except OSError as exc:
+        raise MmplanError(f"{out}: cannot write ({exc.strerror})") from None
+    return out
+
+
+def _energy_text(result: Any) -> str:
+    energy = getattr(result, "energy_J", float("nan"))
+    if getattr(result, "status", "solved") != "solved" or energy is None or not math.isfinite(float(energy)):
+        return "no path"
+    return f"{float(energy):.0f} J"
+
+
+def figure_roadmap(experiment: Experiment, result: Any, path: str | os.PathLike, *, show_edges: bool = True) -> Path:
+    """The MM-PRM graph (walk and fly nodes, edges) with the planned path (paper Fig. 4)."""
+    roadmap = result.roadmap
+    positions = np.asarray(roadmap.positions, float).reshape(-1, 3)
+    modes = np.asarray(roadmap.modes).reshape(-1)
+    edges = np.asarray(roadmap.edges, dtype=int).reshape(-1, 2)
+    fig = Figure(figsize=(8.0, 6.5))
+    ax = fig.add_subplot(projection="3d", computed_zorder=False)
+    _draw_world(ax, experiment)
+    if show_edges and len(edges):
+        segs = np.stack([positions[edges[:, 0]], positions[edges[:, 1]]], axis=1)
+        ax.add_collection3d(Line3DCollection(segs, colors=_hex(sc.EDGE_COLOR), linewidths=0.3, alpha=0.12, zorder=1))
+    for mode, color in ((Mode.WALK, sc.WALK_NODE_COLOR), (Mode.FLY, sc.FLY_NODE_COLOR)):
+        sel = positions[modes == mode.index]
+        ax.scatter(sel[:, 0], sel[:, 1], sel[:, 2], s=6, color=_hex(color), depthshade=False, label=f"{mode.value} nodes ({len(sel)})", zorder=2)
+    _draw_path(ax, tuple(result.waypoints))
+    _draw_start_goal(ax, experiment)
+    ax.set_title(f"{experiment.name}: MM-PRM, {len(positions)} nodes, {len(edges)} edges; path {_energy_text(result)}")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def figure_paths(runs: Iterable[tuple[Experiment, Any]], path: str | os.PathLike) -> Path:
+    """Planned paths in several environments side by side, coloured by mode (paper Fig. 6)."""
+    runs = list(runs)
+    if not runs:
+        raise MmplanError("figure_paths needs at least one (experiment, result)")
+    fig = Figure(figsize=(5.2 * len(runs), 5.2))
+    for k, (experiment, result) in enumerate(runs):
+        ax = fig.add_subplot(1, len(runs), k + 1, projection="3d", computed_zorder=False)
+        _draw_world(ax, experiment)
+        _draw_path(ax, tuple(getattr(result, "waypoints", ()) or ()))
+        _draw_start_goal(ax, experiment)
+        ax.set_title(f"{experiment.name}: {_energy_text(result)}")
+        if k == 0:
+            ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def figure_node_comparison(prm_nodes: np.ndarray, grid_nodes: np.ndarray, path: str | os.PathLike, *, grid_spacing_m: float = 0.25) -> Path:
+    """Node sets of MM-PRM and of a uniform grid, side by side with their counts (paper Fig. 5)."""
+    prm = np.asarray(prm_nodes, float).reshape(-1, 3)
+    grid = np.asarray(grid_nodes, float).reshape(-1, 3)
+    both = np.vstack([prm, grid]) if len(prm) + len(grid) else np.zeros((1, 3))
+    lo, hi = both.min(axis=0), both.max(axis=0)
+    fig = Figure(figsize=(11.0, 5.2))
+    for k, (nodes, color, title) in enumerate(
+        ((prm, PRM_NODE_COLOR, f"3D MM-PRM: {len(prm)} nodes"), (grid, GRID_NODE_COLOR, f"uniform grid {grid_spacing_m:g} m: {len(grid)} nodes"))
+    ):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        size = 4.0 if len(nodes) < 2000 else 0.6
+        ax.scatter(nodes[:, 0], nodes[:, 1], nodes[:, 2], s=size, color=color, depthshade=False, linewidths=0)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], max(hi[2], lo[2] + 1e-3))
+        ax.set_box_aspect(tuple(np.maximum(hi - lo, 0.05 * max(float(np.max(hi - lo)), 1.0))))
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        ax.view_init(elev=32, azim=-120)
+        ax.set_title(title)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def figure_tracking(trajectory: Any, path: str | os.PathLike, *, experiment: Optional[Experiment] = None, result: Any = None) -> Path:
+    """A simulated trajectory (paper Fig. 7 A): 3D track, position states and heading over time.
+
+    ``trajectory`` has ``t_s`` (T,), ``x`` (T, 12) = [p_b, (roll, pitch, yaw), ...]
+    and ``mode`` (T,); the planned waypoints are overlaid when ``result`` is given.
+    """
+    from mmplan.viz.playback import _field, _mode_of
+
+    t = _field(trajectory, "t_s").astype(float).reshape(-1)
+    x = _field(trajectory, "x").astype(float)
+    mode_idx = np.array([_mode_of(m).index for m in _field(trajectory, "mode").reshape(-1)])
+    if len(t) < 2 or x.shape[0] != len(t) or len(mode_idx) != len(t):
+        raise MmplanError("figure_tracking needs a trajectory of at least 2 samples with matching t_s, x, mode")
+    fig = Figure(figsize=(12.0, 5.5))
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d", computed_zorder=False)
+    if experiment is not None:
+        _draw_world(ax3, experiment)
+    else:
+        ax3.set_xlabel("x [m]")
+        ax3.set_ylabel("y [m]")
+        ax3.set_zlabel("z [m]")
+    if result is not None and getattr(result, "waypoints", None):
+        wp = np.array([w.position for w in result.waypoints])
+        ax3.plot(wp[:, 0], wp[:, 1], wp[:, 2], color="#555555", linestyle="--", linewidth=1.0, label="planned", zorder=3)
+    for mode in (Mode.WALK, Mode.FLY):
+        sel = np.where(mode_idx == mode.index, 1.0, np.nan)
+        ax3.plot(x[:, 0] * sel, x[:, 1] * sel, x[:, 2] * sel, color=_hex(sc.PATH_COLOR[mode]), linewidth=2.5, label=f"tracked ({mode.value})", zorder=5)
+    ax3.legend(loc="upper left", fontsize=8)
+    ax3.set_title("trajectory")
+    names = ("x [m]", "y [m]", "z [m]", "heading [rad]")
+    series = (x[:, 0], x[:, 1], x[:, 2], np.unwrap(x[:, 5]))
+    for k, (name, values) in enumerate(zip(names, series)):
+        ax = fig.add_subplot(4, 2, 2 * (k + 1))
+        ax.plot(t, values, color="#222222", linewidth=1.2)
+        fly = mode_idx == Mode.FLY.index
+        if np.any(fly):
+            ax.fill_between(t, np.min(values), np.max(values), where=fly, color=_hex(sc.PATH_COLOR[Mode.FLY]), alpha=0.15, linewidth=0)
+        ax.set_ylabel(name, fontsize=8)
+        if k < 3:
+            ax.tick_params(labelbottom=False)
+    fig.axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    return _save(fig, path)
