@@ -157,7 +157,10 @@ def view(
             raise MmplanError(f"{out}: cannot write ({exc.strerror})") from None
         return str(out)
 
-    previous = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
+    import threading
+
+    in_main = threading.current_thread() is threading.main_thread()  # signal handlers only install there
+    previous = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)} if in_main else {}
     with MeshcatSession() as session:
         try:
             for s in previous:

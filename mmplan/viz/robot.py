@@ -36,9 +36,9 @@ LEG_COLOR = 0x3A3A3A
 GEAR_COLOR = 0x2A2A2A
 PROP_COLOR = 0x141414
 
-PROP_RADIUS_M = 0.11  # drawn a little under the 10-inch (0.127 m) propellers
+PROP_RADIUS_M = 0.10  # drawn under the 10-inch (0.127 m) rotors so the legged pose fits its collision box
 PROP_THICKNESS_M = 0.012
-PROP_OFFSET_M = 0.045  # from the knee along the leg's outward lateral axis
+PROP_OFFSET_M = 0.03  # from the knee along the leg's outward lateral axis
 LINK_RADIUS_M = 0.022
 TRANSITION_PHASES = (0.4, 0.8)  # crouch until s=0.4, rotate hips until s=0.8, then set leg length
 
@@ -81,7 +81,7 @@ def geometry_from_config(robot: RobotConfig) -> RobotGeometry:
     walk_len, walk_wid, walk_h = robot.walk.size
     fly_len, fly_wid, fly_h = robot.fly.size
     body = (0.62 * walk_len, 0.5 * walk_wid, min(0.12, 0.3 * walk_h))
-    hip_x = 0.42 * body[0]
+    hip_x = 0.36 * body[0]
     hip_y = 0.5 * body[1]
     gear = min(0.06, 0.25 * fly_h)
     walk_l = max(walk_h - body[2] / 2.0 - 0.01, 1e-3)
@@ -90,7 +90,7 @@ def geometry_from_config(robot: RobotConfig) -> RobotGeometry:
     walk_l = walk_l / math.cos(walk_phi)  # body top stays at the walk height
     # Aerial mode: feet reach 90 % of the half span; the props must fit too.
     fly_l = max(0.9 * fly_wid / 2.0 - hip_y, 1e-3)
-    link = 0.55 * max(walk_l, fly_l) + 1e-3
+    link = 0.52 * max(walk_l, fly_l) + 1e-3
     return RobotGeometry(
         body_size_m=body,
         hip_x_m=hip_x,
