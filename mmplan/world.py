@@ -100,13 +100,20 @@ class World:
                 return surface
         return None
 
-    def box_containing(self, p_m: np.ndarray) -> int | None:
-        """Index of a box whose interior contains the point, if any."""
+    def box_label(self, index: int) -> str:
+        name = self.config.boxes[index].name
+        return f"box {index} ({name})" if name else f"box {index}"
+
+    def boxes_overlapping_cylinder(self, xy_m, radius_m: float, z_lo_m: float, z_hi_m: float) -> list[int]:
+        """Indices of boxes an upright cylinder overlaps (for messages; fcl decides validity)."""
         if self.n_boxes == 0:
-            return None
-        inside = np.all(np.abs(np.asarray(p_m, dtype=float) - self.box_center_m) < self.box_half_m, axis=1)
-        hits = np.flatnonzero(inside)
-        return int(hits[0]) if hits.size else None
+            return []
+        lo = self.box_center_m - self.box_half_m
+        hi = self.box_center_m + self.box_half_m
+        nearest = np.clip(np.asarray(xy_m, dtype=float)[:2], lo[:, :2], hi[:, :2])
+        planar = np.linalg.norm(nearest - np.asarray(xy_m, dtype=float)[:2], axis=1) < radius_m
+        vertical = (lo[:, 2] < z_hi_m) & (hi[:, 2] > z_lo_m)
+        return [int(i) for i in np.flatnonzero(planar & vertical)]
 
 
 def swept_boxes_collide(

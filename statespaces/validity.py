@@ -57,9 +57,9 @@ def state_rejection(world: World, shape: RobotShape, p_m, mode: Mode) -> Optiona
             f"at least {r:.2f} m inside its edges; surface heights: {', '.join(f'{h:g}' for h in heights)} m)"
         )
     if world.collides(_cylinder_object(body, p)):
-        box = world.box_containing(p + np.array([0.0, 0.0, body.clearance_m + body.height_m / 2]))
-        where = f" box {box}" if box is not None else " a box"
-        return f"in collision: the {mode.value} body overlaps{where}"
+        hits = world.boxes_overlapping_cylinder(p, r, p[2] + body.clearance_m, p[2] + body.top_m)
+        where = ", ".join(world.box_label(i) for i in hits) or "a box"
+        return f"in collision: the {mode.value} body overlaps {where}"
     return None
 
 

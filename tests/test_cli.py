@@ -1,0 +1,99 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tests.conftest import CONFIGS, ENVIRONMENTS
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "mmplan.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+@pytest.mark.parametrize("env", ENVIRONMENTS)
+def test_plan_writes_a_complete_json(env, tmp_path):
+    out = tmp_path / "plan.json"
+    proc = run("plan", str(CONFIGS / f"{env}.yaml"), "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "energy:" in proc.stdout and "roadmap:" in proc.stdout and "timing:" in proc.stdout
+    assert "leaked" not in proc.stderr and "Traceback" not in proc.stderr
+    d = json.loads(out.read_text())
+    assert d["status"] == "solved" and d["seed"] == 0
+    b = d["energy_breakdown"]
+    assert d["energy_J"] == pytest.approx(b["walk_J"] + b["fly_J"] + b["transition_J"], rel=1e-12)
+    assert set(d["distance_m"]) == {"walk", "fly"}
+    assert d["roadmap"]["nodes"] == 600 and d["roadmap"]["edges"] > 1000
+    assert {"roadmap", "query", "total"} <= set(d["timing_s"])
+    assert {"walk_power_W", "walk_speed_mps", "hover_power_W", "flight_speed_mps", "mass_kg", "gravity_mps2", "transition_power_W", "transition_time_s", "formula"} <= set(d["cost_model"])
+    assert set(d["robot"]) >= {"walk", "fly", "clearance_m"}
+    modes = [w["mode"] for w in d["waypoints"]]
+    assert set(modes) == {"walk", "fly"}
+    # the energy can be recomputed from the JSON alone, with the README's formula
+    c = d["cost_model"]
+    p = np.array([w["position"] for w in d["waypoints"]])
+    total = 0.0
+    for i in range(len(p) - 1):
+        dist = float(np.linalg.norm(p[i + 1] - p[i]))
+        if modes[i] == modes[i + 1] == "walk":
+            total += c["walk_power_W"] * dist / c["walk_speed_mps"]
+        else:
+            total += c["hover_power_W"] * dist / c["flight_speed_mps"] + c["mass_kg"] * c["gravity_mps2"] * max(p[i + 1, 2] - p[i, 2], 0.0)
+        if modes[i] != modes[i + 1]:
+            total += c["transition_power_W"] * c["transition_time_s"]
+    assert total == pytest.approx(d["energy_J"], rel=1e-9)
+
+
+def test_set_override_and_same_seed_same_output(tmp_path):
+    a, b, c = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "c.json"
+    for out, seed in ((a, 3), (b, 3), (c, 4)):
+        assert run("plan", str(CONFIGS / "env_b.yaml"), "--set", f"planner.seed={seed}", "--json", str(out)).returncode == 0
+    da, db, dc = (json.loads(p.read_text()) for p in (a, b, c))
+    assert da["seed"] == 3 and da["waypoints"] == db["waypoints"] and da["energy_J"] == db["energy_J"]
+    assert dc["waypoints"] != da["waypoints"]
+
+
+def test_compare_prints_the_three_baselines():
+    proc = run("compare", str(CONFIGS / "env_a.yaml"))
+    assert proc.returncode == 0, proc.stderr
+    for label in ("multi-modal", "flight only", "walking only", "no path", "saves"):
+        assert label in proc.stdout
+
+
+def test_unreachable_goal_exits_1_with_a_reachability_message(tmp_path):
+    out = tmp_path / "no.json"
+    proc = run("plan", str(CONFIGS / "env_a.yaml"), "--modes", "walk", "--json", str(out))
+    assert proc.returncode == 1
+    assert "no path: from the start the roadmap reaches" in proc.stdout
+    assert json.loads(out.read_text())["status"] == "no_path"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--set", "planner.walk_nodes=-1"], "planner.walk_nodes = -1"),
+        (["--set", "planner.radious=3"], "unknown field 'planner.radious'"),
+        (["--set", "start.position=[2, 2, 0.7]"], "start.position = [2.0, 2.0, 0.7] (walk): not on a walkable surface"),
+        (["--set", "goal.position=[50, 2, 0]"], "goal.position = [50.0, 2.0, 0.0] (walk): outside the world bounds"),
+        (["--set", "start.position=[5.5, 10, 0]"], "in collision: the walk body overlaps box 0 (wall)"),
+        (["--modes", "swim"], "--modes 'swim': use walk, fly or walk,fly"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(args, message, tmp_path):
+    out = tmp_path / "out.json"
+    proc = run("plan", str(CONFIGS / "env_a.yaml"), *args, "--json", str(out))
+    assert proc.returncode == 2
+    assert message in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert not out.exists()
+
+
+def test_empty_and_non_yaml_files_exit_2(tmp_path):
+    empty = tmp_path / "e.yaml"
+    empty.write_text("")
+    garbage = tmp_path / "g.yaml"
+    garbage.write_text("{{{ not yaml")
+    for path in (empty, garbage, tmp_path / "missing.yaml"):
+        proc = run("plan", str(path))
+        assert proc.returncode == 2 and proc.stderr.startswith("mmplan: error: ") and "Traceback" not in proc.stderr

@@ -1,0 +1,90 @@
+import copy
+
+import pytest
+import yaml
+
+from mmplan.config import experiment_from_dict, load_experiment
+from mmplan.errors import ConfigError
+from mmplan.modes import Mode
+from tests.conftest import MINIMAL
+
+ISSUE_YAML = """
+world:
+  bounds: {min: [0, 0, 0], max: [20, 20, 8]}   # metres; flat ground at z = 0
+  boxes:
+    - {center: [10, 10, 2], size: [1, 12, 4]}                  # obstacle
+    - {center: [17, 17, 1], size: [4, 4, 2], walkable: true}  # platform: its top can be walked on
+start: {position: [2, 2, 0], mode: walk}
+goal:  {position: [17, 17, 2], mode: walk}
+planner: {walk_nodes: 300, fly_nodes: 300, radius: 4.0, seed: 0}
+"""
+
+
+def test_minimal_file_from_the_issue_is_accepted(tmp_path):
+    path = tmp_path / "minimal.yaml"
+    path.write_text(ISSUE_YAML)
+    e = load_experiment(path)
+    assert e.name == "minimal"
+    assert e.world.boxes[1].walkable and not e.world.boxes[0].walkable
+    assert e.goal.position == (17.0, 17.0, 2.0) and e.goal.mode is Mode.WALK
+    assert (e.planner.walk_nodes, e.planner.fly_nodes, e.planner.radius, e.planner.seed) == (300, 300, 4.0, 0)
+    assert e.planner.modes == (Mode.WALK, Mode.FLY)
+
+
+def test_overrides_apply_before_validation_and_leave_the_source_untouched():
+    raw = copy.deepcopy(MINIMAL)
+    e = experiment_from_dict(raw, "x.yaml", ["planner.seed=3", "costs.hover_power_W=500", "planner.modes=[fly]"])
+    assert e.planner.seed == 3 and e.costs.hover_power_W == 500 and e.planner.modes == (Mode.FLY,)
+    assert raw == MINIMAL
+
+
+def test_experiment_is_frozen(minimal_experiment):
+    with pytest.raises(Exception):
+        minimal_experiment.planner.seed = 4
+
+
+@pytest.mark.parametrize(
+    "override, expected",
+    [
+        ("planner.walk_node=3", "unknown field 'planner.walk_node' (valid: fly_nodes, modes, radius, seed, walk_nodes)"),
+        ("planner.walk_nodes=-5", "planner.walk_nodes = -5"),
+        ("planner.radius=-1", "planner.radius = -1"),
+        ("planner.radius=abc", "planner.radius = 'abc'"),
+        ("goal.mode=swim", "goal.mode = 'swim': must be one of walk, fly"),
+        ("start.position=[1, 2]", "start.position: expected 3 or more values"),
+        ("world.boxes=[{center: [1, 1, 1], size: [1, 0, 1]}]", "world.boxes.0.size"),
+        ("world.bounds.max=[0, 20, 8]", "max.x (0.0) must exceed min.x (0.0)"),
+        ("planner.modes=[]", "planner.modes = []: at least one of walk, fly"),
+        ("robot.walk.size=[0.6, 0.4, -1]", "robot.walk.size"),
+        ("costz.mass_kg=3", "unknown field 'costz'"),
+    ],
+)
+def test_bad_fields_name_the_field_and_value(override, expected):
+    with pytest.raises(ConfigError) as err:
+        experiment_from_dict(MINIMAL, "x.yaml", [override])
+    message = str(err.value)
+    assert expected in message
+    assert "\n" not in message
+
+
+def test_empty_and_non_yaml_files_are_config_errors(tmp_path):
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    with pytest.raises(ConfigError, match="empty"):
+        load_experiment(empty)
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("world: [unclosed\n  - x: {")
+    with pytest.raises(ConfigError, match="not valid YAML at line"):
+        load_experiment(broken)
+    with pytest.raises(ConfigError, match="no such file"):
+        load_experiment(tmp_path / "missing.yaml")
+
+
+def test_malformed_override_is_a_config_error():
+    with pytest.raises(ConfigError, match="expected KEY=VALUE"):
+        experiment_from_dict(MINIMAL, "x.yaml", ["planner.seed"])
+
+
+def test_shipped_configs_parse(shipped_experiment):
+    assert shipped_experiment.world.boxes
+    assert yaml.safe_dump(shipped_experiment.model_dump(mode="json"))

@@ -1,0 +1,64 @@
+import numpy as np
+import pytest
+
+from mmplan.config import WorldConfig
+from mmplan.world import GROUND_SURFACE_ID, World, swept_boxes_collide
+
+WORLD = WorldConfig.model_validate(
+    {
+        "bounds": {"min": [0, 0, 0], "max": [20, 20, 8]},
+        "boxes": [
+            {"center": [10, 10, 2], "size": [1, 12, 4]},
+            {"center": [17, 17, 1], "size": [4, 4, 2], "walkable": True},
+            {"center": [5, 15, 5], "size": [2, 2, 1]},
+        ],
+    }
+)
+
+
+def test_surfaces_are_ground_and_platform_tops():
+    w = World(WORLD)
+    assert [s.surface_id for s in w.surfaces] == [GROUND_SURFACE_ID, 1]
+    top = w.surfaces[1]
+    assert top.z_m == 2.0 and top.xy_min == (15.0, 15.0) and top.xy_max == (19.0, 19.0)
+    assert w.surface_under(np.array([17, 17, 2.0]), margin_m=0.3).surface_id == 1
+    assert w.surface_under(np.array([15.1, 17, 2.0]), margin_m=0.3) is None
+    assert w.surface_under(np.array([3, 3, 0.0]), margin_m=0.3).surface_id == GROUND_SURFACE_ID
+    assert w.surface_under(np.array([3, 3, 0.5]), margin_m=0.3) is None
+
+
+def test_sweep_cases_by_hand():
+    w = World(WORLD)
+    a = np.array([[2, 10, 0], [2, 10, 5], [2, 2, 0], [10, 3.9, 0], [10, 3.7, 0], [5, 12, 4.0], [5, 12, 4.0]])
+    b = np.array([[18, 10, 0], [18, 10, 5], [2, 18, 0], [10, 3.9, 3], [10, 3.7, 3], [5, 18, 4.0], [5, 18, 3.4]])
+    # walking box 0.6 x 0.4 x 0.45 with 0.02 m clearance
+    hit = swept_boxes_collide(w, a, b, 0.3, 0.2, 0.02, 0.45)
+    # through the wall; over it; along the free side; vertical within 0.2 m of the wall's face, then 0.3 m
+    # from it; under the floating box (body top 4.47 m < its bottom 4.5 m), level and descending
+    assert hit.tolist() == [True, False, False, True, False, False, False]
+    # a 0.6 m tall body reaches the floating box when level, and passes under it while descending 0.6 m
+    hit_tall = swept_boxes_collide(w, a[5:], b[5:], 0.3, 0.2, 0.02, 0.6)
+    assert hit_tall.tolist() == [True, False]
+
+
+def test_touching_is_not_a_collision():
+    w = World(WORLD)
+    # body bottom exactly on the platform top
+    a = np.array([[16, 16, 2.0]])
+    b = np.array([[18, 18, 2.0]])
+    assert not swept_boxes_collide(w, a, b, 0.3, 0.2, 0.0, 0.45)[0]
+    assert swept_boxes_collide(w, a - [0, 0, 0.01], b - [0, 0, 0.01], 0.3, 0.2, 0.0, 0.45)[0]
+
+
+def test_boxes_overlapping_a_cylinder_are_named():
+    w = World(WORLD)
+    assert w.boxes_overlapping_cylinder([10.8, 10], 0.35, 0.0, 0.5) == [0]
+    assert w.boxes_overlapping_cylinder([11.0, 10], 0.45, 0.0, 0.5) == []
+    assert w.boxes_overlapping_cylinder([5, 15], 0.3, 4.0, 4.6) == [2]
+    assert w.box_label(2) == "box 2"
+
+
+def test_world_without_boxes_never_collides():
+    w = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}}))
+    assert not swept_boxes_collide(w, np.zeros((3, 3)), np.ones((3, 3)), 0.3, 0.2, 0.0, 0.5).any()
+    assert len(w.surfaces) == 1
