@@ -67,19 +67,23 @@ class MultiModalPlanner:
         costs: CostConfig = CostConfig(),
         planner: PlannerConfig = PlannerConfig(),
         name: str = "",
+        batch_edges: bool = True,
     ):
+        """``batch_edges=False`` decides every roadmap edge inside OMPL's callbacks with fcl
+        instead of the vectorised pass: the same roadmap, slower (a baseline and a cross-check)."""
         self.world = World(world)
         self.shape = RobotShape.from_config(robot)
         self.energy = EnergyModel.from_config(costs)
         self.config = planner
         self.name = name
         self.modes = tuple(planner.modes)
+        self.batch_edges = batch_edges
         self.timing_s: dict[str, float] = {}
         self._built = False
 
     @staticmethod
-    def from_experiment(experiment: Experiment) -> "MultiModalPlanner":
-        return MultiModalPlanner(experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name)
+    def from_experiment(experiment: Experiment, batch_edges: bool = True) -> "MultiModalPlanner":
+        return MultiModalPlanner(experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name, batch_edges)
 
     # ------------------------------------------------------------------ build
     def build(self) -> "MultiModalPlanner":
@@ -113,14 +117,17 @@ class MultiModalPlanner:
         self.timing_s["state_checks"] = time.perf_counter() - t
 
         t = time.perf_counter()
-        valid = batch_edge_validity(
-            self.world, self.shape, self.config.radius, self.modes, p, self.nodes.modes, self.nodes.surface_ids, can_transform, pairs
-        )
+        if self.batch_edges:
+            valid = batch_edge_validity(
+                self.world, self.shape, self.config.radius, self.modes, p, self.nodes.modes, self.nodes.surface_ids, can_transform, pairs
+            )
         self.timing_s["motion_checks"] = time.perf_counter() - t
         t = time.perf_counter()
-        weights = edge_weights_J(self.energy, p[pairs[:, 0]], self.nodes.modes[pairs[:, 0]], p[pairs[:, 1]], self.nodes.modes[pairs[:, 1]])
-        self.table = EdgeTable(p, pairs, valid, weights)
-        self.edges = pairs[valid]
+        if self.batch_edges:
+            weights = edge_weights_J(self.energy, p[pairs[:, 0]], self.nodes.modes[pairs[:, 0]], p[pairs[:, 1]], self.nodes.modes[pairs[:, 1]])
+            self.table = EdgeTable(p, pairs, valid, weights)
+        else:
+            self.table = EdgeTable(np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, bool), np.zeros(0))
         self.timing_s["costs"] = time.perf_counter() - t
 
         t = time.perf_counter()
@@ -130,6 +137,7 @@ class MultiModalPlanner:
         prm.growRoadmapPtc(ob.PlannerTerminationCondition(lambda: prm.milestoneCount() >= n))
         self.timing_s["ompl_roadmap"] = time.perf_counter() - t
         self.timing_s["roadmap"] = sum(self.timing_s[k] for k in ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "ompl_roadmap"))
+        self.edges = pairs[valid] if self.batch_edges else self._edges_from_ompl()
         self._roadmap = Roadmap(p.copy(), self.nodes.modes.copy(), self.edges.copy())
         self._built = True
         return self
@@ -152,10 +160,24 @@ class MultiModalPlanner:
         prm.setup()
         self._space, self._si, self._prm = space, si, prm
 
+    def _edges_from_ompl(self) -> np.ndarray:
+        """Undirected edges (i, j), i < j, of PRM's graph, in node-set indices."""
+        pd = ob.PlannerData(self._si)
+        self._prm.getPlannerData(pd)
+        index = {tuple(map(float, q)): i for i, q in enumerate(self.nodes.positions_m)}
+        ids = [index[read_position(pd.getVertex(v).getState())] for v in range(pd.numVertices())]
+        edges = {tuple(sorted((ids[v], ids[u]))) for v in range(pd.numVertices()) for u in pd.getEdges(v)}
+        return np.array(sorted(edges), dtype=np.int64).reshape(-1, 2)
+
     @property
     def roadmap(self) -> Roadmap:
         self.build()
         return self._roadmap
+
+    @property
+    def motion_checks(self) -> dict[str, int]:
+        """checkMotion calls OMPL made so far: answered from the edge table, or by fcl."""
+        return {"table": self._validator.table_checks, "fcl": self._validator.direct_checks}
 
     @property
     def ompl_milestones(self) -> int:
@@ -181,7 +203,6 @@ class MultiModalPlanner:
         self.check_query_state(goal, "goal")
         self.build()
         t = time.perf_counter()
-        self._validator.direct_checks = 0
         k = self._k_build
         if self._tree is not None:
             reach = self.config.radius + NON_POSITION_DISTANCE_MAX

@@ -196,12 +196,14 @@ class MultiModalMotionValidator(ob.MotionValidator):
         self._radius_m = radius_m
         self._allowed = tuple(allowed_modes)
         self._table = table
+        self.table_checks = 0
         self.direct_checks = 0
 
     def checkMotion(self, s1, s2) -> bool:
         pa, pb = read_position(s1), read_position(s2)
         known = self._table.lookup(pa, pb)
         if known is not None:
+            self.table_checks += 1
             return known
         self.direct_checks += 1
         return edge_rejection(self._world, self._shape, self._radius_m, self._allowed, pa, read_mode(s1), pb, read_mode(s2)) is None

@@ -1,0 +1,76 @@
+"""Roadmap build and query time for environment A at the paper's parameters.
+
+    python benchmarks/plan_env_a.py [configs/env_a.yaml] [--repeats 5]
+
+Prints nodes, edges, where the build time goes, the query time, and the
+ratio against a baseline run in the same process: the same roadmap with every
+edge decided inside OMPL's motion-validator callback by fcl (no vectorised
+pre-pass).  The paper's implementation took 12.1 s for 500 nodes and 30,920
+edges (Table I).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+from mmplan import load_experiment  # noqa: E402
+from mmplan.planner import MultiModalPlanner  # noqa: E402
+
+STAGES = ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "ompl_roadmap", "query")
+
+
+def run_once(experiment, batch_edges: bool):
+    t = time.perf_counter()
+    planner = MultiModalPlanner.from_experiment(experiment, batch_edges=batch_edges).build()
+    result = planner.query(experiment.start, experiment.goal)
+    wall = time.perf_counter() - t
+    out = dict(result.timing_s, wall=wall, energy=result.energy_J, nodes=result.roadmap.n_nodes, edges=result.roadmap.n_edges, checks=planner.motion_checks)
+    del planner
+    gc.collect()
+    return out
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("experiment", nargs="?", default=str(ROOT / "configs" / "env_a.yaml"))
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    experiment = load_experiment(args.experiment)
+    run_once(experiment, True)  # warm-up: imports, fcl and OMPL first-use costs
+    runs = [run_once(experiment, True) for _ in range(args.repeats)]
+    baseline = run_once(experiment, False)
+    med = {k: statistics.median(r[k] for r in runs) for k in STAGES + ("roadmap", "total", "wall")}
+    r0 = runs[0]
+    p = experiment.planner
+    print(f"{experiment.name}: N_w = {p.walk_nodes}, N_f = {p.fly_nodes}, R = {p.radius:g} m, seed {p.seed}")
+    print(f"roadmap: {r0['nodes']} nodes, {r0['edges']} edges; path energy {r0['energy']:.1f} J")
+    print(f"median of {args.repeats} runs:")
+    labels = {
+        "sampling": "node sampling (incl. fcl state checks)",
+        "neighbours": "neighbour search (k-d tree, radius R)",
+        "state_checks": "room-to-transform checks",
+        "motion_checks": "edge validity (vectorised exact sweep)",
+        "costs": "edge energies",
+        "ompl_roadmap": f"OMPL PRM growRoadmap ({r0['checks']['table']} checkMotion + motionCost callbacks)",
+        "query": "query: connect start/goal (fcl) + A*",
+    }
+    for k in STAGES:
+        print(f"  {labels[k]:62s} {med[k] * 1e3:8.1f} ms  {100 * med[k] / med['total']:5.1f}%")
+    print(f"  {'total (build + query)':62s} {med['total'] * 1e3:8.1f} ms")
+    print(f"baseline, fcl inside OMPL's callbacks ({baseline['checks']['fcl']} fcl edge checks): {baseline['total']:.2f} s,"
+          f" same energy: {baseline['energy'] == r0['energy']}")
+    print(f"speed-up over the baseline: {baseline['total'] / med['total']:.1f}x")
+    print(f"against the paper's 12.1 s (500 nodes, 30,920 edges): {12.1 / med['total']:.0f}x less time here (different machine and graph)")
+    print(f"target < 0.6 s: {'met' if med['total'] < 0.6 else 'NOT met'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
