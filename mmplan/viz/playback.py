@@ -26,7 +26,6 @@ from mmplan.viz.robot import LEG_NAMES, RobotGeometry, leg_pose, transition_pose
 
 TURN_RATE_RADPS = 1.5  # yaw rate of the in-place turns of the kinematic playback
 STRIDE_M = 0.25  # distance walked per trot cycle
-SWING_PSI_RAD = 0.25  # sagittal swing amplitude of the trot
 SWING_LIFT_M = 0.04  # leg shortening at mid-swing
 DEFAULT_FPS = 15.0
 MAX_FRAMES = 20000  # keeps pages small: the frame rate drops for very long paths
@@ -70,12 +69,21 @@ def _heading(p0: np.ndarray, p1: np.ndarray, fallback: float) -> float:
 
 
 def _trot_legs(geom: RobotGeometry, distance_m: float) -> np.ndarray:
+    """Trot: diagonal pairs alternate; stance feet stay on the ground, swing feet lift.
+
+    The sagittal swing amplitude makes a stance foot sweep half a stride
+    under the body, so the stance feet barely slip.
+    """
     q = leg_pose(Mode.WALK, geom)
+    height = geom.body_height_m(Mode.WALK)
+    amplitude = math.asin(min(STRIDE_M / (4.0 * geom.walk_leg_length_m), 0.5))
     cycle = 2.0 * math.pi * distance_m / STRIDE_M
     for i, leg in enumerate(LEG_NAMES):
         phase = cycle + _TROT_PHASE[leg]
-        q[i, 1] = SWING_PSI_RAD * math.sin(phase)
-        q[i, 2] -= SWING_LIFT_M * max(0.0, math.cos(phase))  # the leg swinging forward lifts
+        psi = -amplitude * math.sin(phase)
+        q[i, 1] = psi
+        length = height / (math.cos(q[i, 0]) * math.cos(psi))  # foot on the ground plane
+        q[i, 2] = length - SWING_LIFT_M * max(0.0, math.cos(phase))  # the swinging leg lifts
     return q
 
 
