@@ -68,9 +68,12 @@ class MultiModalPlanner:
         planner: PlannerConfig = PlannerConfig(),
         name: str = "",
         batch_edges: bool = True,
+        nodes: Optional[NodeSet] = None,
     ):
         """``batch_edges=False`` decides every roadmap edge inside OMPL's callbacks with fcl
-        instead of the vectorised pass: the same roadmap, slower (a baseline and a cross-check)."""
+        instead of the vectorised pass: the same roadmap, slower (a baseline and a cross-check).
+        ``nodes`` replaces the random draw with a given node set (e.g. a uniform grid); its
+        nodes must be valid states (``state_rejection`` is None)."""
         self.world = World(world)
         self.shape = RobotShape.from_config(robot)
         self.energy = EnergyModel.from_config(costs)
@@ -78,6 +81,7 @@ class MultiModalPlanner:
         self.name = name
         self.modes = tuple(planner.modes)
         self.batch_edges = batch_edges
+        self._given_nodes = nodes
         self.timing_s: dict[str, float] = {}
         self._built = False
 
@@ -91,10 +95,13 @@ class MultiModalPlanner:
         if self._built:
             return self
         t = time.perf_counter()
-        rng = np.random.default_rng(self.config.seed)
-        # Draw both node sets whatever the modes, so a flight-only baseline
-        # flies over exactly the multi-modal planner's fly nodes.
-        drawn = draw_nodes(self.world, self.shape, self.config.walk_nodes, self.config.fly_nodes, rng)
+        if self._given_nodes is not None:
+            drawn = self._given_nodes
+        else:
+            # Draw both node sets whatever the modes, so a flight-only baseline
+            # flies over exactly the multi-modal planner's fly nodes.
+            rng = np.random.default_rng(self.config.seed)
+            drawn = draw_nodes(self.world, self.shape, self.config.walk_nodes, self.config.fly_nodes, rng)
         keep = np.isin(drawn.modes, [m.index for m in self.modes])
         self.nodes = NodeSet(drawn.positions_m[keep], drawn.yaws_rad[keep], drawn.modes[keep], drawn.surface_ids[keep], drawn.attempts)
         self.timing_s["sampling"] = time.perf_counter() - t
@@ -173,6 +180,17 @@ class MultiModalPlanner:
     def roadmap(self) -> Roadmap:
         self.build()
         return self._roadmap
+
+    @property
+    def space_information(self) -> ob.SpaceInformation:
+        """The OMPL SpaceInformation (state space, validity checker, motion validator) after build()."""
+        self.build()
+        return self._si
+
+    @property
+    def objective(self) -> EnergyObjective:
+        self.build()
+        return self._objective
 
     @property
     def motion_checks(self) -> dict[str, int]:
