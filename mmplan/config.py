@@ -14,6 +14,7 @@ from typing import Any, Iterable, Optional
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from mmplan.config_sim import SimulationConfig
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 
@@ -132,6 +133,7 @@ class Experiment(_Model):
     planner: PlannerConfig = PlannerConfig()
     robot: RobotConfig = RobotConfig()
     costs: CostConfig = CostConfig()
+    simulation: SimulationConfig = SimulationConfig()
     name: str = "experiment"
 
 
