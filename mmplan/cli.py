@@ -73,7 +73,7 @@ def cmd_plan(args) -> int:
     from mmplan.planner import plan
 
     experiment = _experiment(args)
-    result = plan(experiment)
+    result = plan(experiment, progress=sys.stderr.isatty())
     if args.json:
         result.write_json(args.json)
     print(format_plan(result, experiment))

@@ -32,6 +32,7 @@ import ompl.base as ob
 import ompl.geometric as og
 import ompl.util as ou
 from scipy.spatial import cKDTree
+from tqdm import tqdm
 
 from mmplan.config import CostConfig, Experiment, PlannerConfig, PoseConfig, RobotConfig, WorldConfig
 from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_weights_J, path_energy
@@ -90,8 +91,10 @@ class MultiModalPlanner:
         return MultiModalPlanner(experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name, batch_edges)
 
     # ------------------------------------------------------------------ build
-    def build(self) -> "MultiModalPlanner":
-        """Draw the nodes, decide their edges and let OMPL's PRM build the roadmap (once)."""
+    def build(self, progress: bool = False) -> "MultiModalPlanner":
+        """Draw the nodes, decide their edges and let OMPL's PRM build the roadmap (once).
+
+        ``progress`` shows a bar of milestones added (on stderr) while PRM runs."""
         if self._built:
             return self
         t = time.perf_counter()
@@ -141,7 +144,14 @@ class MultiModalPlanner:
         self._setup_ompl()
         n = len(self.nodes)
         prm = self._prm
-        prm.growRoadmapPtc(ob.PlannerTerminationCondition(lambda: prm.milestoneCount() >= n))
+        with tqdm(total=n, desc="roadmap", unit="node", disable=not progress, leave=False, mininterval=0.25) as bar:
+
+            def done() -> bool:
+                count = prm.milestoneCount()
+                bar.update(count - bar.n)
+                return count >= n
+
+            prm.growRoadmapPtc(ob.PlannerTerminationCondition(done))
         self.timing_s["ompl_roadmap"] = time.perf_counter() - t
         self.timing_s["roadmap"] = sum(self.timing_s[k] for k in ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "ompl_roadmap"))
         self.edges = pairs[valid] if self.batch_edges else self._edges_from_ompl()
@@ -334,7 +344,7 @@ class MultiModalPlanner:
         return out
 
 
-def plan(experiment: Experiment, modes: Optional[Iterable[Mode]] = None) -> PlanResult:
+def plan(experiment: Experiment, modes: Optional[Iterable[Mode]] = None, progress: bool = False) -> PlanResult:
     """Build a roadmap for the experiment and answer its start/goal query.
 
     ``modes`` overrides ``experiment.planner.modes`` (e.g. ``[Mode.FLY]`` for the flight-only baseline).
@@ -345,6 +355,7 @@ def plan(experiment: Experiment, modes: Optional[Iterable[Mode]] = None) -> Plan
     try:
         planner.check_query_state(experiment.start, "start")
         planner.check_query_state(experiment.goal, "goal")
+        planner.build(progress=progress)
         return planner.query(experiment.start, experiment.goal)
     finally:
         del planner
