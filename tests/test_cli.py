@@ -5,6 +5,11 @@ import sys
 import numpy as np
 import pytest
 
+from mmplan.config import load_experiment
+from mmplan.modes import Mode
+from mmplan.statespaces.robot import RobotShape
+from mmplan.statespaces.validity import edge_rejection
+from mmplan.world import World
 from tests.conftest import CONFIGS, ENVIRONMENTS
 
 
@@ -43,6 +48,17 @@ def test_plan_writes_a_complete_json(env, tmp_path):
         if modes[i] != modes[i + 1]:
             total += c["transition_power_W"] * c["transition_time_s"]
     assert total == pytest.approx(d["energy_J"], rel=1e-9)
+    # collision-free and mode-consistent, judged from the JSON against the experiment's world
+    e = load_experiment(CONFIGS / f"{env}.yaml")
+    world, shape = World(e.world), RobotShape.from_config(e.robot)
+    assert d["waypoints"][0]["position"] == list(e.start.position) and d["waypoints"][-1]["position"] == list(e.goal.position)
+    for a, b in zip(d["waypoints"][:-1], d["waypoints"][1:]):
+        assert edge_rejection(world, shape, e.planner.radius, (Mode.WALK, Mode.FLY), a["position"], Mode(a["mode"]), b["position"], Mode(b["mode"])) is None
+    # and it beats flight only
+    fly_json = tmp_path / "fly.json"
+    assert run("plan", str(CONFIGS / f"{env}.yaml"), "--modes", "fly", "--json", str(fly_json)).returncode == 0
+    fly = json.loads(fly_json.read_text())
+    assert fly["energy_breakdown"]["walk_J"] == 0 and d["energy_J"] < fly["energy_J"]
 
 
 def test_set_override_and_same_seed_same_output(tmp_path):
