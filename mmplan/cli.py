@@ -109,6 +109,20 @@ def cmd_compare(args) -> int:
     return 0 if mm.solved else 1
 
 
+def cmd_view(args) -> int:
+    from mmplan.planner import plan
+
+    experiment = _experiment(args)
+    import mmplan.viz as viz  # the optional extra: raises with an install hint when meshcat is missing
+
+    result = plan(experiment, progress=sys.stderr.isatty())
+    print(format_plan(result, experiment))
+    written = viz.view(experiment, result, html_path=args.html, show_edges=args.edges)
+    if written:
+        print(f"wrote {written} (a standalone page: open it in any browser, offline)")
+    return 0 if result.solved else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mmplan", description="Energy-optimal walk/fly planning for legged-aerial robots.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -127,6 +141,12 @@ def build_parser() -> argparse.ArgumentParser:
     experiment_args(p)
     p.add_argument("--json", metavar="FILE", help="write all three results as JSON")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("view", help="plan, then show world, roadmap, path and the animated robot in Meshcat")
+    experiment_args(p)
+    p.add_argument("--html", metavar="FILE", help="write a standalone HTML page instead of serving live")
+    p.add_argument("--edges", action="store_true", help="draw the roadmap's edges too")
+    p.set_defaults(func=cmd_view)
     return parser
 
 

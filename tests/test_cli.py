@@ -113,3 +113,12 @@ def test_empty_and_non_yaml_files_exit_2(tmp_path):
     for path in (empty, garbage, tmp_path / "missing.yaml"):
         proc = run("plan", str(path))
         assert proc.returncode == 2 and proc.stderr.startswith("mmplan: error: ") and "Traceback" not in proc.stderr
+
+
+def test_view_writes_a_standalone_page(tmp_path):
+    page = tmp_path / "a.html"
+    proc = run("view", str(CONFIGS / "env_a.yaml"), "--html", str(page))
+    assert proc.returncode == 0, proc.stderr
+    html = page.read_text()
+    assert len(html) > 100_000 and "<script" in html
+    assert "http://" not in html.split("<script", 1)[0]  # nothing fetched from the network before the inlined viewer
