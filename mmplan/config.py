@@ -9,16 +9,25 @@ from __future__ import annotations
 
 import copy
 from pathlib import Path
-from typing import Any, Iterable, Optional
+from typing import Annotated, Any, Iterable, Optional
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from mmplan.config_sim import SimulationConfig
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 
 Vec3 = tuple[float, float, float]
+
+
+def _all_positive(v: Vec3) -> Vec3:
+    if min(v) <= 0:
+        raise ValueError(f"every size must be > 0, got {list(v)}")
+    return v
+
+
+Size3 = Annotated[Vec3, AfterValidator(_all_positive)]
 
 
 class _Model(BaseModel):
@@ -39,16 +48,9 @@ class Bounds(_Model):
 
 class Box(_Model):
     center: Vec3  # m
-    size: Vec3  # m, full edge lengths along x, y, z
+    size: Size3  # m, full edge lengths along x, y, z
     walkable: bool = False  # its top face is a platform the robot can walk on
     name: Optional[str] = None
-
-    @field_validator("size")
-    @classmethod
-    def _positive(cls, v: Vec3) -> Vec3:
-        if min(v) <= 0:
-            raise ValueError(f"every size must be > 0, got {list(v)}")
-        return v
 
 
 class WorldConfig(_Model):
@@ -78,14 +80,7 @@ class PlannerConfig(_Model):
 
 
 class BodyShape(_Model):
-    size: Vec3  # m, length (along heading), width, height of the collision box above the feet
-
-    @field_validator("size")
-    @classmethod
-    def _positive(cls, v: Vec3) -> Vec3:
-        if min(v) <= 0:
-            raise ValueError(f"every size must be > 0, got {list(v)}")
-        return v
+    size: Size3  # m, length (along heading), width, height of the collision box above the feet
 
 
 class RobotConfig(_Model):
