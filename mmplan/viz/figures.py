@@ -112,7 +112,7 @@ def figure_roadmap(experiment: Experiment, result: Any, path: str | os.PathLike,
     _draw_start_goal(ax, experiment)
     ax.set_title(f"{experiment.name}: MM-PRM, {len(positions)} nodes, {len(edges)} edges; path {_energy_text(result)}")
     ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.0, right=0.97, bottom=0.02, top=0.94)  # tight_layout costs a full extra draw
     return _save(fig, path)
 
 
@@ -130,7 +130,7 @@ def figure_paths(runs: Iterable[tuple[Experiment, Any]], path: str | os.PathLike
         ax.set_title(f"{experiment.name}: {_energy_text(result)}")
         if k == 0:
             ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.03, right=0.97, bottom=0.02, top=0.92, wspace=0.08)
     return _save(fig, path)
 
 
@@ -156,7 +156,7 @@ def figure_node_comparison(prm_nodes: np.ndarray, grid_nodes: np.ndarray, path: 
         ax.set_zlabel("z [m]")
         ax.view_init(elev=32, azim=-120)
         ax.set_title(title)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.03, right=0.97, bottom=0.02, top=0.92, wspace=0.08)
     return _save(fig, path)
 
 
@@ -201,5 +201,5 @@ def figure_tracking(trajectory: Any, path: str | os.PathLike, *, experiment: Opt
         if k < 3:
             ax.tick_params(labelbottom=False)
     fig.axes[-1].set_xlabel("t [s]")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.09, top=0.93, wspace=0.12, hspace=0.12)
     return _save(fig, path)

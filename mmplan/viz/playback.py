@@ -27,7 +27,7 @@ from mmplan.viz.robot import LEG_NAMES, RobotGeometry, leg_pose, transition_pose
 TURN_RATE_RADPS = 1.5  # yaw rate of the in-place turns of the kinematic playback
 STRIDE_M = 0.25  # distance walked per trot cycle
 SWING_LIFT_M = 0.04  # leg shortening at mid-swing
-DEFAULT_FPS = 15.0
+DEFAULT_FPS = 12.0
 MAX_FRAMES = 20000  # keeps pages small: the frame rate drops for very long paths
 _TROT_PHASE = {"FL": 0.0, "HR": 0.0, "FR": math.pi, "HL": math.pi}  # diagonal pairs
 

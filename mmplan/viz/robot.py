@@ -213,17 +213,22 @@ def static_part_transforms_B(geom: RobotGeometry) -> dict[str, np.ndarray]:
     }
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (np.cross costs ~20x more on tiny arrays; it dominated page builds)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _link_frame(p0: np.ndarray, p1: np.ndarray, lateral: np.ndarray) -> np.ndarray:
     """Pose of a cylinder (axis +y) spanning p0 -> p1; its x axis is kept orthogonal to ``lateral``."""
     axis = p1 - p0
     y = axis / max(np.linalg.norm(axis), 1e-12)
-    x = np.cross(y, lateral)
+    x = cross3(y, lateral)
     if np.linalg.norm(x) < 1e-9:
-        x = np.cross(y, np.array([0.0, 0.0, 1.0]))
+        x = cross3(y, np.array([0.0, 0.0, 1.0]))
         if np.linalg.norm(x) < 1e-9:
             x = np.array([1.0, 0.0, 0.0])
     x = x / np.linalg.norm(x)
-    z = np.cross(x, y)
+    z = cross3(x, y)
     return transform(np.column_stack([x, y, z]), 0.5 * (p0 + p1))
 
 

@@ -36,7 +36,7 @@ PATH_COLOR = {Mode.WALK: 0xFF6600, Mode.FLY: 0xE6007E}
 START_COLOR = 0x00C8C8
 GOAL_COLOR = 0x8000FF
 
-PATH_RADIUS_M = 0.06
+PATH_RADIUS_M = 0.08
 NODE_SIZE_M = 0.2
 MARKER_RADIUS_M = 0.15
 GROUND_THICKNESS_M = 0.02
@@ -265,9 +265,9 @@ def _cylinder_pose(start: np.ndarray, end: np.ndarray) -> np.ndarray:
     axis = end - start
     y = axis / np.linalg.norm(axis)
     helper = np.array([0.0, 0.0, 1.0]) if abs(y[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    x = np.cross(y, helper)
+    x = rb.cross3(y, helper)
     x /= np.linalg.norm(x)
-    z = np.cross(x, y)
+    z = rb.cross3(x, y)
     return rb.transform(np.column_stack([x, y, z]), 0.5 * (start + end))
 
 
