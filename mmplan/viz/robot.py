@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -100,6 +101,30 @@ def geometry_from_config(robot: RobotConfig) -> RobotGeometry:
         walk_leg_length_m=walk_l,
         walk_phi_rad=walk_phi,
         fly_leg_length_m=fly_l,
+    )
+
+
+def geometry_from_model(model: Any) -> RobotGeometry:
+    """Drawing dimensions from the reduced-order model's parameters (``mmplan.config_model.ModelConfig``).
+
+    Used when playing a simulated trajectory, so the drawn feet land where
+    the ROM put them: hips, leg lengths and the landing-skid depth are the
+    model's; feet stand under the hips (phi = 0).
+    """
+    hips = np.asarray(model.hips_m, dtype=float)
+    skids = np.asarray(model.skids_m, dtype=float)
+    hip_x, hip_y = float(np.max(np.abs(hips[:, 0]))), float(np.max(np.abs(hips[:, 1])))
+    skid_depth = float(-np.min(skids[:, 2]))  # body COM above the skid contacts
+    body_h = min(0.12, skid_depth)
+    return RobotGeometry(
+        body_size_m=(2.0 * hip_x + 0.04, 2.0 * hip_y, body_h),
+        hip_x_m=hip_x,
+        hip_y_m=hip_y,
+        link_m=0.5 * float(model.leg_length_max_m) + 1e-3,
+        gear_height_m=max(skid_depth - body_h / 2.0, 1e-3),
+        walk_leg_length_m=float(model.stand_leg_length_m),
+        walk_phi_rad=0.0,
+        fly_leg_length_m=float(model.transition.flight_leg_length_m),
     )
 
 

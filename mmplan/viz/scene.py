@@ -219,9 +219,21 @@ def _robot_frames(experiment: Experiment, result: Any, trajectory: Any, geom: rb
     return pb.static_frame(np.asarray(s.position, dtype=float), s.yaw, s.mode, geom), notes
 
 
-def build_scene(experiment: Experiment, result: Any = None, *, trajectory: Any = None, show_edges: bool = False) -> SceneSpec:
-    """Decide every object of the scene (no meshcat involved)."""
-    geom = rb.geometry_from_config(experiment.robot)
+def build_scene(
+    experiment: Experiment,
+    result: Any = None,
+    *,
+    trajectory: Any = None,
+    show_edges: bool = False,
+    geometry: Optional[rb.RobotGeometry] = None,
+) -> SceneSpec:
+    """Decide every object of the scene (no meshcat involved).
+
+    ``geometry`` overrides the drawn robot's dimensions (default: scaled to
+    the experiment's collision boxes; for a simulated trajectory pass
+    ``robot.geometry_from_model(model_cfg)`` so legs match the ROM).
+    """
+    geom = geometry if geometry is not None else rb.geometry_from_config(experiment.robot)
     boxes = world_items(experiment)
     roadmap = getattr(result, "roadmap", None) if result is not None else None
     points, lines = roadmap_items(roadmap, show_edges)

@@ -113,3 +113,17 @@ def test_part_shapes_cover_body_gear_and_three_parts_per_leg():
         assert {f"{leg}/thigh", f"{leg}/shank", f"{leg}/prop"} <= names
     assert len(names) == 3 + 3 * 4
     assert set(rb.part_transforms_W(np.eye(4), rb.leg_pose(Mode.WALK, GEOM), GEOM)) == names
+
+
+def test_geometry_from_the_rom_puts_feet_under_its_hips_and_rests_on_its_skids():
+    from mmplan.config_model import ModelConfig
+
+    model = ModelConfig()
+    geom = rb.geometry_from_model(model)
+    T_WB = rb.transform(np.eye(3), np.array([0.0, 0.0, geom.body_height_m(Mode.WALK)]))
+    feet = rb.feet_W(T_WB, rb.leg_pose(Mode.WALK, geom), geom)
+    np.testing.assert_allclose(feet[:, :2], np.asarray(model.hips_m)[:, :2])
+    np.testing.assert_allclose(feet[:, 2], 0.0, atol=1e-12)
+    assert geom.body_height_m(Mode.WALK) == pytest.approx(model.stand_leg_length_m)
+    assert geom.rest_height_m == pytest.approx(-min(s[2] for s in model.skids_m))  # COM height on the skids
+    assert 2 * geom.link_m >= model.leg_length_max_m
