@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import atexit
 import contextlib
-import io
 import os
 import signal
 import subprocess
@@ -85,9 +84,14 @@ class MeshcatSession:
                     zmq_url = line.partition("=")[2]
                 elif line.startswith("web_url="):
                     web_url = line.partition("=")[2]
-            with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
-                warnings.filterwarnings("ignore", category=DeprecationWarning)
-                self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+            # meshcat's ViewerWindow(zmq_url) asks the server for the URL we already have and
+            # leaks the first of its two sockets: build the window with one socket instead.
+            from meshcat.visualizer import ViewerWindow
+
+            window = ViewerWindow.__new__(ViewerWindow)
+            window.server_proc, window.zmq_url, window.web_url = None, zmq_url, web_url
+            window.connect_zmq()
+            self.vis = meshcat.Visualizer(window=window)
             self.web_url: str = web_url
         except BaseException:
             self.close()

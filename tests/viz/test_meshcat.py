@@ -111,7 +111,8 @@ def _start_live():
         if not line and proc.poll() is not None:
             break
     proc.kill()
-    raise AssertionError("live view printed no URL: " + proc.stderr.read())
+    _, err = proc.communicate()
+    raise AssertionError("live view printed no URL: " + err)
 
 
 def _server_gone(url, within_s=10.0):
@@ -142,3 +143,5 @@ def test_live_view_serves_until_stopped_then_its_server_is_gone():
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
+            proc.stdout.close()
+            proc.stderr.close()
