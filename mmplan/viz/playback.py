@@ -8,7 +8,10 @@ Kinematic playback (no dynamics): the robot turns in place to face its next
 waypoint, walks at ``costs.walk_speed_mps`` with a trotting leg swing,
 transforms in place over ``costs.transition_time_s`` (crouch onto the landing
 gear, hips rotate the legs out, legs set to flight length), flies straight at
-``costs.flight_speed_mps``, lands and transforms back.
+``costs.flight_speed_mps``, lands and transforms back.  A segment with a
+fly end is flown (take-off from, or landing on, its walk end).  During a
+transformation the frames report the mode being left; the mode switches when
+the transformation completes.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ TURN_RATE_RADPS = 1.5  # yaw rate of the in-place turns of the kinematic playbac
 STRIDE_M = 0.25  # distance walked per trot cycle
 SWING_LIFT_M = 0.04  # leg shortening at mid-swing
 DEFAULT_FPS = 12.0
-MAX_FRAMES = 20000  # keeps pages small: the frame rate drops for very long paths
+MAX_FRAMES = 6000  # keeps pages small (about 1 kB per frame): the frame rate drops for very long paths
 _TROT_PHASE = {"FL": 0.0, "HR": 0.0, "FR": math.pi, "HL": math.pi}  # diagonal pairs
 
 
