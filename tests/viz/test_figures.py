@@ -65,3 +65,14 @@ def test_tracking_figure_plots_the_trajectory_by_mode(tmp_path, viz_experiment, 
     out = fg.figure_tracking(traj, tmp_path / "tracking.png", experiment=viz_experiment, result=fake_result)
     _png_ok(out)
     assert _has_color(out, sc.PATH_COLOR[Mode.WALK]) and _has_color(out, sc.PATH_COLOR[Mode.FLY])
+
+
+def test_figures_of_a_failed_plan_show_the_roadmap_without_a_path(tmp_path, viz_experiment):
+    from vizfakes import make_result
+
+    failed = make_result(path=())
+    failed.status, failed.energy_J = "no_path", float("nan")
+    out = fg.figure_roadmap(viz_experiment, failed, tmp_path / "failed.png")
+    _png_ok(out)
+    assert _has_color(out, sc.WALK_NODE_COLOR)
+    assert not _has_color(out, sc.PATH_COLOR[Mode.WALK]) and not _has_color(out, sc.PATH_COLOR[Mode.FLY])

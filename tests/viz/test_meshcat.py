@@ -1,7 +1,6 @@
 """Meshcat: lazy optional import, the standalone page's contents, and the live server's lifecycle."""
 
 import base64
-import os
 import re
 import signal
 import subprocess

@@ -1,7 +1,6 @@
 """Scene construction without a browser: which objects, where, in which colour."""
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -122,3 +121,22 @@ def test_camera_frames_the_world_from_above(viz_experiment, fake_result):
             d = p - cam.position_W
             angle = math.degrees(math.acos(np.dot(d, view) / np.linalg.norm(d) / np.linalg.norm(view)))
             assert angle < 37.5
+
+
+def test_scene_of_a_real_plan_matches_its_roadmap_and_waypoints(viz_experiment):
+    import mmplan
+
+    result = mmplan.plan(viz_experiment)
+    assert result.status == "solved"
+    spec = sc.build_scene(viz_experiment, result, show_edges=True)
+    assert len(spec.item("roadmap/walk_nodes").positions_W) == result.roadmap.count(Mode.WALK)
+    assert len(spec.item("roadmap/fly_nodes").positions_W) == result.roadmap.count(Mode.FLY)
+    assert len(spec.item("roadmap/edges").starts_W) == result.roadmap.n_edges
+    wps = result.waypoints
+    moves = [(a, b) for a, b in zip(wps, wps[1:]) if np.linalg.norm(b.position - a.position) > 1e-9]
+    assert [t.mode for t in spec.tubes] == [sc.segment_mode(a.mode, b.mode) for a, b in moves]
+    # the robot's playback starts at the start pose and ends at the goal
+    frames = spec.robot.frames
+    np.testing.assert_allclose(frames.p_WB[0][:2], viz_experiment.start.position[:2])
+    np.testing.assert_allclose(frames.p_WB[-1][:2], viz_experiment.goal.position[:2], atol=1e-9)
+    assert frames.modes[-1] is viz_experiment.goal.mode
