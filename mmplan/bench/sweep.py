@@ -109,6 +109,8 @@ def _format_spec_error(err: ValidationError, source: str) -> str:
     if first["type"] == "missing":
         return f"{source}: missing required field '{loc}'"
     msg = first["msg"].removeprefix("Value error, ")
+    if not first["loc"]:  # a rule across fields: the message names them
+        return f"{source}: {msg}"
     return f"{source}: {loc} = {first.get('input')!r}: {msg}"
 
 
@@ -328,7 +330,10 @@ def run_sweep(
     if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
         raise ConfigError(f"--scheduler {scheduler!r}: expected an address like tcp://HOST:PORT")
     out = Path(out_dir) if out_dir is not None else (spec.out if spec.out is not None else Path("results") / "sweeps" / spec.name)
-    cells = expand_cells(spec, base)
+    try:
+        cells = expand_cells(spec, base)
+    except ConfigError as err:
+        raise ConfigError(f"sweep {spec.name!r}, a cell's experiment: {err}") from None
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "sweep.json", {"spec": spec.model_dump(mode="json"), "base": str(base), "cells": len(cells)})
     pending = [c for c in cells if read_result(out / c.file_name) is None]
