@@ -127,3 +127,23 @@ def test_geometry_from_the_rom_puts_feet_under_its_hips_and_rests_on_its_skids()
     assert geom.body_height_m(Mode.WALK) == pytest.approx(model.stand_leg_length_m)
     assert geom.rest_height_m == pytest.approx(-min(s[2] for s in model.skids_m))  # COM height on the skids
     assert 2 * geom.link_m >= model.leg_length_max_m
+
+
+def test_drawn_feet_match_the_rom_kinematics():
+    """Same (phi, psi, l) convention as mmplan.sim.rom: simulated joints put the drawn feet where the ROM has them."""
+    from mmplan.config_model import ModelConfig
+    from mmplan.sim.rom import ReducedOrderModel
+
+    model = ModelConfig()
+    rom = ReducedOrderModel(model)
+    geom = rb.geometry_from_model(model)
+    x0, u0 = rom.standing_state()
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        x = x0.copy()
+        x[:3] += rng.normal(size=3)
+        x[3:6] = rng.uniform(-0.6, 0.6, 3)
+        q = u0[:12] + rng.uniform(-0.4, 0.4, 12)
+        q[2::3] = np.clip(q[2::3], model.leg_length_min_m, model.leg_length_max_m)
+        T_WB = rb.transform(rb.rot_rpy(*x[3:6]), x[:3])
+        np.testing.assert_allclose(rb.feet_W(T_WB, q.reshape(4, 3), geom), np.asarray(rom.foot_from_joints(x, q)), atol=1e-12)
