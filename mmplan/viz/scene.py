@@ -207,6 +207,19 @@ def camera_for(experiment: Experiment, points_W: Sequence[np.ndarray] = ()) -> C
     return CameraSpec(position_W=target + distance * direction, target_W=target)
 
 
+def _geometry_for(experiment: Experiment, trajectory: Any) -> rb.RobotGeometry:
+    if trajectory is None:
+        return rb.geometry_from_config(experiment.robot)
+    model = trajectory.get("model") if isinstance(trajectory, dict) else getattr(trajectory, "model", None)
+    if model is None:
+        model = getattr(experiment, "model", None)
+    if model is None or not hasattr(model, "hips_m"):
+        from mmplan.config_model import ModelConfig
+
+        model = ModelConfig()
+    return rb.geometry_from_model(model)
+
+
 def _robot_frames(experiment: Experiment, result: Any, trajectory: Any, geom: rb.RobotGeometry) -> tuple[pb.RobotFrames, list[str]]:
     notes = []
     if trajectory is not None:
@@ -229,11 +242,13 @@ def build_scene(
 ) -> SceneSpec:
     """Decide every object of the scene (no meshcat involved).
 
-    ``geometry`` overrides the drawn robot's dimensions (default: scaled to
-    the experiment's collision boxes; for a simulated trajectory pass
-    ``robot.geometry_from_model(model_cfg)`` so legs match the ROM).
+    ``geometry`` overrides the drawn robot's dimensions.  Default: scaled to
+    the experiment's collision boxes for the kinematic playback; for a
+    simulated trajectory, the reduced-order model's hips and legs (the
+    trajectory's ``model`` if it carries one, else the experiment's, else
+    ``ModelConfig()``), so the drawn feet are where the simulation had them.
     """
-    geom = geometry if geometry is not None else rb.geometry_from_config(experiment.robot)
+    geom = geometry if geometry is not None else _geometry_for(experiment, trajectory)
     boxes = world_items(experiment)
     roadmap = getattr(result, "roadmap", None) if result is not None else None
     points, lines = roadmap_items(roadmap, show_edges)

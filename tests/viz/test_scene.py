@@ -93,6 +93,9 @@ def test_trajectory_replaces_the_kinematic_playback(viz_experiment, fake_result)
     assert spec.robot.frames.source == "simulation"
     np.testing.assert_allclose(spec.robot.frames.p_WB[-1], [5.0, 3.0, 0.4])
     assert len(spec.tubes) == 5  # the planned path is still drawn
+    from mmplan.config_model import ModelConfig
+
+    assert spec.robot.geometry == rb.geometry_from_model(ModelConfig())  # legs drawn as the ROM has them
 
 
 def test_no_path_draws_world_and_roadmap_and_the_robot_at_the_start(viz_experiment):
