@@ -26,7 +26,7 @@ class ReferenceGovernorConfig(_Model):
     alpha_t: float = Field(60.0, ge=0)  # 1/s, α_t: sliding along the constraint boundary
     alpha_n: float = Field(120.0, ge=0)  # 1/s, α_n: return onto the boundary along the normals
     mu: Optional[float] = Field(None, gt=0)  # friction-pyramid coefficient; None: the model's dry (kinetic) coefficient
-    margin_N: float = Field(0.5, ge=0)  # N, the RG keeps μ f_z - |f_t| >= margin_N (a safety band inside the pyramid)
+    mu_safety: float = Field(0.9, gt=0, le=1)  # -, the RG keeps the demanded |f_t| <= mu_safety·μ·f_z (a band inside the pyramid)
     feasibility_tol: float = Field(1e-9, ge=0)  # N, round-off accepted on h = 0
 
 
@@ -91,6 +91,11 @@ class SimulationConfig(_Model):
     cone_tolerance_N: float = Field(1e-3, ge=0)  # N, a stance foot violates its pyramid when the margin is below -this
     slip_speed_mps: float = Field(0.02, gt=0)  # m/s, a stance foot faster than this over the ground is slipping
     collision_tolerance_m: float = Field(0.01, ge=0)  # m, body-box penetration into a world box counted as collision
+    # m/s, replaces model.ground.sign_velocity_mps (the tanh regularisation of sgn in eq. 3)
+    # for the tracking run; None keeps the model's.  With the model default 1e-4 m/s at the
+    # default ROS2 step 2e-4 s, a stance-foot sweep moves the body the wrong way (the implicit
+    # step chatters in the saturated tanh); 1e-3 m/s (= v_s) matches RK4 at 2e-6 s within a few %.
+    friction_sign_velocity_mps: Optional[float] = Field(1e-3, gt=0)
     output_dir: Path = Path("out/sim")  # trajectory, summary and figures go here (one sub-folder per experiment)
     rg: ReferenceGovernorConfig = ReferenceGovernorConfig()
     walk: WalkConfig = WalkConfig()

@@ -47,6 +47,16 @@ Readings of what the paper leaves open (documented choices):
   normal component of ``v_r`` through those constraints is dropped, so ``x_w``
   stops at the boundary and slides along it.  The active set is grown until
   the linearised step violates nothing new.
+* ``v_n`` when ``x_w`` is infeasible.  Eq. 5's ``±α_n r_k r_kᵀ e`` reaches
+  the boundary only if ``h`` falls monotonically from ``x_w`` towards ``x_r``
+  along the normals.  In closed loop ``x_w`` is usually made infeasible by the
+  ROM state moving, not by the reference, and then the sign rule can push
+  ``x_w`` the wrong way (a runaway we saw in the walking loop).  By default
+  (``restore_normal``) ``v_n`` is therefore the Gauss-Newton step onto
+  ``h = 0`` within span{r_k}: ``v_n = α_n R (C_r R)^+ (-h_violated)``, which
+  does what the paper says ``v_n`` is for ("drives x_w into the boundary"),
+  capped at the speed of eq. 5's ``v_n`` (``α_n |Σ r_k r_kᵀ e|``).
+  ``restore_normal=False`` keeps eq. 5 literally.
 * Discrete-time safeguard, so a feasible ``x_w`` never becomes infeasible
   through the RG's own step (curvature of ``h``): after the step, up to two
   Gauss-Newton corrections onto ``h = 0`` of the constraints that went
@@ -79,6 +89,7 @@ class RGGains:
     max_halvings: int = 12  # step halvings before x_w is held
     fd_step: float = 1e-6  # forward-difference step for the Jacobian (units of x)
     feasibility_tol: float = 1e-9  # units of h: h >= -tol counts as satisfied (absorbs round-off on h = 0)
+    restore_normal: bool = True  # infeasible x_w: v_n is the Gauss-Newton step onto h = 0 (False: eq. 5 literally)
 
     def __post_init__(self) -> None:
         for name in ("alpha_r", "alpha_t", "alpha_n"):
@@ -170,8 +181,19 @@ def rg_velocity(
             jac_a = jac_w[violated]
             y = np.linalg.lstsq(jac_a @ range_basis, -h_w[violated] / dt_s, rcond=None)[0]
             xdot = (a_r + a_t) * e_t + range_basis @ y
-        else:
+        elif feasible_w or not gains.restore_normal:
             xdot = a_r * e + a_t * e_t + a_n * e_n  # eq. 5 as written
+        else:
+            # x_w infeasible: v_n as the Gauss-Newton step onto h = 0 in span{r_k} (see module doc)
+            jac_v = jac_w[violated]
+            y = np.linalg.lstsq(jac_v @ range_basis, -h_w[violated], rcond=None)[0]
+            v_n = abs(a_n) * (range_basis @ y)
+            # no faster than eq. 5's v_n would move (a weak gradient must not fling x_w away)
+            cap = abs(a_n) * float(np.linalg.norm(e_n))
+            norm = float(np.linalg.norm(v_n))
+            if norm > cap:
+                v_n *= cap / norm
+            xdot = a_r * e + a_t * e_t + v_n
         if not feasible_w:
             break
         predicted = h_w + dt_s * (jac_w @ xdot)

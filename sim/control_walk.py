@@ -1,0 +1,357 @@
+"""Walking: a trot gait driven by a unicycle-style waypoint controller, legs through the RG.
+
+Paper section III-A: "Given a waypoint, the robot will turn to face the
+target waypoint and walk forward until it reaches the destination", the
+gait being a simple trot.  On the massless-leg ROM the body is moved only by
+where the stance feet are put:
+
+* a desired body pose (x, y, yaw from the unicycle command; height above the
+  surface; roll = pitch = 0) is integrated at the control rate;
+* each stance foot is anchored in the world; its nominal body-frame position
+  is ``R_des^T (anchor - p_des)`` -- the reference ``x_r`` of that leg's
+  (φ, ψ, l) by inverse kinematics.  With the stiff Stribeck friction of the
+  ROM the body velocity locks to the sweep of the stance feet, so the
+  reference is, in effect, a body-pose servo;
+* swing feet follow a cycloid in the world from lift-off to a Raibert
+  touchdown point (zero velocity over the ground at both ends);
+* the stance legs' references pass through the reference governor
+  (``sim.rg``) with ``h_r`` the friction pyramids of the contact forces the
+  reference *demands* (``demanded_grf_N``): the applied reference ``x_w``
+  changes only as fast as the feet can push without slipping.
+
+Demanded contact force (the ``h_r(q_d, q̇_d, x_w)`` of the paper) for stance
+foot i and candidate joints x_w, over one control period Δt:
+
+* the foot's predicted world position if the body kept its velocity,
+  ``p_i(x_w)``, and its velocity over the ground ``v_i = (p_i(x_w) - p_i,now)/Δt``;
+* tangential: the force that cancels that slip within Δt, shared by the
+  n stance feet, ``f_t = -(m/n) v_t / Δt``;
+* normal: the ROM's ground law at the predicted penetration,
+  ``f_z = k_p (z_surface - p_z) - k_d v_z``.
+
+So the RG bounds each stance foot's share of the body acceleration by
+μ·f_z -- the friction pyramid -- while the actual forces come from the ROM.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional, Sequence
+
+import numpy as np
+
+from mmplan.config_sim import SimulationConfig
+from mmplan.sim.frames import R_WB, Surface, rot_z, surface_height_m, wrap_angle
+from mmplan.sim.rg import ReferenceGovernor, RGGains
+
+N_LEGS = 4
+PAIR_A = (0, 3)  # FL, HR
+PAIR_B = (1, 2)  # FR, HL
+DUTY = 0.6  # stance fraction of the trot (> 0.5: short four-foot support phases)
+LOAD_RAMP = 0.1  # fraction of the gait cycle over which a stance leg is loaded / unloaded
+
+
+@dataclass
+class LegState:
+    stance: bool = True
+    anchor_W: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m, stance foot point on the ground
+    liftoff_W: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m, where the swing started
+    touchdown_W: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m, swing target
+    swing_t0_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class WalkCommand:
+    v_mps: float  # forward speed in the heading frame
+    yaw_rate_radps: float
+    reached: bool  # the target is within tolerance
+
+
+@dataclass
+class WalkStepInfo:
+    rg_active: bool = False  # the RG changed the reference this step
+    rg_min_h: float = np.inf  # N, min demanded-force pyramid margin of the applied reference
+    rg_min_h_nominal: float = np.inf  # N, same for the nominal reference x_r
+    stance: np.ndarray = field(default_factory=lambda: np.ones(N_LEGS, dtype=bool))
+
+
+def unicycle_command(
+    p_xy: np.ndarray,
+    yaw: float,
+    target_xy: np.ndarray,
+    speed_mps: float,
+    yaw_rate_max: float,
+    heading_kp: float,
+    turn_in_place_rad: float,
+    tolerance_m: float,
+    stop_at_target: bool,
+    decel_mps2: float,
+) -> WalkCommand:
+    """Turn to face the target, then walk forward (slowing to stop at a final target)."""
+    d = np.asarray(target_xy, float) - np.asarray(p_xy, float)
+    dist = float(np.hypot(d[0], d[1]))
+    if dist <= tolerance_m:
+        return WalkCommand(0.0, 0.0, True)
+    err = wrap_angle(float(np.arctan2(d[1], d[0])) - yaw)
+    w = float(np.clip(heading_kp * err, -yaw_rate_max, yaw_rate_max))
+    if abs(err) > turn_in_place_rad:
+        return WalkCommand(0.0, w, False)
+    v = speed_mps * max(0.0, np.cos(err))
+    if stop_at_target:
+        v = min(v, float(np.sqrt(2.0 * decel_mps2 * max(dist - 0.5 * tolerance_m, 0.0))))
+    return WalkCommand(v, w, False)
+
+
+def cycloid(s: float) -> tuple[float, float]:
+    """Position fraction and its derivative (per unit s) of a cycloid, zero slope at both ends."""
+    s = min(max(s, 0.0), 1.0)
+    return s - np.sin(2 * np.pi * s) / (2 * np.pi), 1.0 - np.cos(2 * np.pi * s)
+
+
+class WalkController:
+    """Trot + unicycle controller producing the joint references q_k, q̇_k for the ROM."""
+
+    def __init__(self, rom, cfg: SimulationConfig, surfaces: Sequence[Surface], dt_s: float):
+        self.rom = rom
+        self.cfg = cfg
+        self.wc = cfg.walk
+        self.surfaces = tuple(surfaces)
+        self.dt = float(dt_s)
+        ground = rom.cfg.ground
+        self.k_p = float(ground.k_p_N_per_m)
+        self.k_d = float(ground.k_d_N_s_per_m)
+        self.mu = float(cfg.rg.mu if cfg.rg.mu is not None else ground.mu_c)
+        self.mu_rg = self.mu * float(cfg.rg.mu_safety)
+        self.n_sub = max(1, int(round(self.dt / rom.dt)))
+        self.evaluate_nominal = False  # also predict the nominal reference's margins when the RG is off (diagnostics)
+        self.mass = float(rom.mass_kg)
+        self.g = float(rom.gravity_mps2)
+        self.h_stand = float(self.wc.stand_height_m or rom.cfg.stand_leg_length_m)
+        self.period = float(self.wc.gait_period_s)
+        self.t_swing = (1.0 - DUTY) * self.period
+        self.t_stance = DUTY * self.period
+        self.rg = (
+            ReferenceGovernor(
+                RGGains(cfg.rg.alpha_r, cfg.rg.alpha_t, cfg.rg.alpha_n, feasibility_tol=cfg.rg.feasibility_tol)
+            )
+            if cfg.rg.enabled
+            else None
+        )
+        self.legs = [LegState() for _ in range(N_LEGS)]
+        self.q_applied = np.zeros(12)
+        self.p_des = np.zeros(3)
+        self.pose_w = np.zeros(3)
+        self.v_w = np.zeros(2)
+        self.yaw_des = 0.0
+        self.v_des_W = np.zeros(2)
+        self.v_cmd = 0.0
+        self.gait_on = False
+        self.gait_t0 = 0.0
+        self.stop_requested = True
+
+    # ------------------------------------------------------------------ setup
+    def surface_z(self, x: float, y: float, z_hint: float) -> float:
+        z = surface_height_m(self.surfaces, x, y, z_hint + 0.05)
+        if not np.isfinite(z):
+            z = surface_height_m(self.surfaces, x, y)
+        return z if np.isfinite(z) else 0.0
+
+    def reset(self, t_s: float, x: np.ndarray, q_k: np.ndarray) -> None:
+        """Take over standing: anchor every foot where it is, desired pose = current pose."""
+        self.q_applied = np.asarray(q_k, float).copy()
+        feet = self.rom.foot_from_joints(x, self.q_applied)
+        for i, leg in enumerate(self.legs):
+            leg.stance = True
+            leg.anchor_W = feet[i].copy()
+            leg.anchor_W[2] = self.surface_z(feet[i][0], feet[i][1], feet[i][2])
+        zs = self.surface_z(x[0], x[1], float(np.min(feet[:, 2])))
+        self.p_des = np.array([x[0], x[1], zs + self.h_stand])
+        self.yaw_des = float(x[5])
+        self.v_des_W = np.zeros(2)
+        self.v_cmd = 0.0
+        self.gait_on = False
+        self.stop_requested = True
+        self.pen_leg = np.full(N_LEGS, self._pen_nominal(N_LEGS))
+        self.pose_w = np.array([x[0], x[1], x[5]], dtype=float)  # applied planar pose
+        self.v_w = np.zeros(2)  # applied (RG) sweep velocity, m/s, world
+
+    def start_gait(self, t_s: float) -> None:
+        if not self.gait_on:
+            self.gait_on = True
+            self.stop_requested = False
+            # phase DUTY: pair A starts its swing now, pair B stays in stance
+            self.gait_t0 = t_s - DUTY * self.period
+
+    def request_stop(self) -> None:
+        self.stop_requested = True
+
+    @property
+    def standing(self) -> bool:
+        return all(leg.stance for leg in self.legs) and (self.stop_requested or not self.gait_on)
+
+    # ------------------------------------------------------------------ gait clock
+    def _phase(self, t_s: float, i: int) -> float:
+        ph = ((t_s - self.gait_t0) / self.period) % 1.0
+        return ph if i in PAIR_A else (ph - 0.5) % 1.0
+
+    def _update_load(self, t_s: float, stance: np.ndarray) -> None:
+        """Per-leg spring compression (m): loaded stance legs share the weight; a leg is
+        unloaded over ``LOAD_RAMP`` of the cycle before lift-off and loaded over the same
+        time after touchdown (rate-limited, so the leg lengths never step -- a step in l
+        kicks through the ground damper)."""
+        ramp_s = LOAD_RAMP * self.period
+        loaded = np.zeros(N_LEGS, dtype=bool)
+        for i in range(N_LEGS):
+            if not stance[i]:
+                continue
+            if self.gait_on and not self.stop_requested:
+                until_lo = (DUTY - self._phase(t_s, i)) * self.period
+                loaded[i] = until_lo > ramp_s
+            else:
+                loaded[i] = True
+        n_loaded = max(int(loaded.sum()), 1)
+        target = np.where(loaded, self._pen_nominal(n_loaded), 0.0)
+        rate = self._pen_nominal(2) / ramp_s * self.dt
+        self.pen_leg = self.pen_leg + np.clip(target - self.pen_leg, -rate, rate)
+
+    def _pen_nominal(self, n_stance: int) -> float:
+        return self.mass * self.g / (max(n_stance, 1) * self.k_p)
+
+    def _touchdown_target(self, x: np.ndarray, i: int, t_remaining: float, w_cmd: float) -> np.ndarray:
+        yaw_td = float(self.pose_w[2]) + w_cmd * t_remaining
+        hip_xy = self.rom.hips_body[i, :2]
+        v_W = np.asarray(x[6:8])
+        p_td = self.pose_w[:2] + self.v_des_W * t_remaining
+        p_td = p_td + (rot_z(yaw_td)[:2, :2] @ hip_xy)
+        p_td = p_td + 0.5 * self.t_stance * self.v_des_W + self.wc.raibert_k * (v_W - self.v_des_W)
+        z = self.surface_z(p_td[0], p_td[1], self.p_des[2] - self.h_stand)
+        return np.array([p_td[0], p_td[1], z])
+
+    # ------------------------------------------------------------------ step
+    def step(self, t_s: float, x: np.ndarray, v_cmd: float, w_cmd: float, grf_N: np.ndarray) -> tuple[np.ndarray, np.ndarray, WalkStepInfo]:
+        """One control period: returns (q_k, q̇_k, info)."""
+        dt = self.dt
+        x = np.asarray(x, float)
+        # commanded speed ramp (the nominal; the RG bounds what the feet can do)
+        dv = self.wc.accel_mps2 * dt
+        self.v_cmd = float(np.clip(v_cmd, self.v_cmd - dv, self.v_cmd + dv))
+        self.yaw_des = self.yaw_des + w_cmd * dt
+        self.v_des_W = self.v_cmd * np.array([np.cos(self.yaw_des), np.sin(self.yaw_des)])
+        self.p_des[:2] = self.p_des[:2] + self.v_des_W * dt
+        # no wind-up if the body lags (slip, RG): keep the desired pose near the actual one
+        err = self.p_des[:2] - x[:2]
+        n = float(np.linalg.norm(err))
+        if n > 0.05:
+            self.p_des[:2] = x[:2] + err * (0.05 / n)
+        yerr = wrap_angle(self.yaw_des - float(x[5]))
+        if abs(yerr) > 0.15:
+            self.yaw_des = float(x[5]) + float(np.sign(yerr)) * 0.15
+        # gait: stance/swing per leg
+        feet_now = self.rom.foot_from_joints(x, self.q_applied)
+        for i, leg in enumerate(self.legs):
+            if not self.gait_on:
+                continue
+            ph = self._phase(t_s + dt, i)
+            want_stance = ph < DUTY
+            if leg.stance and not want_stance and not self.stop_requested:
+                leg.stance = False
+                leg.liftoff_W = leg.anchor_W - np.array([0.0, 0.0, self.pen_leg[i]])  # where its reference is
+                leg.swing_t0_s = t_s
+                leg.touchdown_W = self._touchdown_target(x, i, self.t_swing, w_cmd)
+            elif not leg.stance and want_stance and (t_s + dt - leg.swing_t0_s) >= 0.5 * self.t_swing:
+                leg.stance = True
+                leg.anchor_W = leg.touchdown_W.copy()
+        if self.stop_requested and all(leg.stance for leg in self.legs):
+            self.gait_on = False
+        stance = np.array([leg.stance for leg in self.legs])
+        n_st = int(stance.sum())
+        self._update_load(t_s + dt, stance)
+        zs = self.surface_z(x[0], x[1], self.p_des[2] - self.h_stand)
+        self.p_des[2] = zs + self.h_stand
+        # swing-foot targets in the world (independent of the applied pose)
+        swing_W = {}
+        for i, leg in enumerate(self.legs):
+            if not leg.stance:
+                s = min((self._phase(t_s + dt, i) - DUTY) / (1.0 - DUTY), 1.0)
+                if s < 0.7:
+                    leg.touchdown_W = self._touchdown_target(x, i, max(self.t_swing * (1 - s), 0.0), w_cmd)
+                frac, _ = cycloid(s)
+                lo, td = leg.liftoff_W, leg.touchdown_W  # touches down unloaded, at the surface
+                p = lo + (td - lo) * frac
+                p[2] += self.wc.step_height_m * 0.5 * (1.0 - np.cos(2 * np.pi * min(max(s, 0.0), 1.0)))
+                swing_W[i] = p
+        z_des = float(self.p_des[2])
+
+        def joints(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """All legs' (q_k, q̇_k) for the applied planar pose (x, y, yaw)."""
+            p_w = np.array([pose[0], pose[1], z_des])
+            R_w = rot_z(float(pose[2]))
+            feet_ref_B = np.empty((N_LEGS, 3))
+            for i, leg in enumerate(self.legs):
+                # stance and swing feet both relative to the applied pose: references stay
+                # continuous at lift-off and touchdown (a step in l kicks through the damper)
+                target = swing_W[i] if i in swing_W else leg.anchor_W - np.array([0.0, 0.0, self.pen_leg[i]])
+                feet_ref_B[i] = R_w.T @ (target - p_w)
+            q = self._unwrap(self.rom.joints_from_foot_body(feet_ref_B), self.q_applied)
+            return q, (q - self.q_applied) / dt
+
+        # The reference governor acts on the planar sweep velocity of the stance legs
+        # (x_w = (v_x, v_y) in the world): the applied pose advances by dt·x_w, the joint
+        # references q_k follow by inverse kinematics.  x_r is the unicycle's velocity.
+        yaw_r = float(self.yaw_des)
+        x_r = self.v_des_W.copy()
+        info = WalkStepInfo(stance=stance.copy())
+        loaded = stance & (np.asarray(grf_N, float)[:, 2] >= self.cfg.contact_force_N)
+        base = self.pose_w[:2].copy()
+
+        def pose_of(v: np.ndarray) -> np.ndarray:
+            return np.array([base[0] + dt * v[0], base[1] + dt * v[1], yaw_r])
+
+        if loaded.any() and (self.rg is not None or self.evaluate_nominal):
+            h_pose = self._predicted_margin_fn(x, loaded, joints)
+            h = lambda v: h_pose(pose_of(v))  # noqa: E731
+            info.rg_min_h_nominal = float(np.min(h(x_r)))
+            if self.rg is not None:
+                out = self.rg.step(self.v_w, x_r, h, dt, jac=None)
+                self.v_w = out.x_w
+                info.rg_min_h = float(np.min(out.h_w))
+                info.rg_active = bool(np.max(np.abs(out.x_w - x_r)) > 1e-6)
+            else:
+                self.v_w = x_r
+                info.rg_min_h = info.rg_min_h_nominal
+        else:
+            self.v_w = x_r if self.rg is None else self.v_w
+        self.pose_w = pose_of(self.v_w)
+        # the nominal position follows the applied one (the unicycle closes the loop on waypoints)
+        self.p_des[:2] = self.pose_w[:2]
+        q_new, qd = joints(self.pose_w)
+        self.q_applied = q_new
+        return q_new, qd, info
+
+    @staticmethod
+    def _unwrap(q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        q = q.copy()
+        for k in range(4):
+            for j in (0, 1):
+                c = 3 * k + j
+                q[c] = ref[c] + wrap_angle(q[c] - ref[c])
+        return q
+
+    # ------------------------------------------------------------------ RG constraint
+    def _predicted_margin_fn(self, x: np.ndarray, stance: np.ndarray, joints):
+        # only feet that carry load now: an unloading foot's rows have no useful gradient
+        """h_r(q_d, q̇_d, x_w): friction-pyramid margins (N) of the stance feet's contact forces
+        one control period ahead, from the ROM itself with the candidate reference applied."""
+        mu = self.mu_rg
+        n_sub = self.n_sub
+        rom = self.rom
+
+        def h(pose: np.ndarray) -> np.ndarray:
+            q, qd = joints(pose)
+            u = np.concatenate([q, qd, np.zeros(4)])
+            x_next = rom.advance(x, u, n_sub)
+            f = rom.outputs(x_next, u)["grf_N"][stance]
+            fz = f[:, 2]
+            return np.stack([mu * fz - f[:, 0], mu * fz + f[:, 0], mu * fz - f[:, 1], mu * fz + f[:, 1], fz], axis=1).reshape(-1)
+
+        return h

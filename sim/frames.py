@@ -1,0 +1,88 @@
+"""Small frame helpers shared by the controllers (pure numpy).
+
+Conventions follow the ROM: body frame x forward, y left, z up; Euler angles
+θ_b = (roll, pitch, yaw) in ZYX order, R_WB = R_z(yaw) R_y(pitch) R_x(roll).
+"""
+
+from __future__ import annotations
+
+from typing import Iterable, Sequence
+
+import numpy as np
+
+Surface = tuple[float, tuple[float, float, float, float]]  # (z_m, (xmin, ymin, xmax, ymax))
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def R_WB(theta: Sequence[float]) -> np.ndarray:
+    """Body-to-world rotation of ZYX Euler angles (roll, pitch, yaw)."""
+    roll, pitch, yaw = theta
+    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to [-π, π)."""
+    return float((a + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+def euler_rates_to_omega_B(theta: Sequence[float], theta_dot: Sequence[float]) -> np.ndarray:
+    """Body angular velocity ω_B (rad/s) from ZYX Euler angles and their rates."""
+    roll, pitch, _ = theta
+    dr, dp, dy = theta_dot
+    sr, cr = np.sin(roll), np.cos(roll)
+    sp, cp = np.sin(pitch), np.cos(pitch)
+    return np.array([dr - sp * dy, cr * dp + sr * cp * dy, -sr * dp + cr * cp * dy])
+
+
+def surface_height_m(surfaces: Iterable[Surface], x: float, y: float, z_max: float = np.inf) -> float:
+    """Top of the highest surface under (x, y) not above ``z_max`` (-inf if none)."""
+    best = -np.inf
+    for z, (x0, y0, x1, y1) in surfaces:
+        if x0 <= x <= x1 and y0 <= y <= y1 and z <= z_max and z > best:
+            best = z
+    return float(best)
+
+
+def box_corners(center: np.ndarray, half: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Eight corners (8, 3) of an oriented box."""
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+    return center + (signs * half) @ R.T
+
+
+def obb_aabb_penetration_m(center: np.ndarray, half: np.ndarray, R: np.ndarray, box_center: np.ndarray, box_half: np.ndarray) -> np.ndarray:
+    """Separating-axis penetration depth (m) of an oriented box into each axis-aligned box.
+
+    ``box_center``/``box_half`` are (n, 3).  Returns (n,): the smallest overlap
+    over the 15 SAT axes -- positive means the boxes intersect by that much,
+    zero or negative means they are apart (or only touch).
+    """
+    box_center = np.atleast_2d(box_center)
+    box_half = np.atleast_2d(box_half)
+    axes = [np.eye(3)[i] for i in range(3)] + [R[:, i] for i in range(3)]
+    for i in range(3):
+        for j in range(3):
+            c = np.cross(np.eye(3)[i], R[:, j])
+            n = np.linalg.norm(c)
+            if n > 1e-9:
+                axes.append(c / n)
+    axes_arr = np.array(axes)  # (k, 3)
+    # projection radii
+    r_obb = np.abs(axes_arr @ R) @ half  # (k,)
+    r_aabb = np.abs(axes_arr) @ box_half.T  # (k, n)
+    dist = np.abs(axes_arr @ (box_center - center).T)  # (k, n)
+    overlap = r_obb[:, None] + r_aabb - dist
+    return overlap.min(axis=0)
