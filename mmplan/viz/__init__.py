@@ -1,5 +1,22 @@
 """Viewing plans: Meshcat scenes (optional extra ``mmplan[viz]``) and matplotlib figures.
 
+    import mmplan, mmplan.viz
+    experiment = mmplan.load_experiment("configs/env_a.yaml")
+    result = mmplan.plan(experiment)
+    mmplan.viz.view(experiment, result)                       # live: prints the URL, Ctrl-C stops
+    mmplan.viz.view(experiment, result, html_path="a.html")   # standalone page, returns its path
+
+    from mmplan.viz import figures
+    figures.figure_roadmap(experiment, result, "roadmap.png")           # paper Fig. 4
+    figures.figure_node_comparison(prm_nodes, grid_nodes, "nodes.png")  # Fig. 5
+    figures.figure_paths([(exp_a, res_a), (exp_b, res_b)], "paths.png") # Fig. 6
+    figures.figure_tracking(trajectory, "tracking.png")                 # Fig. 7 A
+
+Modules: :mod:`.scene` (which objects, where, what colour; then the meshcat
+calls), :mod:`.robot` (Husky from primitives), :mod:`.playback` (kinematic
+playback of a path, or a simulated trajectory), :mod:`.figures`,
+:mod:`.render` (headless Chromium screenshots).
+
 Nothing in the core imports this package.  meshcat is imported lazily inside
 the functions that need it; without it they raise
 :class:`mmplan.errors.MmplanError` with the install hint.
@@ -54,7 +71,9 @@ class MeshcatSession:
     meshcat 0.3.2 starts its server in a new session and only kills it from an
     atexit hook (so a signal leaves it running) and its ``vis.close()`` raises
     AttributeError.  Here the server is started with a parent-death signal,
-    stopped from ``close()``, from atexit, and on SIGTERM / SIGHUP.
+    stopped from ``close()``, from atexit, and on SIGTERM / SIGHUP (by
+    :func:`view`).  The parent-death signal is tied to the creating thread:
+    create sessions from a thread that outlives them (normally the main one).
     """
 
     def __init__(self) -> None:
