@@ -203,3 +203,94 @@ def figure_tracking(trajectory: Any, path: str | os.PathLike, *, experiment: Opt
     fig.axes[-1].set_xlabel("t [s]")
     fig.subplots_adjust(left=0.02, right=0.98, bottom=0.09, top=0.93, wspace=0.12, hspace=0.12)
     return _save(fig, path)
+
+
+def _draw_robot_3d(ax: Any, T_WB: np.ndarray, q_legs: np.ndarray, geom: Any) -> None:
+    from mmplan.viz import robot as rb
+
+    R, p = T_WB[:3, :3], T_WB[:3, 3]
+    body_faces = [R @ f.T + p[:, None] for f in _box_faces((0.0, 0.0, 0.0), geom.body_size_m)]
+    ax.add_collection3d(Poly3DCollection([f.T for f in body_faces], facecolor=_hex(rb.BODY_COLOR), edgecolor="#7a6400", linewidths=0.5))
+    for name, T in rb.static_part_transforms_B(geom).items():
+        if name.startswith("base/gear"):
+            c = R @ T[:3, 3] + p
+            half = R @ np.array([0.4 * geom.body_size_m[0], 0.0, 0.0])
+            ax.plot(*np.column_stack([c - half, c + half]), color=_hex(rb.GEAR_COLOR), linewidth=2.0)
+    parts = rb.part_transforms_W(T_WB, q_legs, geom)
+    angles = np.linspace(0.0, 2.0 * np.pi, 33)
+    for i, leg in enumerate(rb.LEG_NAMES):
+        pts = rb.leg_points_B(leg, q_legs[i], geom)
+        chain = np.array([R @ pts[k] + p for k in ("hip", "knee", "foot")])
+        ax.plot(chain[:, 0], chain[:, 1], chain[:, 2], color=_hex(rb.LEG_COLOR), linewidth=2.0)
+        T = parts[f"{leg}/prop"]
+        rim = (T[:3, :3] @ np.vstack([rb.PROP_RADIUS_M * np.cos(angles), np.zeros_like(angles), rb.PROP_RADIUS_M * np.sin(angles)])).T + T[:3, 3]
+        ax.plot(rim[:, 0], rim[:, 1], rim[:, 2], color=_hex(rb.PROP_COLOR), linewidth=1.0)
+
+
+def figure_transformation(path: str | os.PathLike, *, experiment: Optional[Experiment] = None, trajectory: Any = None, n_poses: int = 5) -> Path:
+    """The walk-to-fly and fly-to-walk transformation sequences as pose strips (paper Fig. 7 B, C).
+
+    From a simulated ``trajectory`` when given (poses around its first
+    take-off and first landing), else the kinematic sequence of
+    :func:`mmplan.viz.robot.transition_pose` (crouch onto the gear, hips out,
+    leg length for flight; landing is the reverse).
+    """
+    from mmplan.config import RobotConfig
+    from mmplan.viz import playback as pb
+    from mmplan.viz import robot as rb
+
+    if n_poses < 2:
+        raise MmplanError(f"n_poses must be at least 2, got {n_poses}")
+    rows: list[tuple[str, list[tuple[float, np.ndarray, np.ndarray]]]] = []  # (title, [(t, T_WB, q)])
+    if trajectory is not None:
+        from mmplan.config_model import ModelConfig
+
+        model = getattr(experiment, "model", None) or ModelConfig()
+        geom = rb.geometry_from_model(model)
+        frames = pb.trajectory_playback(trajectory, fps=50.0)
+        idx = np.array([m.index for m in frames.modes])
+        t_t = experiment.costs.transition_time_s if experiment is not None else 3.0
+        for title, before, after in (("walk to fly", Mode.WALK, Mode.FLY), ("fly to walk", Mode.FLY, Mode.WALK)):
+            hits = np.nonzero((idx[:-1] == before.index) & (idx[1:] == after.index))[0]
+            if not len(hits):
+                continue
+            t_switch = frames.t_s[hits[0] + 1]
+            times = np.linspace(t_switch - t_t, t_switch, n_poses)  # the mode switches as the transformation ends
+            poses = []
+            for t in times:
+                k = int(np.clip(np.searchsorted(frames.t_s, t), 0, len(frames.t_s) - 1))
+                r, pt, y = frames.rpy_WB[k]
+                poses.append((float(frames.t_s[k]), rb.transform(rb.rot_rpy(r, pt, y), frames.p_WB[k]), frames.q_legs[k]))
+            rows.append((title, poses))
+        if not rows:
+            raise MmplanError("the trajectory never changes mode: no transformation to draw")
+    else:
+        geom = rb.geometry_from_config(experiment.robot if experiment is not None else RobotConfig())
+        t_t = experiment.costs.transition_time_s if experiment is not None else 3.0
+        for title, forward in (("walk to fly", True), ("fly to walk", False)):
+            poses = []
+            for s in np.linspace(0.0, 1.0, n_poses):
+                q, h = rb.transition_pose(float(s if forward else 1.0 - s), geom)
+                poses.append((float(s * t_t), rb.transform(np.eye(3), np.array([0.0, 0.0, h])), q))
+            rows.append((title, poses))
+    fig = Figure(figsize=(2.6 * n_poses, 2.8 * len(rows)))
+    for r, (title, poses) in enumerate(rows):
+        t0 = poses[0][0]
+        for c, (t, T_WB, q) in enumerate(poses):
+            ax = fig.add_subplot(len(rows), n_poses, r * n_poses + c + 1, projection="3d")
+            _draw_robot_3d(ax, T_WB, q, geom)
+            centre = T_WB[:3, 3]
+            ground = centre[2] - geom.body_height_m(Mode.WALK) if trajectory is None else float(np.min(rb.feet_W(T_WB, q, geom)[:, 2]))
+            half = 0.5
+            ax.set_xlim(centre[0] - half, centre[0] + half)
+            ax.set_ylim(centre[1] - half, centre[1] + half)
+            z0 = min(ground, centre[2] - 0.3) if trajectory is not None else 0.0
+            ax.set_zlim(z0, z0 + 2 * half * 0.6)
+            ax.set_box_aspect((1.0, 1.0, 0.6))
+            ax.view_init(elev=18, azim=-60)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_zticks([])
+            ax.set_title(f"{title}: t = {t - t0:.1f} s", fontsize=8)
+    fig.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.93, wspace=0.0, hspace=0.1)
+    return _save(fig, path)

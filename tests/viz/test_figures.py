@@ -76,3 +76,24 @@ def test_figures_of_a_failed_plan_show_the_roadmap_without_a_path(tmp_path, viz_
     _png_ok(out)
     assert _has_color(out, sc.WALK_NODE_COLOR)
     assert not _has_color(out, sc.PATH_COLOR[Mode.WALK]) and not _has_color(out, sc.PATH_COLOR[Mode.FLY])
+
+
+def test_transformation_figure_kinematic_and_from_a_trajectory(tmp_path, viz_experiment):
+    from mmplan.viz import playback as pb
+    from mmplan.viz import robot as rb
+    from vizfakes import FAKE_PATH, make_waypoints
+
+    out = fg.figure_transformation(tmp_path / "kinematic.png", experiment=viz_experiment)
+    _png_ok(out)
+    assert _has_color(out, rb.BODY_COLOR, tol=40)
+    # a trajectory record made from the kinematic playback (same fields as the simulator's)
+    frames = pb.kinematic_playback(viz_experiment, make_waypoints(FAKE_PATH), rb.geometry_from_config(viz_experiment.robot), fps=20)
+    x = np.zeros((len(frames.t_s), 12))
+    x[:, :3], x[:, 3:6] = frames.p_WB, frames.rpy_WB
+    traj = {"t_s": frames.t_s, "x": x, "q_k": frames.q_legs.reshape(-1, 12), "mode": np.array([m.index for m in frames.modes])}
+    out = fg.figure_transformation(tmp_path / "sim.png", experiment=viz_experiment, trajectory=traj, n_poses=4)
+    _png_ok(out)
+    assert mpimg.imread(out).shape[0] > 1.5 * 2.8 * fg.DPI  # both rows: a take-off and a landing
+    traj["mode"] = np.full(len(frames.t_s), Mode.WALK.index)
+    with pytest.raises(MmplanError, match="never changes mode"):
+        fg.figure_transformation(tmp_path / "none.png", trajectory=traj)
