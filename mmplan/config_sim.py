@@ -55,8 +55,8 @@ class FlightConfig(_Model):
     accel_mps2: float = Field(0.8, gt=0)  # m/s^2, ramp of the along-path speed
     waypoint_tolerance_m: float = Field(0.2, gt=0)  # m, an intermediate fly waypoint counts as reached
     landing_tolerance_m: float = Field(0.1, gt=0)  # m, horizontal error allowed before the final descent
-    kp_pos: float = Field(4.0, ge=0)  # 1/s^2, position gain
-    kd_pos: float = Field(4.0, ge=0)  # 1/s, velocity gain
+    kp_pos: float = Field(9.0, ge=0)  # 1/s^2, position gain
+    kd_pos: float = Field(6.0, ge=0)  # 1/s, velocity gain
     kp_att: float = Field(60.0, ge=0)  # 1/s^2, roll/pitch gain
     kd_att: float = Field(14.0, ge=0)  # 1/s, roll/pitch rate gain
     kp_yaw: float = Field(8.0, ge=0)  # 1/s^2, yaw gain
