@@ -47,7 +47,9 @@ COST_KEYS = (
     "transition_power_W",
     "source",
 )
-DEFAULT_TABLE = Path(__file__).resolve().parent.parent / "mmplan" / "data" / "cost_table.yaml"
+import mmplan as _mmplan
+
+DEFAULT_TABLE = Path(_mmplan.__file__).resolve().parent / "data" / "cost_table.yaml"
 
 
 @dataclass(frozen=True)

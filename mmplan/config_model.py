@@ -96,6 +96,7 @@ class TrotGaitConfig(_Model):
     settle_s: float = Field(0.5, ge=0)  # s, standing still before the gait starts
     ramp_s: float = Field(1.0, ge=0)  # s, speed ramp from 0 to speed_mps
     measure_s: float = Field(4.0, gt=0)  # s, steady-state window whose energy and distance give C_w
+    control_period_s: float = Field(1e-3, gt=0)  # s, controller rate (1, 2, 5 or 10 integration steps)
     # PD through the leg lengths (sim/gait.py): foot height offset dz per unit error.
     # Defaults 0: feet flat in the body frame already level the body through the
     # stiff ground whenever four feet are down (see sim/gait.py).
@@ -190,8 +191,8 @@ class ModelConfig(_Model):
     @field_validator("integrator")
     @classmethod
     def _known_integrator(cls, v: str) -> str:
-        if v not in ("ros2", "rk4"):
-            raise ValueError(f"integrator must be 'ros2' or 'rk4', got {v!r}")
+        if v not in ("ros2", "lie", "rk4"):
+            raise ValueError(f"integrator must be 'ros2', 'lie' or 'rk4', got {v!r}")
         return v
 
     @model_validator(mode="after")

@@ -129,7 +129,7 @@ N_BASE_PARAMS = 51  # length of the parameter vector before the surfaces
 SURFACE_BUCKETS = (1, 4, 16, 64)
 ADV_CHUNKS = (200, 100, 50, 20, 10, 5, 2, 1)
 SEQ_LEN = 500  # integration steps per compiled rollout call
-TROT_CTRL_STEPS = 5  # integration steps per control period of the compiled trot (zero-order hold)
+TROT_CTRL_STEPS = (1, 2, 5, 10)  # integration steps per control period the compiled trot supports (ZOH)
 TROT_SEQ = 200  # control periods per compiled trot call
 _BIG = 1e9
 
@@ -417,9 +417,14 @@ def _build_symbolic(n_surf: int, integrator: str):
             kv = ca.solve(S, M @ rv + gam * dt * (K_c @ rq))
             return ca.vertcat(rq + gam * dt * kv, kv)
 
-        k1 = wsolve(xdot)
-        k2 = wsolve(f_fun(x + dt * k1, u, P) - 2 * k1)
-        x_new = x + dt * (1.5 * k1 + 0.5 * k2)
+        if integrator == "ros2":
+            k1 = wsolve(xdot)
+            k2 = wsolve(f_fun(x + dt * k1, u, P) - 2 * k1)
+            x_new = x + dt * (1.5 * k1 + 0.5 * k2)
+        else:  # linearly implicit Euler: W k = f(x) with gamma = 1
+            gam = 1.0
+            S = M - dt * D_c - dt**2 * K_c
+            x_new = x + dt * wsolve(xdot)
     ok = ca.cos(th[1]) > cos_lim
     x_next = ca.if_else(ok, x_new, x)
     step = fun("rom_step", [x, u, P], [x_next, power])
@@ -438,28 +443,27 @@ def _build_symbolic(n_surf: int, integrator: str):
     Xs, PW = acc(X0, Us, ca.repmat(P0, 1, SEQ_LEN))
     fns["rom_seq"] = ca.Function("rom_seq", [X0, Us, P0], [Xs, PW])
 
-    # closed-loop trot (sim/gait.py), controller every TROT_CTRL_STEPS steps (ZOH); z = [x; t]
+    # closed-loop trot (sim/gait.py), controller every n_ctrl steps (ZOH); z = [x; t]
     from mmplan.sim.gait import N_GAIT_PARAMS, trot_controller_sx
 
     G = ca.SX.sym("g", N_GAIT_PARAMS)
     t = ca.SX.sym("t")
     u_tr = trot_controller_sx(ca, t, x, G, hips, P[_I["lmin"]], P[_I["lmax"]])
     fns["rom_trot_u"] = fun("rom_trot_u", [t, x, P, G], [u_tr])
-    adv = fns[f"rom_adv{TROT_CTRL_STEPS}"]
-    tstep_mx_z = ca.MX.sym("z", NX + 1)
-    tstep_P = ca.MX.sym("p", P.shape[0])
-    tstep_G = ca.MX.sym("g", N_GAIT_PARAMS)
     u_fun = fns["rom_trot_u"]
-    u_mx = u_fun(tstep_mx_z[NX], tstep_mx_z[0:NX], tstep_P, tstep_G)
-    xn, en = adv(tstep_mx_z[0:NX], u_mx, tstep_P)
-    tstep = ca.Function(
-        "rom_trot_period", [tstep_mx_z, tstep_P, tstep_G], [ca.vertcat(xn, tstep_mx_z[NX] + TROT_CTRL_STEPS * tstep_P[_I["dt"]]), en]
-    )
-    Z0 = ca.MX.sym("z", NX + 1)
-    G0 = ca.MX.sym("g", N_GAIT_PARAMS)
-    acc = tstep.mapaccum("rom_acctrot", TROT_SEQ)
-    Zs, PW = acc(Z0, ca.repmat(P0, 1, TROT_SEQ), ca.repmat(G0, 1, TROT_SEQ))
-    fns["rom_trot_seq"] = ca.Function("rom_trot_seq", [Z0, P0, G0], [Zs, PW])
+    for n_ctrl in TROT_CTRL_STEPS:
+        adv = fns[f"rom_adv{n_ctrl}"]
+        zs = ca.MX.sym("z", NX + 1)
+        Ps = ca.MX.sym("p", P.shape[0])
+        Gs = ca.MX.sym("g", N_GAIT_PARAMS)
+        u_mx = u_fun(zs[NX], zs[0:NX], Ps, Gs)
+        xn, en = adv(zs[0:NX], u_mx, Ps)
+        tstep = ca.Function(f"rom_trot_period{n_ctrl}", [zs, Ps, Gs], [ca.vertcat(xn, zs[NX] + n_ctrl * Ps[_I["dt"]]), en])
+        Z0 = ca.MX.sym("z", NX + 1)
+        G0 = ca.MX.sym("g", N_GAIT_PARAMS)
+        acc = tstep.mapaccum(f"rom_acctrot{n_ctrl}", TROT_SEQ)
+        Zs, PW = acc(Z0, ca.repmat(P0, 1, TROT_SEQ), ca.repmat(G0, 1, TROT_SEQ))
+        fns[f"rom_trot_seq{n_ctrl}"] = ca.Function(f"rom_trot_seq{n_ctrl}", [Z0, P0, G0], [Zs, PW])
     return fns
 
 
@@ -492,11 +496,16 @@ def _source_key(n_surf: int, integrator: str) -> str:
     h = hashlib.sha256()
     h.update(Path(__file__).read_bytes())
     h.update((Path(__file__).parent / "gait.py").read_bytes())
-    h.update(f"{ca.__version__}|{n_surf}|{integrator}|{sys.platform}".encode())
+    h.update(f"{ca.__version__}|{n_surf}|{integrator}|{sys.platform}|{' '.join(_cflags())}".encode())
     return h.hexdigest()[:16]
 
 
-_FUNCTION_NAMES = ["rom_f", "rom_mh", "rom_out", "rom_W", "rom_step", "rom_seq", "rom_trot_u", "rom_trot_seq"] + [f"rom_adv{n}" for n in ADV_CHUNKS]
+_FUNCTION_NAMES = ["rom_f", "rom_mh", "rom_out", "rom_W", "rom_step", "rom_seq", "rom_trot_u"] + [f"rom_trot_seq{n}" for n in TROT_CTRL_STEPS] + [f"rom_adv{n}" for n in ADV_CHUNKS]
+
+
+def _cflags() -> list[str]:
+    """Compiler flags (``$MMPLAN_ROM_CFLAGS``, default ``-O2``; no -ffast-math: NaN checks must work)."""
+    return os.environ.get("MMPLAN_ROM_CFLAGS", "-O2").split()
 
 
 def _compile(fns: dict, so_path: Path) -> bool:
@@ -510,13 +519,20 @@ def _compile(fns: dict, so_path: Path) -> bool:
             cg.add(fns[key])
         cg.generate(tmp + os.sep)
         tmp_so = Path(tmp) / (name + ".so")
-        cmd = ["gcc", "-O2", "-fPIC", "-shared", str(Path(tmp) / (name + ".c")), "-o", str(tmp_so), "-lm"]
+        cmd = ["gcc", *_cflags(), "-fPIC", "-shared", str(Path(tmp) / (name + ".c")), "-o", str(tmp_so), "-lm"]
         try:
             subprocess.run(cmd, check=True, capture_output=True, timeout=600)
         except (OSError, subprocess.SubprocessError) as exc:
             warnings.warn(f"mmplan ROM: compiling generated C failed ({exc}); using the CasADi VM (slower)")
             return False
         os.replace(tmp_so, so_path)  # atomic: concurrent builders never see a half-written file
+    prefix = so_path.name.rsplit("_", 1)[0] + "_"
+    for old in so_path.parent.glob(prefix + "*.so"):  # stale builds of older sources
+        if old != so_path:
+            try:
+                old.unlink()
+            except OSError:
+                pass
     return True
 
 
@@ -751,17 +767,23 @@ class ReducedOrderModel:
     def trot_rollout(self, x0, gait, duration_s: float, t0_s: float = 0.0) -> Rollout:
         """Closed-loop trot (sim/gait.py) from ``x0`` for ``duration_s``, compiled end to end.
 
-        The controller runs every ``TROT_CTRL_STEPS`` integration steps (zero-order
-        hold); states are returned at those control instants and ``energy_J``
-        holds each control period's energies.
+        The controller runs every ``gait.control_period_s`` (a whole number of
+        integration steps in ``TROT_CTRL_STEPS``; zero-order hold); states are
+        returned at those control instants and ``energy_J`` holds each control
+        period's energies.
         """
         from mmplan.sim.gait import pack_gait
 
         x = self._as(x0, NX, "x0").copy()
         self._check_state(x, t0_s)
         gp = pack_gait(gait, self.static_sink_m())
-        K = int(round(duration_s / (self.dt * TROT_CTRL_STEPS)))
-        fn = self._fn("rom_trot_seq")
+        n_ctrl = int(round(gait.control_period_s / self.dt))
+        if n_ctrl not in TROT_CTRL_STEPS or abs(n_ctrl * self.dt - gait.control_period_s) > 1e-9:
+            raise ModelError(
+                f"trot control period {gait.control_period_s} s must be {list(TROT_CTRL_STEPS)} integration steps of {self.dt} s"
+            )
+        K = int(round(duration_s / (self.dt * n_ctrl)))
+        fn = self._fn(f"rom_trot_seq{n_ctrl}")
         z = np.concatenate([x, [t0_s]])
         xs = np.empty((K + 1, NX))
         ts = np.empty(K + 1)

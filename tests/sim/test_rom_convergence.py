@@ -1,0 +1,58 @@
+"""Integration accuracy: halving dt changes a 5 s closed-loop trot by less than stated tolerances."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mmplan.config_model import ModelConfig
+from mmplan.sim.rom import TROT_CTRL_STEPS, ReducedOrderModel
+
+# Stated tolerances for a 5 s trot (0.5 s standing, 1 s speed ramp, 0.3 m/s):
+# measured (ROS2, dt 2e-4 vs 1e-4 s): 3.1 mm, 2.2 mrad, 0.9 %
+POSITION_TOL_M = 5e-3  # COM position, max over the run
+ATTITUDE_TOL_RAD = 4e-3  # roll/pitch/yaw, max over the run
+ENERGY_RTOL = 0.03  # positive joint work over the run
+
+
+def _trot(dt_s: float):
+    cfg = ModelConfig(dt_s=dt_s)
+    rom = ReducedOrderModel(cfg)
+    x0 = rom.standing_state(cfg.gait.body_height_m)[0]
+    return rom.trot_rollout(x0, cfg.gait, 5.0)
+
+
+def test_halving_dt_changes_a_5s_trot_by_less_than_the_tolerance():
+    dt = ModelConfig().dt_s
+    coarse, fine = _trot(dt), _trot(dt / 2)
+    # same 1 ms control period in both runs: samples coincide
+    fine_x = fine.x
+    assert coarse.x.shape == fine_x.shape
+    assert np.allclose(coarse.t_s, fine.t_s)
+    pos_err = np.abs(coarse.x[:, 0:3] - fine_x[:, 0:3]).max()
+    att_err = np.abs(coarse.x[:, 3:6] - fine_x[:, 3:6]).max()
+    e_c, e_f = coarse.energy_J[:, 0].sum(), fine.energy_J[:, 0].sum()
+    assert pos_err < POSITION_TOL_M, pos_err
+    assert att_err < ATTITUDE_TOL_RAD, att_err
+    assert abs(e_c - e_f) < ENERGY_RTOL * e_f
+    # and it is a trot, not a body at rest: about 1.2 m covered, level, at height
+    assert coarse.x[-1, 0] == pytest.approx(1.15, abs=0.05)
+    assert np.abs(coarse.x[:, 3:5]).max() < 0.05
+    assert np.abs(coarse.x[-1, 2] - ModelConfig().gait.body_height_m) < 0.01
+    assert ModelConfig().gait.control_period_s / dt in TROT_CTRL_STEPS
+
+
+def test_explicit_rk4_at_the_same_step_is_unstable_or_wrong():
+    """Why the default is the implicit ROS2: RK4 at dt = 2e-4 s cannot hold the stiff friction."""
+    cfg = ModelConfig(integrator="rk4")
+    rom = ReducedOrderModel(cfg)
+    x0, u0 = rom.standing_state()
+    x0 = x0.copy()
+    x0[9] = 0.3
+    try:
+        x = rom.advance(x0, u0, 2000)
+    except Exception as exc:  # ModelError: non-finite or singular
+        assert "ROM" in str(exc) or "pitch" in str(exc)
+        return
+    ref = ReducedOrderModel(ModelConfig()).advance(x0, u0, 2000)
+    assert np.abs(x - ref).max() > 1e-2
