@@ -68,15 +68,14 @@ class FlightConfig(_Model):
 
 
 class TransformConfig(_Model):
-    """The fixed-time transformation routines (paper Fig. 7B/C)."""
+    """The UAV configuration the transformation routines fold the legs into.
 
-    crouch_s: float = Field(1.0, gt=0)  # s, legs raised until the landing gear touches (and the reverse: stand up)
-    reorient_s: float = Field(1.0, gt=0)  # s, hip frontal rotation and leg length to the UAV configuration (and back)
-    settle_s: float = Field(0.3, ge=0)  # s, hold after each phase
-    fly_phi_rad: float = Field(1.5708, ge=0, le=1.75)  # rad, |hip frontal angle| in the UAV configuration (legs sideways)
-    fly_psi_rad: float = Field(0.12, ge=0, le=0.5)  # rad, |hip sagittal tilt| of the rotors in the UAV configuration (yaw authority)
-    fly_leg_length_m: Optional[float] = Field(None, gt=0)  # m, leg length in the UAV configuration; None: the model's minimum + 25 %
-    gear_height_m: float = Field(0.08, gt=0)  # m, body COM above the ground when resting on the landing gear
+    Timings and leg lengths of the routines come from ``model.transition`` (the
+    ROM's ModelConfig), the same numbers the transition-cost calibration uses.
+    """
+
+    fly_phi_rad: float = Field(1.5708, ge=0, le=1.75)  # rad, |hip frontal angle| with the legs out sideways (thrust axes up)
+    fly_psi_rad: float = Field(0.0, ge=-0.5, le=0.5)  # rad, hip sagittal angle in the UAV configuration (0: thrust straight up)
 
 
 class SimulationConfig(_Model):

@@ -1,0 +1,290 @@
+"""The high-level state machine of paper Fig. 5: switches controllers by the waypoints' modes.
+
+The plan's waypoints are grouped into segments like ``PlanResult.segments``
+(an edge is flown when either end is a fly waypoint).  Phases:
+
+``WALK`` (unicycle + trot to each waypoint of a walk segment, stopping at its
+end) -> ``TO_AIR`` (legged->aerial routine) -> ``FLY`` (vertical take-off,
+the fly waypoints, an approach point above the landing waypoint) -> ``LAND``
+(vertical descent until the skids carry the robot, thrust ramped off) ->
+``TO_GROUND`` (aerial->legged routine) -> ``WALK`` ... -> ``DONE``.
+
+Waypoints are plain data: anything with ``position`` (3,), ``yaw`` and
+``mode`` (a :class:`mmplan.modes.Mode` or "walk"/"fly"), as attributes or
+dict keys.  Positions are *base points* (z at the feet / landing gear).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any, Optional, Sequence
+
+import numpy as np
+
+from mmplan.config_sim import SimulationConfig
+from mmplan.errors import ConfigError
+from mmplan.modes import Mode
+from mmplan.sim.control_fly import FlightController, FlightReference, PolylineReference, fly_path_points, yaw_toward
+from mmplan.sim.control_walk import WalkController, unicycle_command
+from mmplan.sim.frames import Surface, wrap_angle
+from mmplan.sim.transform import Routine, aerial_to_legged, fly_configuration, legged_to_aerial
+
+
+class Phase(str, Enum):
+    WALK = "walk"
+    TO_AIR = "to_air"
+    FLY = "fly"
+    LAND = "land"
+    TO_GROUND = "to_ground"
+    DONE = "done"
+
+    @property
+    def mode(self) -> Mode:
+        """Locomotion mode of the phase (transformations count as the mode they start from)."""
+        return Mode.WALK if self in (Phase.WALK, Phase.TO_AIR, Phase.DONE) else Mode.FLY
+
+
+PHASES = tuple(Phase)
+
+
+@dataclass(frozen=True)
+class SimWaypoint:
+    position: np.ndarray  # (3,) m, base point
+    yaw: float  # rad
+    mode: Mode
+
+
+def as_waypoints(waypoints: Sequence[Any]) -> list[SimWaypoint]:
+    """Normalise plan waypoints (objects or dicts) to SimWaypoint."""
+    out = []
+    for k, w in enumerate(waypoints):
+        get = (lambda key: w[key]) if isinstance(w, dict) else (lambda key: getattr(w, key))
+        try:
+            pos = np.asarray(get("position"), dtype=float).reshape(3)
+            yaw = float(get("yaw")) if (isinstance(w, dict) and "yaw" in w) or hasattr(w, "yaw") else 0.0
+            mode = Mode(get("mode"))
+        except (KeyError, AttributeError, ValueError, TypeError) as exc:
+            raise ConfigError(f"waypoints[{k}]: needs position (3 numbers), yaw and mode walk/fly ({exc})") from None
+        out.append(SimWaypoint(pos, yaw, mode))
+    if len(out) < 2:
+        raise ConfigError(f"waypoints: need at least 2 (start and goal), got {len(out)}")
+    return out
+
+
+@dataclass(frozen=True)
+class Segment:
+    mode: Mode
+    points: tuple[np.ndarray, ...]  # base points, first = where the segment starts
+    end_mode: Mode  # mode of the last waypoint (WALK: land there)
+
+
+def segments_of(wps: Sequence[SimWaypoint]) -> list[Segment]:
+    segs: list[tuple[Mode, list[int]]] = []
+    for i in range(len(wps) - 1):
+        mode = Mode.WALK if wps[i].mode is Mode.WALK and wps[i + 1].mode is Mode.WALK else Mode.FLY
+        if segs and segs[-1][0] is mode:
+            segs[-1][1].append(i + 1)
+        else:
+            segs.append((mode, [i, i + 1]))
+    return [Segment(m, tuple(wps[j].position.copy() for j in idx), wps[idx[-1]].mode) for m, idx in segs]
+
+
+@dataclass
+class StepOutput:
+    u: np.ndarray  # (28,) ROM input
+    phase: Phase
+    segment: int
+    target: int  # index of the current target point within the segment
+    rg_active: bool = False
+    rg_min_h: float = np.inf
+    rg_min_h_nominal: float = np.inf
+    stance: Optional[np.ndarray] = None  # walking stance flags (None outside walking)
+
+
+class StateMachine:
+    def __init__(self, rom, cfg: SimulationConfig, surfaces: Sequence[Surface], waypoints: Sequence[Any], dt_s: float):
+        self.rom = rom
+        self.cfg = cfg
+        self.dt = float(dt_s)
+        self.wps = as_waypoints(waypoints)
+        if self.wps[0].mode is not Mode.WALK:
+            raise ConfigError("start.mode = fly: the simulation starts standing on the ground (walk)")
+        self.segments = segments_of(self.wps)
+        self.walk = WalkController(rom, cfg, surfaces, dt_s)
+        self.h_stand = self.walk.h_stand
+        self.q_fly = fly_configuration(rom, cfg.transform.fly_phi_rad, cfg.transform.fly_psi_rad)
+        self.fly = FlightController(rom, cfg.fly, self.q_fly)
+        self.gear_m = float(-min(s[2] for s in rom.cfg.skids_m))  # COM above the skid contacts
+        self.seg = 0
+        self.target = 1
+        self.phase = Phase.WALK
+        self.t_phase = 0.0
+        self.routine: Optional[Routine] = None
+        self.ref: Optional[PolylineReference] = None
+        self.q = np.zeros(12)
+        self.yaw_ref = 0.0
+        self.v_prev = np.zeros(3)
+        self.land_xy = np.zeros(2)
+        self.land_z = 0.0
+        self.thrust_scale = 1.0
+        self.touchdown_t = None
+
+    # -------------------------------------------------------------- geometry
+    def com_offset_m(self, phase: Phase) -> float:
+        """COM height above the base point."""
+        return self.h_stand if phase in (Phase.WALK, Phase.DONE) else self.gear_m
+
+    def base_point(self, x: np.ndarray, phase: Phase) -> np.ndarray:
+        return np.asarray(x[0:3], float) - np.array([0.0, 0.0, self.com_offset_m(phase)])
+
+    def nominal_duration_s(self) -> float:
+        t = 0.0
+        for s in self.segments:
+            length = sum(float(np.linalg.norm(b - a)) for a, b in zip(s.points[:-1], s.points[1:]))
+            t += length / (self.cfg.walk.speed_mps if s.mode is Mode.WALK else self.cfg.fly.speed_mps)
+            if s.mode is Mode.FLY:
+                tr = self.rom.cfg.transition
+                t += 2 * (tr.crouch_s + tr.reorient_s + tr.extend_s + 2 * tr.settle_s)
+        return t
+
+    # -------------------------------------------------------------- start
+    def start(self, t_s: float, x: np.ndarray, q_k: np.ndarray) -> None:
+        self.q = np.asarray(q_k, float).copy()
+        self._enter_walk(t_s, x)
+
+    def _enter_walk(self, t_s: float, x: np.ndarray) -> None:
+        self.phase = Phase.WALK
+        self.t_phase = t_s
+        self.target = 1
+        self.walk.reset(t_s, x, self.q)
+        self.walk.start_gait(t_s)
+
+    # -------------------------------------------------------------- step
+    def step(self, t_s: float, x: np.ndarray, outputs: dict) -> StepOutput:
+        seg = self.segments[min(self.seg, len(self.segments) - 1)]
+        if self.phase is Phase.WALK:
+            return self._step_walk(t_s, x, outputs, seg)
+        if self.phase is Phase.TO_AIR:
+            q, qd, _ = self.routine.at(t_s - self.t_phase)
+            self.q = q
+            if self.routine.done(t_s - self.t_phase):
+                self._enter_fly(t_s, x)
+            return StepOutput(np.concatenate([q, qd, np.zeros(4)]), Phase.TO_AIR, self.seg, self.target)
+        if self.phase is Phase.FLY:
+            return self._step_fly(t_s, x, seg)
+        if self.phase is Phase.LAND:
+            return self._step_land(t_s, x, outputs)
+        if self.phase is Phase.TO_GROUND:
+            q, qd, _ = self.routine.at(t_s - self.t_phase)
+            self.q = q
+            if self.routine.done(t_s - self.t_phase):
+                self.seg += 1
+                self._enter_walk(t_s, x)
+            return StepOutput(np.concatenate([q, qd, np.zeros(4)]), Phase.TO_GROUND, self.seg, self.target)
+        return StepOutput(np.concatenate([self.q, np.zeros(12), np.zeros(4)]), Phase.DONE, self.seg, self.target)
+
+    def _step_walk(self, t_s, x, outputs, seg: Segment) -> StepOutput:
+        wc = self.cfg.walk
+        last_seg = self.seg == len(self.segments) - 1
+        if seg.mode is not Mode.WALK:
+            # a fly segment follows the start directly: transform where we stand
+            return self._begin_to_air(t_s, x)
+        final = self.target == len(seg.points) - 1
+        tol = (self.cfg.goal_tolerance_m * 0.6 if last_seg else wc.waypoint_tolerance_m) if final else wc.waypoint_tolerance_m
+        tgt = seg.points[self.target]
+        cmd = unicycle_command(
+            x[0:2], float(x[5]), tgt[0:2], wc.speed_mps, wc.yaw_rate_max_radps, wc.heading_kp,
+            wc.turn_in_place_rad, tol, stop_at_target=final, decel_mps2=wc.accel_mps2,
+        )
+        if cmd.reached and not final:
+            self.target += 1
+        elif cmd.reached and final:
+            self.walk.request_stop()
+            if self.walk.standing and float(np.linalg.norm(x[6:8])) < 0.03:
+                if last_seg:
+                    self.phase = Phase.DONE
+                else:
+                    self.seg += 1
+                    return self._begin_to_air(t_s, x)
+        q, qd, info = self.walk.step(t_s, x, cmd.v_mps, cmd.yaw_rate_radps, outputs["grf_N"])
+        self.q = q
+        return StepOutput(
+            np.concatenate([q, qd, np.zeros(4)]), Phase.WALK, self.seg, self.target,
+            info.rg_active, info.rg_min_h, info.rg_min_h_nominal, info.stance,
+        )
+
+    def _begin_to_air(self, t_s, x) -> StepOutput:
+        self.phase = Phase.TO_AIR
+        self.t_phase = t_s
+        self.routine = legged_to_aerial(self.rom, self.q, self.cfg.transform.fly_phi_rad, self.cfg.transform.fly_psi_rad)
+        q, qd, _ = self.routine.at(0.0)
+        return StepOutput(np.concatenate([q, qd, np.zeros(4)]), Phase.TO_AIR, self.seg, self.target)
+
+    def _enter_fly(self, t_s, x) -> None:
+        seg = self.segments[self.seg]
+        self.phase = Phase.FLY
+        self.t_phase = t_s
+        lands = seg.end_mode is Mode.WALK
+        pts = fly_path_points(
+            x[0:3], seg.points[1:], self.gear_m, self.cfg.fly.takeoff_height_m,
+            self.cfg.fly.takeoff_height_m if lands else None,
+        )
+        self.ref = PolylineReference(pts, self.cfg.fly.speed_mps, self.cfg.fly.accel_mps2)
+        self.yaw_ref = float(x[5])
+        self.v_prev = np.zeros(3)
+        self.land_xy = seg.points[-1][0:2].copy()
+        self.land_z = float(seg.points[-1][2])
+        self.q = self.q_fly.copy()
+
+    def _step_fly(self, t_s, x, seg: Segment) -> StepOutput:
+        p, v, tangent = self.ref.advance(self.dt)
+        a = (v - self.v_prev) / self.dt
+        self.v_prev = v
+        if np.hypot(tangent[0], tangent[1]) > 0.3:
+            self.yaw_ref = yaw_toward(self.yaw_ref, float(np.arctan2(tangent[1], tangent[0])), 0.5, self.dt)
+        T = self.fly.thrusts(x, FlightReference(p, v, a, self.yaw_ref))
+        # which waypoint we are heading to (for the record): vertex count passed
+        k = int(np.searchsorted(self.ref.cum, self.ref.s, side="right"))
+        self.target = min(max(k - 1, 1), len(seg.points) - 1)
+        if self.ref.done and float(np.linalg.norm(x[0:3] - p)) < self.cfg.fly.landing_tolerance_m and float(np.linalg.norm(x[6:9])) < 0.15:
+            if seg.end_mode is Mode.WALK:
+                self.phase = Phase.LAND
+                self.t_phase = t_s
+                self.touchdown_t = None
+                self.thrust_scale = 1.0
+                self.land_ref_z = float(x[2])
+            elif self.seg == len(self.segments) - 1:
+                self.phase = Phase.DONE
+        return StepOutput(np.concatenate([self.q_fly, np.zeros(12), T]), Phase.FLY, self.seg, self.target)
+
+    def _step_land(self, t_s, x, outputs) -> StepOutput:
+        c = self.cfg.fly
+        skid_fz = float(np.sum(outputs["skid_grf_N"][:, 2]))
+        weight = self.rom.mass_kg * self.rom.gravity_mps2
+        if self.touchdown_t is None:
+            self.land_ref_z = max(self.land_ref_z - c.descent_speed_mps * self.dt, self.land_z + self.gear_m - 0.05)
+            if skid_fz > 0.3 * weight:
+                self.touchdown_t = t_s
+        p_ref = np.array([self.land_xy[0], self.land_xy[1], self.land_ref_z])
+        v_ref = np.array([0.0, 0.0, -c.descent_speed_mps if self.touchdown_t is None else 0.0])
+        settle = max(self.rom.cfg.transition.settle_s, 0.2)
+        if self.touchdown_t is not None:
+            self.thrust_scale = max(0.0, 1.0 - (t_s - self.touchdown_t) / settle)
+        T = self.fly.thrusts(x, FlightReference(p_ref, v_ref, np.zeros(3), self.yaw_ref), self.thrust_scale)
+        if self.touchdown_t is not None and self.thrust_scale <= 0.0:
+            T = np.zeros(4)
+            self.phase = Phase.TO_GROUND
+            self.t_phase = t_s
+            self.routine = aerial_to_legged(self.rom, self.q_fly, self.h_stand)
+        return StepOutput(np.concatenate([self.q_fly, np.zeros(12), T]), Phase.LAND, self.seg, self.target)
+
+    @property
+    def done(self) -> bool:
+        return self.phase is Phase.DONE
+
+    def goal_base_point(self) -> np.ndarray:
+        return self.wps[-1].position.copy()
+
+    def heading_error(self, x) -> float:
+        return wrap_angle(float(x[5]) - self.wps[-1].yaw)
