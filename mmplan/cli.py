@@ -39,7 +39,8 @@ def format_plan(result, experiment: Experiment) -> str:
     r = result
     rm = r.roadmap
     lines = [
-        f"{experiment.name}: seed {r.seed}, modes {'+'.join(m.value for m in r.modes)}, costs from {experiment.costs.source}",
+        f"{experiment.name}: seed {r.seed}, modes {'+'.join(m.value for m in r.modes)}",
+        f"costs: {experiment.costs.source}",
         f"roadmap: {rm.n_nodes} nodes ({rm.count(Mode.WALK)} walk, {rm.count(Mode.FLY)} fly), {rm.n_edges} edges,"
         f" R = {experiment.planner.radius:g} m, built in {r.timing_s['roadmap']:.2f} s",
     ]
@@ -123,6 +124,19 @@ def cmd_view(args) -> int:
     return 0 if result.solved else 1
 
 
+def cmd_costs_calibrate(args) -> int:
+    from mmplan.config_model import ModelConfig
+    from mmplan.costs.calibrate import DEFAULT_TABLE, format_report, run_calibration
+
+    model = _experiment(args).model if args.experiment else ModelConfig()
+    out = Path(args.out) if args.out else DEFAULT_TABLE
+    report = run_calibration(model, out)
+    print(format_report(report))
+    where = "the planner's default costs" if out.resolve() == DEFAULT_TABLE.resolve() else "pass its values under costs: in an experiment"
+    print(f"wrote {out} ({where})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mmplan", description="Energy-optimal walk/fly planning for legged-aerial robots.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -147,6 +161,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--html", metavar="FILE", help="write a standalone HTML page instead of serving live")
     p.add_argument("--edges", action="store_true", help="draw the roadmap's edges too")
     p.set_defaults(func=cmd_view)
+
+    costs = sub.add_parser("costs", help="energy cost model").add_subparsers(dest="costs_command", required=True)
+    p = costs.add_parser("calibrate", help="derive walking, transition and hover costs from the reduced-order model")
+    p.add_argument("experiment", nargs="?", help="experiment whose model: section to use (default: the built-in model)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field, e.g. model.mass_kg=5")
+    p.add_argument("--out", metavar="FILE", help="where to write the cost table (default: the packaged table the planner uses)")
+    p.set_defaults(func=cmd_costs_calibrate)
     return parser
 
 

@@ -8,12 +8,14 @@ in the field comments.
 from __future__ import annotations
 
 import copy
+from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Iterable, Optional
 
 import yaml
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from mmplan.config_model import ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
@@ -128,8 +130,36 @@ class Experiment(_Model):
     planner: PlannerConfig = PlannerConfig()
     robot: RobotConfig = RobotConfig()
     costs: CostConfig = CostConfig()
+    model: ModelConfig = ModelConfig()
     simulation: SimulationConfig = SimulationConfig()
     name: str = "experiment"
+
+
+COST_TABLE = resources.files("mmplan") / "data" / "cost_table.yaml"
+
+
+def packaged_cost_table() -> dict:
+    """The calibrated cost table (``mmplan costs calibrate``), or {} when none is shipped."""
+    try:
+        table = yaml.safe_load(COST_TABLE.read_text())
+    except FileNotFoundError:
+        return {}
+    return table if isinstance(table, dict) else {}
+
+
+def _with_cost_table(raw: dict, table: dict) -> None:
+    """Use the calibrated table as the costs defaults; the experiment's own values win."""
+    if not table:
+        return
+    user = raw.get("costs")
+    if user is None:
+        user = {}
+    if not isinstance(user, dict):
+        return  # validation reports the wrong type
+    merged = {**table, **user}
+    if user and "source" not in user:
+        merged["source"] = f"{table.get('source', 'cost table')}; set in the experiment: {', '.join(sorted(user))}"
+    raw["costs"] = merged
 
 
 def _valid_fields_at(model: type[BaseModel], loc: Iterable[Any]) -> Optional[list[str]]:
@@ -193,14 +223,21 @@ def _apply_override(raw: dict, assignment: str) -> None:
     node[parts[-1]] = value
 
 
-def experiment_from_dict(raw: Any, source: str = "experiment", overrides: Iterable[str] = ()) -> Experiment:
-    """Validate a parsed YAML mapping (plus ``--set`` overrides) into an Experiment."""
+def experiment_from_dict(
+    raw: Any, source: str = "experiment", overrides: Iterable[str] = (), cost_table: Optional[dict] = None
+) -> Experiment:
+    """Validate a parsed YAML mapping (plus ``--set`` overrides) into an Experiment.
+
+    Costs not given in the experiment come from ``cost_table`` (default: the
+    packaged calibrated table; pass ``{}`` for CostConfig's literature defaults).
+    """
     if not isinstance(raw, dict):
         kind = "empty" if raw is None else type(raw).__name__
         raise ConfigError(f"{source}: expected a YAML mapping with world, start, goal; got {kind}")
     raw = copy.deepcopy(raw)
     for assignment in overrides:
         _apply_override(raw, assignment)
+    _with_cost_table(raw, packaged_cost_table() if cost_table is None else cost_table)
     raw.setdefault("name", Path(source).stem)
     try:
         return Experiment.model_validate(raw)

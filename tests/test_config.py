@@ -88,3 +88,24 @@ def test_malformed_override_is_a_config_error():
 def test_shipped_configs_parse(shipped_experiment):
     assert shipped_experiment.world.boxes
     assert yaml.safe_dump(shipped_experiment.model_dump(mode="json"))
+
+
+def test_costs_default_to_the_calibrated_table_and_the_experiment_wins():
+    from mmplan.config import packaged_cost_table
+
+    table = packaged_cost_table()
+    assert table["source"].startswith("calibrated from the reduced-order model")
+    e = experiment_from_dict(MINIMAL, "x.yaml")
+    assert e.costs.walk_power_W == table["walk_power_W"] and e.costs.source == table["source"]
+    e = experiment_from_dict(MINIMAL, "x.yaml", ["costs.walk_power_W=60"])
+    assert e.costs.walk_power_W == 60 and e.costs.hover_power_W == table["hover_power_W"]
+    assert e.costs.source.endswith("set in the experiment: walk_power_W")
+    literature = experiment_from_dict(MINIMAL, "x.yaml", cost_table={})
+    assert literature.costs.source == "defaults" and literature.costs.walk_power_W == 60.0
+
+
+def test_model_and_simulation_sections_are_validated():
+    with pytest.raises(ConfigError, match="unknown field 'model.mass'"):
+        experiment_from_dict(MINIMAL, "x.yaml", ["model.mass=3"])
+    e = experiment_from_dict(MINIMAL, "x.yaml", ["model.mass_kg=5.0", "simulation.rg.enabled=false"])
+    assert e.model.mass_kg == 5.0 and e.simulation.rg.enabled is False
