@@ -168,6 +168,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field, e.g. model.mass_kg=5")
     p.add_argument("--out", metavar="FILE", help="where to write the cost table (default: the packaged table the planner uses)")
     p.set_defaults(func=cmd_costs_calibrate)
+
+    from mmplan.bench.cli import register as register_bench
+
+    register_bench(sub)
     return parser
 
 
