@@ -93,16 +93,23 @@ def _start_marker(img: np.ndarray) -> np.ndarray:
     return (r < 40) & (g > 80) & (np.abs(g - b) < 12)
 
 
-def test_animation_moves_the_robot_along_the_path(tmp_path, planned_page):
-    # the planned page plays at walking speed: 2.5 s in, the robot is still at the start marker
-    img = _rgb(planned_page[2])
-    assert np.linalg.norm(_blob_centre(_mask_body(img)) - _blob_centre(_start_marker(img))) < 40
-    # a page whose whole 16 m walk plays within the screenshot's time budget: the robot is far from the start
+def test_animation_moves_the_robot_along_the_path(tmp_path):
+    # a page whose whole 16 m walk plays within a second; paused, the robot stands at the start marker
     experiment = experiment_from_dict(VIZ_WORLD, "fast.yaml", overrides=["costs.walk_speed_mps=40"])
     waypoints = make_waypoints((((2.0, 3.0, 0.0), Mode.WALK), ((18.0, 3.0, 0.0), Mode.WALK)))
     result = SimpleNamespace(status="solved", energy_J=1.0, waypoints=waypoints, roadmap=None)
-    assert sc.build_scene(experiment, result).robot.frames.duration_s < 2.0
-    html = viz.view(experiment, result, html_path=tmp_path / "fast.html")
-    img = _rgb(screenshot_html(html, tmp_path / "fast.png"))
-    assert _robot_pixels(img) > 15, "robot not visible"
-    assert np.linalg.norm(_blob_centre(_mask_body(img)) - _blob_centre(_start_marker(img))) > 150
+    spec = sc.build_scene(experiment, result)
+    assert spec.robot.frames.duration_s < 2.0
+    robot, marker = {}, {}
+    for autoplay in (False, True):
+        html = tmp_path / f"play_{autoplay}.html"
+        with viz.MeshcatSession() as session:
+            sc.draw_scene(session.vis, spec, autoplay=autoplay)
+            html.write_text(session.vis.static_html())
+        img = _rgb(screenshot_html(html, tmp_path / f"play_{autoplay}.png"))
+        assert _robot_pixels(img) > 15, "robot not visible"
+        robot[autoplay] = _blob_centre(_mask_body(img))
+        marker[autoplay] = _blob_centre(_start_marker(img)) if autoplay else None
+    # same camera in both pages; the start marker is unhidden once the robot has left it
+    assert np.linalg.norm(robot[False] - marker[True]) < 40  # paused at frame 0: standing on the start
+    assert np.linalg.norm(robot[True] - marker[True]) > 150  # played: it walked 16 m away (clamped at the end)
