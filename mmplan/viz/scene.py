@@ -189,19 +189,19 @@ def path_items(waypoints: Sequence[Any]) -> list[TubeItem]:
 
 
 def camera_for(experiment: Experiment, points_W: Sequence[np.ndarray] = ()) -> CameraSpec:
-    """A camera looking down at about 40 degrees from the south-west, framing the world."""
+    """A camera looking down at about 45 degrees from the south-west, framing the world.
+
+    ``points_W`` (path, robot) raise the framed height when they fly above every box.
+    """
     lo = np.asarray(experiment.world.bounds.min, dtype=float)
     hi = np.asarray(experiment.world.bounds.max, dtype=float)
-    content = [lo[:2], hi[:2]]
-    target = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
-    tops = [b.center[2] + b.size[2] / 2 for b in experiment.world.boxes]
-    tops += [float(p[2]) for p in points_W]
+    tops = [b.center[2] + b.size[2] / 2 for b in experiment.world.boxes] + [float(p[2]) for p in points_W]
     z_top = max(tops + [lo[2] + 1.0])
-    target[2] = lo[2] + 0.3 * (z_top - lo[2])
-    half_xy = 0.5 * float(np.linalg.norm(np.asarray(content[1]) - np.asarray(content[0])))
+    target = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2] + 0.3 * (z_top - lo[2])])
+    half_xy = 0.5 * float(np.linalg.norm(hi[:2] - lo[:2]))
     radius = math.hypot(half_xy, 0.5 * (z_top - lo[2]))
-    # meshcat's default vertical fov is 75 deg; a bounding sphere is loose for a flat world, hence 1.0
-    distance = 1.0 * radius / math.sin(math.radians(75.0 / 2.0))
+    # meshcat's default vertical fov is 75 deg; the bounding sphere of a flat world is loose enough
+    distance = radius / math.sin(math.radians(75.0 / 2.0))
     direction = np.array([-0.45, -0.75, 0.85])
     direction /= np.linalg.norm(direction)
     return CameraSpec(position_W=target + distance * direction, target_W=target)
