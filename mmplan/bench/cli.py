@@ -89,7 +89,7 @@ def cmd_convergence(args) -> int:
     if args.grid_json:
         try:
             data = json.loads(Path(args.grid_json).read_text())
-            grid_energy, grid_time = float(data["grid"]["energy_J"]), float(data["grid"]["total_s"])
+            grid_energy, grid_time = float(data["grid"]["energy_J"]), float(data["grid"].get("cpu_s", data["grid"]["total_s"]))
         except (OSError, ValueError, KeyError, TypeError):
             raise ConfigError(f"--grid-json {args.grid_json}: not a 'bench table1 --json' file") from None
     else:
@@ -99,7 +99,7 @@ def cmd_convergence(args) -> int:
         grid, _ = run_grid(load_experiment(base, spec.set), z_max_m=args.z_max)
         if grid.status != "solved":
             raise ConfigError(f"{args.spec}: the grid baseline finds no path on {base}")
-        grid_energy, grid_time = grid.energy_J, grid.total_s
+        grid_energy, grid_time = grid.energy_J, grid.cpu_s
     records = load_results(results)
     if not records:
         raise ConfigError(f"--results {results}: no finished cells")

@@ -290,10 +290,13 @@ def run_compare(
         raise ConfigError(f"--planners: unknown planner {unknown[0]!r} (valid: {', '.join(PLANNERS)})")
     if time_s <= 0:
         raise ConfigError(f"--time {time_s}: must be > 0")
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)  # setSeed complains (and does nothing) once an RNG exists
     try:
-        ou.RNG.setSeed(ompl_seed)  # only takes effect before OMPL's first RNG in this process
-    except Exception:  # noqa: BLE001 - the bindings raise if an RNG already exists
-        pass
+        ou.RNG.setSeed(ompl_seed)
+    finally:
+        ou.setLogLevel(level)
+    ompl_seed = int(ou.RNG.getSeed())  # the seed in force: ompl_seed only if no RNG existed yet
     t = time.perf_counter()
     runs = []
     for seed in seeds:

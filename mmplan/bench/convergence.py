@@ -29,8 +29,9 @@ class Setting:
     energy_std_J: float
     energy_min_J: float
     energy_max_J: float
-    time_mean_s: float  # build + query, mean over seeds
+    time_mean_s: float  # CPU time of build + query in the worker, mean over seeds
     time_std_s: float
+    wall_mean_s: float  # wall time of build + query (inflated when workers share busy cores)
     edges_mean: float
     gap_mean: float  # mean energy over the grid's, minus 1
     within_tolerance_fraction: float  # seeds whose own energy is within the tolerance
@@ -41,11 +42,11 @@ class Setting:
 
 
 def _key(record: dict) -> tuple[float, int]:
-    p = record["params"]
-    walk, fly = int(p["planner.walk_nodes"]), int(p.get("planner.fly_nodes", p["planner.walk_nodes"]))
+    p = record["planner"]  # the cell's resolved planner settings
+    walk, fly = int(p["walk_nodes"]), int(p["fly_nodes"])
     if walk != fly:
         raise ValueError(f"cell {record.get('cell_id')}: walk_nodes {walk} != fly_nodes {fly}; the study ties them")
-    return float(p["planner.radius"]), walk
+    return float(p["radius"]), walk
 
 
 def group_settings(records: Iterable[dict], grid_energy_J: float, tolerance: float = TOLERANCE) -> list[Setting]:
@@ -56,7 +57,7 @@ def group_settings(records: Iterable[dict], grid_energy_J: float, tolerance: flo
     out = []
     for (radius, n), rs in sorted(groups.items()):
         energies = [r["energy_J"] for r in rs if r["status"] == "solved"]
-        times = [r["timing_s"]["total"] for r in rs]
+        times = [r["timing_s"].get("cpu", r["timing_s"]["total"]) for r in rs]
         nan = math.nan
         mean = statistics.fmean(energies) if energies else nan
         out.append(
@@ -71,6 +72,7 @@ def group_settings(records: Iterable[dict], grid_energy_J: float, tolerance: flo
                 energy_max_J=max(energies) if energies else nan,
                 time_mean_s=statistics.fmean(times),
                 time_std_s=statistics.stdev(times) if len(times) > 1 else 0.0,
+                wall_mean_s=statistics.fmean(r["timing_s"]["total"] for r in rs),
                 edges_mean=statistics.fmean(r["roadmap"]["edges"] for r in rs),
                 gap_mean=mean / grid_energy_J - 1.0 if energies else nan,
                 within_tolerance_fraction=sum(e <= grid_energy_J * (1 + tolerance) for e in energies) / len(rs),
@@ -112,9 +114,9 @@ def format_study(study: Study) -> str:
     lines = [
         f"{study.experiment}: convergence against the 0.25 m grid ({study.grid_energy_J:.1f} J"
         + (f", {study.grid_time_s:.1f} s" if study.grid_time_s else "")
-        + f"); energy over seeds, time = build + query",
+        + f"); energy over seeds, t = CPU time of build + query",
         f"{'R [m]':>5s} {'N_w=N_f':>7s} {'seeds':>5s} {'solved':>6s} {'E mean [J]':>10s} {'E std':>7s} {'gap':>7s}"
-        f" {'<=tol':>5s} {'edges':>8s} {'t mean [s]':>10s}",
+        f" {'<=tol':>5s} {'edges':>8s} {'t mean [s]':>10s} {'wall [s]':>8s} {'grid t / t':>10s}",
     ]
     for s in study.settings:
         e = "-" if math.isnan(s.energy_mean_J) else f"{s.energy_mean_J:.1f}"
@@ -122,7 +124,8 @@ def format_study(study: Study) -> str:
         gap = "-" if math.isnan(s.gap_mean) else f"{100 * s.gap_mean:+.2f}%"
         lines.append(
             f"{s.radius_m:5g} {s.nodes_per_mode:7d} {s.seeds:5d} {s.solved:6d} {e:>10s} {sd:>7s} {gap:>7s}"
-            f" {100 * s.within_tolerance_fraction:4.0f}% {s.edges_mean:8.0f} {s.time_mean_s:10.3f}"
+            f" {100 * s.within_tolerance_fraction:4.0f}% {s.edges_mean:8.0f} {s.time_mean_s:10.3f} {s.wall_mean_s:8.3f}"
+            + (f" {study.grid_time_s / s.time_mean_s:9.1f}x" if study.grid_time_s else f" {'-':>10s}")
         )
     within = study.within
     if within:
@@ -157,7 +160,7 @@ def plot_study(study: Study, out_dir: Path) -> list[Path]:
     cmap = plt.get_cmap("viridis")
     paths = []
     for name, xfield, xlabel, logx in (
-        ("energy_vs_time.png", "time_mean_s", "compute time, build + query [s] (mean over seeds)", True),
+        ("energy_vs_time.png", "time_mean_s", "CPU time, build + query [s] (mean over seeds)", True),
         ("energy_vs_nodes.png", "nodes_per_mode", "N_w = N_f", False),
     ):
         fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=120)

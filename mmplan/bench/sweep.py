@@ -173,22 +173,23 @@ def run_cell(cell: Cell) -> dict:
     from mmplan.planner import MultiModalPlanner
 
     experiment = Experiment.model_validate(cell.experiment)
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     planner = MultiModalPlanner.from_experiment(experiment)
     try:
         result = planner.query(experiment.start, experiment.goal)
-        wall = time.perf_counter() - t
+        wall, cpu_s = time.perf_counter() - t, time.process_time() - cpu
         record = {
             "schema": RESULT_SCHEMA,
             "cell_id": cell.cell_id,
             "params": cell.params,
             "overrides": list(cell.overrides),
             "experiment": experiment.name,
+            "planner": experiment.planner.model_dump(mode="json"),
             "status": result.status,
             "energy_J": float(result.energy_J) if result.solved else None,
             "energy_breakdown": result.breakdown.to_dict(),
             "roadmap": result.roadmap.to_dict(),
-            "timing_s": dict(result.timing_s, wall=wall),
+            "timing_s": dict(result.timing_s, wall=wall, cpu=cpu_s),
             "worker": {"host": socket.gethostname(), "pid": os.getpid()},
         }
     finally:

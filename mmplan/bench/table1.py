@@ -44,6 +44,7 @@ class MethodRun:
     build_s: float  # node generation + roadmap
     query_s: float
     total_s: float
+    cpu_s: float  # process CPU time of node generation + build + query (robust on a shared machine)
     status: str
     energy_J: float
     energy_breakdown: dict
@@ -53,7 +54,7 @@ class MethodRun:
         return asdict(self)
 
 
-def _method_run(method: str, planner: MultiModalPlanner, result: PlanResult, nodes_s: float) -> MethodRun:
+def _method_run(method: str, planner: MultiModalPlanner, result: PlanResult, nodes_s: float, cpu_s: float) -> MethodRun:
     rm = result.roadmap
     build = nodes_s + planner.timing_s["roadmap"]
     query = result.timing_s["query"]
@@ -67,6 +68,7 @@ def _method_run(method: str, planner: MultiModalPlanner, result: PlanResult, nod
         build_s=build,
         query_s=query,
         total_s=build + query,
+        cpu_s=cpu_s,
         status=result.status,
         energy_J=float(result.energy_J),
         energy_breakdown=result.breakdown.to_dict(),
@@ -76,10 +78,11 @@ def _method_run(method: str, planner: MultiModalPlanner, result: PlanResult, nod
 
 def run_mm_prm(experiment: Experiment) -> tuple[MethodRun, PlanResult]:
     """MM-PRM at the experiment's planner settings (the paper's: N_w = N_f = 300, R = 4 m)."""
+    cpu = time.process_time()
     planner = MultiModalPlanner.from_experiment(experiment)
     try:
         result = planner.query(experiment.start, experiment.goal)
-        return _method_run("mm_prm", planner, result, 0.0), result
+        return _method_run("mm_prm", planner, result, 0.0, time.process_time() - cpu), result
     finally:
         del planner
         gc.collect()
@@ -87,7 +90,7 @@ def run_mm_prm(experiment: Experiment) -> tuple[MethodRun, PlanResult]:
 
 def run_grid(experiment: Experiment, spacing_m: float = PAPER_SPACING_M, z_max_m: Optional[float] = None) -> tuple[MethodRun, PlanResult]:
     """The uniform grid: every valid lattice node, 26-connected, same checks, energy and A*."""
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     world = World(experiment.world)
     shape = RobotShape.from_config(experiment.robot)
     nodes = grid_nodes(world, shape, spacing_m, z_max_m, experiment.planner.modes)
@@ -96,7 +99,7 @@ def run_grid(experiment: Experiment, spacing_m: float = PAPER_SPACING_M, z_max_m
     planner = MultiModalPlanner(experiment.world, experiment.robot, experiment.costs, config, f"{experiment.name} grid", nodes=nodes)
     try:
         result = planner.query(experiment.start, experiment.goal)
-        return _method_run("grid", planner, result, nodes_s), result
+        return _method_run("grid", planner, result, nodes_s, time.process_time() - cpu), result
     finally:
         del planner
         gc.collect()
@@ -116,6 +119,11 @@ class Table1:
         return self.grid.total_s / self.mm_prm.total_s
 
     @property
+    def speedup_cpu(self) -> float:
+        """The same ratio in process CPU time (what other load on the machine does not inflate)."""
+        return self.grid.cpu_s / self.mm_prm.cpu_s
+
+    @property
     def energy_gap(self) -> float:
         """(E_MM-PRM − E_grid) / E_grid."""
         return self.mm_prm.energy_J / self.grid.energy_J - 1.0
@@ -128,6 +136,7 @@ class Table1:
             "mm_prm": self.mm_prm.to_dict(),
             "grid": self.grid.to_dict(),
             "speedup": self.speedup,
+            "speedup_cpu": self.speedup_cpu,
             "energy_gap": self.energy_gap,
             "paper": PAPER_TABLE1,
         }
@@ -158,6 +167,7 @@ def format_table1(t: Table1) -> str:
         ("Build time [s]", f"{mm.build_s:.3f}", f"{g.build_s:.2f}", "", ""),
         ("Query time [s]", f"{mm.query_s:.3f}", f"{g.query_s:.2f}", "", ""),
         ("Computation time [s]", f"{mm.total_s:.3f}", f"{g.total_s:.2f}", f"{p['mm_prm']['time_s']}", f"{p['grid']['time_s']}"),
+        ("CPU time [s]", f"{mm.cpu_s:.3f}", f"{g.cpu_s:.2f}", "", ""),
         ("Path energy [J]", energy(mm), energy(g), "", ""),
     ]
     head = ("", "MM-PRM", f"grid {t.spacing_m:g} m", "paper MM-PRM", "paper grid")
@@ -166,7 +176,9 @@ def format_table1(t: Table1) -> str:
     lines = [f"Table I, {t.experiment}: MM-PRM vs uniform grid ({band}), one process", fmt(head)]
     lines += [fmt(r) for r in rows]
     paper_ratio = p["grid"]["time_s"] / p["mm_prm"]["time_s"]
-    lines.append(f"speed-up (grid time / MM-PRM time): {t.speedup:.1f}x here; paper {paper_ratio:.1f}x")
+    lines.append(
+        f"speed-up (grid time / MM-PRM time): {t.speedup:.1f}x wall, {t.speedup_cpu:.1f}x CPU here; paper {paper_ratio:.1f}x"
+    )
     if mm.status == "solved" and g.status == "solved":
         lines.append(f"energy: MM-PRM {100 * t.energy_gap:+.2f}% against the grid")
     return "\n".join(lines)
