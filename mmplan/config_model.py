@@ -165,9 +165,11 @@ class ModelConfig(_Model):
     ground: GroundConfig = GroundConfig()
     rotor: RotorConfig = RotorConfig()
     # s, integration step of the linearly implicit Rosenbrock integrator (ROS2);
-    # convergence under halving is tested (tests/sim/test_convergence.py).
+    # convergence under halving is tested (tests/sim/test_rom_convergence.py).
     dt_s: float = Field(2e-4, gt=0, le=5e-3)
-    integrator: str = "ros2"  # "ros2" (L-stable, default) or "rk4" (explicit; needs dt <~ 2e-5 with this friction)
+    # "ros2" (L-stable W-method, 2nd order, default), "lie" (linearly implicit
+    # Euler, 1st order, about half the cost) or "rk4" (explicit; needs dt <~ 1e-5 with this friction)
+    integrator: str = "ros2"
     # rad, |pitch| beyond which ZYX Euler angles are considered singular: the
     # rollout stops there and raises ModelError.
     pitch_limit_rad: float = Field(math.radians(85.0), gt=0, lt=math.pi / 2)

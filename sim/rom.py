@@ -66,18 +66,35 @@ is at most ``ground.max_penetration_m`` above it.
 Integration
 -----------
 The friction slope ``mu N / v_reg`` acting on the small effective mass of a
-foot (body mass plus the rotational inertia seen through a 0.35 m lever) makes
-the system stiff: explicit RK4 needs dt <~ 2e-5 s for v_reg = 1e-4 m/s.  The
-default is therefore the L-stable, second-order linearly implicit Rosenbrock
-method ROS2 (Verwer et al. 1999, gamma = 1 + 1/sqrt 2) with the exact
-Jacobian: ``W = I - gamma dt J``, ``W k1 = f(x)``, ``W k2 = f(x + dt k1) - 2 k1``,
-``x+ = x + dt (3 k1 + k2) / 2``; the 12x12 solve is reduced to 6x6 with the
-structure ``J = [[0, I], [A, B]]``.  ``integrator: rk4`` is available.
-Every function is generated as C, compiled with gcc once and cached under
-``$MMPLAN_CACHE_DIR`` (default ``~/.cache/mmplan``) keyed by a hash of this
-file, the CasADi version and the number of surfaces; the model parameters are
-a run-time input, so one library serves every configuration.  Without gcc the
-same functions run in CasADi's virtual machine (slower, same results).
+foot (body mass plus the rotational inertia seen through a 0.35 m lever,
+about 0.3 kg) makes the system stiff: explicit RK4 would need dt <~ 1e-5 s for
+``v_reg = 1e-4 m/s``, and a linearisation about a sliding velocity (slope ~ 0)
+lets a step jump through v = 0 and chatter.  The default is therefore the
+L-stable, second-order linearly implicit Rosenbrock method ROS2 (Verwer,
+Spee, Blom & Hundsdorfer 1999, gamma = 1 + 1/sqrt 2) used as a W-method:
+``W k1 = f(x)``, ``W k2 = f(x + dt k1) - 2 k1``, ``x+ = x + dt (3 k1 + k2) / 2``
+with ``W = I - gamma dt J`` and ``J = [[0, I], [M^-1 K_c, M^-1 D_c]]`` built
+from the contact terms only (``K_c = sum J_c^T df/dp J_c``, ``D_c = sum J_c^T
+df/dv J_c``), where the friction entry of ``df/dv`` is the *secant* slope
+``f(v)/v``: friction then acts as an implicit damper and a step can never
+overshoot through v = 0 (the ROS2 stability function is positive for real
+negative arguments).  The 12x12 solve reduces to one 6x6 solve
+``(M - gamma dt D_c - gamma^2 dt^2 K_c) k_v = M r_v + gamma dt K_c r_q``.
+Default dt = 2e-4 s; halving it changes a 5 s trot by 3.1 mm (position),
+2.2 mrad (attitude) and 0.9 % (joint energy) (tests/sim/test_rom_convergence.py:
+tolerances 5 mm, 4 mrad, 3 %).  ``integrator: lie`` (linearly implicit Euler,
+first order, one function evaluation per step) and ``rk4`` (explicit; only for
+tiny dt) are available.  Every function is generated as C, compiled with gcc
+once and cached under ``$MMPLAN_CACHE_DIR`` (default ``~/.cache/mmplan``)
+keyed by a hash of the model-building source code, the CasADi version, the compiler
+flags and the number of surfaces; the model parameters are a run-time input,
+so one library serves every configuration (first build about 15 s).  With
+``MMPLAN_ROM_NO_COMPILE=1`` or without gcc the same functions run in CasADi's
+virtual machine (slower, same results).
+
+Closed-loop trot: ``rom.trot_rollout(x0, gait_cfg, duration_s)`` runs the
+trot controller of sim/gait.py inside the compiled code (controller every
+``gait.control_period_s``), ``rom.trot_input(t, x, gait_cfg)`` evaluates it.
 
 Energy
 ------
@@ -126,7 +143,7 @@ _I = {"m": 0, "inertia": 1, "g": 4, "hips": 5, "d_t": 17, "skids": 18, "k_p": 30
       "mu_c": 33, "v_s": 34, "mu_v": 35, "v_reg": 36, "max_pen": 37, "k_tau": 38, "t_max": 39, "spin": 40,
       "dt": 44, "cos_lim": 45, "fom": 46, "rho": 47, "area": 48, "lmin": 49, "lmax": 50}
 N_BASE_PARAMS = 51  # length of the parameter vector before the surfaces
-SURFACE_BUCKETS = (1, 4, 16, 64)
+SURFACE_BUCKETS = (2, 8, 32, 64)  # compiled variants by surface count (the ground plus a platform share one)
 ADV_CHUNKS = (200, 100, 50, 20, 10, 5, 2, 1)
 SEQ_LEN = 500  # integration steps per compiled rollout call
 TROT_CTRL_STEPS = (1, 2, 5, 10)  # integration steps per control period the compiled trot supports (ZOH)
@@ -472,7 +489,7 @@ def _build_symbolic(n_surf: int, integrator: str):
 # ---------------------------------------------------------------------------
 
 _LIB_LOCK = threading.Lock()
-_LIBS: dict[tuple[int, str], dict] = {}
+_LIBS: dict[tuple[int, str, bool], dict] = {}
 
 
 def cache_dir() -> Path:
@@ -493,9 +510,15 @@ def cache_dir() -> Path:
 def _source_key(n_surf: int, integrator: str) -> str:
     import casadi as ca
 
+    import inspect
+
+    from mmplan.sim import gait
+
     h = hashlib.sha256()
-    h.update(Path(__file__).read_bytes())
-    h.update((Path(__file__).parent / "gait.py").read_bytes())
+    for fn in (_rot_zyx, _leg_dir, _ground_force, _build_symbolic, gait.trot_controller_sx):
+        h.update(inspect.getsource(fn).encode())
+    h.update(repr((_I, N_BASE_PARAMS, ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ, LEG_SIDE, gait.TROT_OFFSETS, _BIG)).encode())
+    h.update(repr(_FUNCTION_NAMES).encode())
     h.update(f"{ca.__version__}|{n_surf}|{integrator}|{sys.platform}|{' '.join(_cflags())}".encode())
     return h.hexdigest()[:16]
 
@@ -537,24 +560,28 @@ def _compile(fns: dict, so_path: Path) -> bool:
 
 
 def model_functions(n_surf: int, integrator: str) -> dict:
-    """Compiled (cached) CasADi functions of the model; built and compiled on first use."""
+    """Compiled (cached) CasADi functions of the model; built and compiled on first use.
+
+    ``MMPLAN_ROM_NO_COMPILE=1`` gives the uncompiled SX functions (CasADi VM).
+    """
     import casadi as ca
 
-    key = (n_surf, integrator)
+    use_vm = os.environ.get("MMPLAN_ROM_NO_COMPILE") == "1"
+    key = (n_surf, integrator, use_vm)
     with _LIB_LOCK:
         if key in _LIBS:
             return _LIBS[key]
-        so_path = cache_dir() / f"rom_{integrator}_s{n_surf}_{_source_key(n_surf, integrator)}.so"
         fns: Optional[dict] = None
-        if os.environ.get("MMPLAN_ROM_NO_COMPILE") != "1":
+        if use_vm:
+            fns = _build_symbolic(n_surf, integrator)
+        else:
+            so_path = cache_dir() / f"rom_{integrator}_s{n_surf}_{_source_key(n_surf, integrator)}.so"
             if not so_path.exists():
                 sym = _build_symbolic(n_surf, integrator)
                 if not _compile(sym, so_path):
                     fns = sym
             if fns is None:
                 fns = {k: ca.external(k, str(so_path)) for k in _FUNCTION_NAMES}
-        else:
-            fns = _build_symbolic(n_surf, integrator)
         _LIBS[key] = fns
         return fns
 

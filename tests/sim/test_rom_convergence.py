@@ -42,8 +42,9 @@ def test_halving_dt_changes_a_5s_trot_by_less_than_the_tolerance():
     assert ModelConfig().gait.control_period_s / dt in TROT_CTRL_STEPS
 
 
-def test_explicit_rk4_at_the_same_step_is_unstable_or_wrong():
+def test_explicit_rk4_at_the_same_step_is_unstable_or_wrong(monkeypatch):
     """Why the default is the implicit ROS2: RK4 at dt = 2e-4 s cannot hold the stiff friction."""
+    monkeypatch.setenv("MMPLAN_ROM_NO_COMPILE", "1")  # CasADi VM: no second compiled library for this one check
     cfg = ModelConfig(integrator="rk4")
     rom = ReducedOrderModel(cfg)
     x0, u0 = rom.standing_state()

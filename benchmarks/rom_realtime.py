@@ -1,0 +1,67 @@
+"""Real-time factor of the reduced-order model: simulated seconds per wall-clock second.
+
+Runs a 10 s closed-loop trot (sim/gait.py, controller at 1 kHz, compiled end to
+end) and, for the control-loop use case, the same number of ``rom.advance``
+calls a Python controller would make (one per 1 ms control period, the input
+held).  The compiled library is built (or loaded from the cache) before timing.
+
+    python benchmarks/rom_realtime.py [--integrator ros2|lie] [--dt 2e-4] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from mmplan.config_model import ModelConfig
+from mmplan.sim.rom import ReducedOrderModel
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--integrator", default=None, help="ros2 (default), lie or rk4")
+    ap.add_argument("--dt", type=float, default=None, help="integration step (s)")
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    kw = {}
+    if args.integrator:
+        kw["integrator"] = args.integrator
+    if args.dt:
+        kw["dt_s"] = args.dt
+    cfg = ModelConfig(**kw)
+    rom = ReducedOrderModel(cfg)
+    x0 = rom.standing_state(cfg.gait.body_height_m)[0]
+    t0 = time.perf_counter()
+    rom.trot_rollout(x0, cfg.gait, 0.01)  # build/compile or load the cached library
+    print(f"model: {cfg.integrator}, dt = {cfg.dt_s} s; library ready in {time.perf_counter() - t0:.2f} s")
+
+    best = float("inf")
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        ro = rom.trot_rollout(x0, cfg.gait, args.seconds)
+        best = min(best, time.perf_counter() - t0)
+    dist = float(np.hypot(*(ro.x[-1, :2] - ro.x[0, :2])))
+    print(f"closed-loop trot {args.seconds:.0f} s ({dist:.2f} m): best wall {best:.3f} s -> real-time factor {args.seconds / best:.1f}")
+
+    n = int(round(cfg.gait.control_period_s / rom.dt))
+    u = rom.trot_input(0.0, x0, cfg.gait)
+    periods = int(round(args.seconds / cfg.gait.control_period_s))
+    best_adv = float("inf")
+    for _ in range(args.repeat):
+        x = x0.copy()
+        t0 = time.perf_counter()
+        for _ in range(periods):
+            x = rom.advance(x, u, n)
+        best_adv = min(best_adv, time.perf_counter() - t0)
+    print(
+        f"advance() per {cfg.gait.control_period_s * 1e3:.0f} ms period ({n} steps): {best_adv / periods * 1e6:.1f} us a call "
+        f"-> real-time factor {args.seconds / best_adv:.1f} (model only, no controller)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
