@@ -1,0 +1,135 @@
+"""Figures of a tracking run, like the paper's Fig. 7 (matplotlib, Agg backend, PNG).
+
+* ``trajectory_3d.png``: simulated base-point path against the planned waypoints and the boxes;
+* ``states.png``: x, y, z and heading over time with the mode timeline underneath;
+* ``friction.png``: each foot's friction-pyramid margin (stance samples) over time;
+* ``energy.png``: cumulative energy against the planner's estimate.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from mmplan.modes import Mode  # noqa: E402
+from mmplan.sim.state_machine import PHASES, SimWaypoint  # noqa: E402
+
+LEGS = ("FL", "FR", "HL", "HR")
+PHASE_COLORS = {"walk": "tab:green", "to_air": "tab:orange", "fly": "tab:blue", "land": "tab:purple", "to_ground": "tab:orange", "done": "tab:gray"}
+
+
+def _box_edges(ax, c, h, **kw):
+    lo, hi = c - h, c + h
+    xs = [lo[0], hi[0]]
+    ys = [lo[1], hi[1]]
+    zs = [lo[2], hi[2]]
+    for y in ys:
+        for z in zs:
+            ax.plot(xs, [y, y], [z, z], **kw)
+    for x in xs:
+        for z in zs:
+            ax.plot([x, x], ys, [z, z], **kw)
+    for x in xs:
+        for y in ys:
+            ax.plot([x, x], [y, y], zs, **kw)
+
+
+def _phase_bands(ax, t, phase):
+    if len(t) == 0:
+        return
+    start = 0
+    for k in range(1, len(t) + 1):
+        if k == len(t) or phase[k] != phase[start]:
+            name = PHASES[int(phase[start])].value
+            ax.axvspan(t[start], t[min(k, len(t) - 1)], color=PHASE_COLORS.get(name, "gray"), alpha=0.15, lw=0)
+            start = k
+
+
+def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, planned_energy_J: float) -> dict:
+    out_dir = Path(out_dir)
+    files = {}
+    t = record.t_s
+    wp = np.array([w.position for w in waypoints])
+    wmode = np.array([w.mode is Mode.FLY for w in waypoints])
+
+    fig = plt.figure(figsize=(8, 6))
+    ax = fig.add_subplot(111, projection="3d")
+    for c, h in zip(*boxes):
+        _box_edges(ax, c, h, color="0.6", lw=0.6)
+    ax.plot(wp[:, 0], wp[:, 1], wp[:, 2], "k--", lw=1, label="plan")
+    ax.scatter(wp[~wmode, 0], wp[~wmode, 1], wp[~wmode, 2], c="tab:green", s=18, label="walk waypoint")
+    ax.scatter(wp[wmode, 0], wp[wmode, 1], wp[wmode, 2], c="tab:blue", s=18, label="fly waypoint")
+    b = record.base_W
+    for name, color in (("walk", "tab:green"), ("fly", "tab:blue"), ("land", "tab:purple"), ("to_air", "tab:orange"), ("to_ground", "tab:orange")):
+        sel = np.array([PHASES[int(p)].value == name for p in record.phase])
+        if sel.any():
+            ax.scatter(b[sel, 0], b[sel, 1], b[sel, 2], s=1, c=color)
+    ax.plot(b[:, 0], b[:, 1], b[:, 2], color="tab:red", lw=1, label="simulated")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(loc="upper left", fontsize=7)
+    ax.set_title("Trajectory: simulated base point vs plan")
+    p = out_dir / "trajectory_3d.png"
+    fig.savefig(p, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    files["trajectory_3d"] = str(p)
+
+    fig, axs = plt.subplots(5, 1, figsize=(9, 9), sharex=True, gridspec_kw={"height_ratios": [2, 2, 2, 2, 0.6]})
+    for i, lab in enumerate(("x [m]", "y [m]", "z [m]")):
+        axs[i].plot(t, record.x[:, i], label="COM")
+        axs[i].plot(t, record.base_W[:, i], "--", label="base point")
+        axs[i].set_ylabel(lab)
+        _phase_bands(axs[i], t, record.phase)
+    axs[0].legend(fontsize=7)
+    axs[3].plot(t, np.degrees(np.unwrap(record.x[:, 5])), label="yaw")
+    axs[3].plot(t, np.degrees(record.x[:, 3]), lw=0.7, label="roll")
+    axs[3].plot(t, np.degrees(record.x[:, 4]), lw=0.7, label="pitch")
+    axs[3].set_ylabel("angle [deg]")
+    axs[3].legend(fontsize=7)
+    _phase_bands(axs[3], t, record.phase)
+    axs[4].scatter(t, np.zeros_like(t), c=[PHASE_COLORS.get(PHASES[int(p)].value, "gray") for p in record.phase], s=4, marker="s")
+    axs[4].set_yticks([])
+    axs[4].set_ylabel("mode")
+    handles = [plt.Line2D([], [], color=c, lw=6, label=n) for n, c in PHASE_COLORS.items() if n != "done"]
+    axs[4].legend(handles=handles, ncol=5, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.6))
+    axs[4].set_xlabel("time [s]")
+    fig.suptitle("Position states, heading and mode timeline")
+    p = out_dir / "states.png"
+    fig.savefig(p, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    files["states"] = str(p)
+
+    fig, axs = plt.subplots(4, 1, figsize=(9, 7), sharex=True)
+    for i in range(4):
+        axs[i].plot(t, record.cone_margin_N[:, i], ".", ms=1.5)
+        axs[i].axhline(0.0, color="r", lw=0.8)
+        axs[i].set_ylabel(f"{LEGS[i]} [N]")
+        _phase_bands(axs[i], t, record.phase)
+    axs[0].set_title("Friction-pyramid margin min(μf_z-|f_x|, μf_z-|f_y|) of stance feet")
+    axs[-1].set_xlabel("time [s]")
+    p = out_dir / "friction.png"
+    fig.savefig(p, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    files["friction"] = str(p)
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.plot(t, record.energy_J, label="simulated (joint positive work + rotors)")
+    if np.isfinite(planned_energy_J):
+        ax.axhline(planned_energy_J, color="k", ls="--", label=f"planned {planned_energy_J:.0f} J")
+    _phase_bands(ax, t, record.phase)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("energy [J]")
+    ax.legend(fontsize=8)
+    ax.set_title("Energy consumed vs planned")
+    p = out_dir / "energy.png"
+    fig.savefig(p, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    files["energy"] = str(p)
+    return files
