@@ -227,6 +227,27 @@ def _draw_robot_3d(ax: Any, T_WB: np.ndarray, q_legs: np.ndarray, geom: Any) -> 
         ax.plot(rim[:, 0], rim[:, 1], rim[:, 2], color=_hex(rb.PROP_COLOR), linewidth=1.0)
 
 
+def _transformation_windows(trajectory: Any) -> Optional[dict[str, tuple[float, float]]]:
+    """Start and end (s, from the record's first sample) of the first to_air and to_ground phases, if recorded."""
+    from mmplan.viz.playback import _optional, _phase_names
+
+    phase = _optional(trajectory, "phase")
+    if phase is None:
+        return None
+    names = _phase_names(trajectory)
+    t = np.asarray(_optional(trajectory, "t_s"), dtype=float).reshape(-1)
+    labels = np.array([names[int(i)] for i in np.asarray(phase).reshape(-1)])
+    out = {}
+    for title, name in (("walk to fly", "to_air"), ("fly to walk", "to_ground")):
+        hits = np.nonzero(labels == name)[0]
+        if len(hits):
+            end = hits[0]
+            while end + 1 < len(labels) and labels[end + 1] == name:
+                end += 1
+            out[title] = (float(t[hits[0]] - t[0]), float(t[end] - t[0]))
+    return out
+
+
 def figure_transformation(path: str | os.PathLike, *, experiment: Optional[Experiment] = None, trajectory: Any = None, n_poses: int = 5) -> Path:
     """The walk-to-fly and fly-to-walk transformation sequences as pose strips (paper Fig. 7 B, C).
 
@@ -247,15 +268,21 @@ def figure_transformation(path: str | os.PathLike, *, experiment: Optional[Exper
 
         model = getattr(experiment, "model", None) or ModelConfig()
         geom = rb.geometry_from_model(model)
-        frames = pb.trajectory_playback(trajectory, fps=50.0)
+        frames = pb.trajectory_playback(trajectory, fps=50.0, geom=geom)
         idx = np.array([m.index for m in frames.modes])
         t_t = experiment.costs.transition_time_s if experiment is not None else 3.0
+        windows = _transformation_windows(trajectory)
         for title, before, after in (("walk to fly", Mode.WALK, Mode.FLY), ("fly to walk", Mode.FLY, Mode.WALK)):
-            hits = np.nonzero((idx[:-1] == before.index) & (idx[1:] == after.index))[0]
-            if not len(hits):
-                continue
-            t_switch = frames.t_s[hits[0] + 1]
-            times = np.linspace(t_switch - t_t, t_switch, n_poses)  # the mode switches as the transformation ends
+            if windows is not None:  # the simulator's phases say when each transformation ran
+                if title not in windows:
+                    continue
+                times = np.linspace(*windows[title], n_poses)
+            else:  # only modes: the transformation ends where the mode switches
+                hits = np.nonzero((idx[:-1] == before.index) & (idx[1:] == after.index))[0]
+                if not len(hits):
+                    continue
+                t_switch = frames.t_s[hits[0] + 1]
+                times = np.linspace(t_switch - t_t, t_switch, n_poses)
             poses = []
             for t in times:
                 k = int(np.clip(np.searchsorted(frames.t_s, t), 0, len(frames.t_s) - 1))

@@ -25,7 +25,7 @@ import numpy as np
 from mmplan.config import Experiment
 from mmplan.errors import MmplanError
 from mmplan.modes import Mode
-from mmplan.viz.robot import LEG_NAMES, RobotGeometry, leg_pose, transition_pose
+from mmplan.viz.robot import LEG_NAMES, RobotGeometry, joints_from_foot_B, leg_pose, rot_rpy, transition_pose
 
 TURN_RATE_RADPS = 1.5  # yaw rate of the in-place turns of the kinematic playback
 STRIDE_M = 0.25  # distance walked per trot cycle
@@ -200,38 +200,108 @@ def kinematic_playback(
     return _frames_from_samples(t_s, p, rpy, q, modes, fps, "kinematic")
 
 
+def _optional(record: Any, name: str) -> Any:
+    if isinstance(record, Mapping) or hasattr(record, "keys") and hasattr(record, "__getitem__"):
+        return np.asarray(record[name]) if name in record.keys() else None
+    value = getattr(record, name, None)
+    return None if value is None else np.asarray(value)
+
+
 def _field(record: Any, name: str) -> np.ndarray:
-    if isinstance(record, Mapping):
-        if name not in record:
-            raise MmplanError(f"trajectory has no '{name}' (expected t_s, x, q_k, mode)")
-        return np.asarray(record[name])
-    if not hasattr(record, name):
-        raise MmplanError(f"trajectory has no '{name}' (expected t_s, x, q_k, mode)")
-    return np.asarray(getattr(record, name))
+    value = _optional(record, name)
+    if value is None:
+        raise MmplanError(f"trajectory has no '{name}' (expected t_s, x, mode and q_k, or phase and base_W)")
+    return value
 
 
 def _mode_of(value: Any) -> Mode:
     if isinstance(value, Mode):
         return value
-    if isinstance(value, str):
-        return Mode(value)
+    if isinstance(value, (str, np.str_)):
+        return Mode(str(value))
     return Mode.from_index(int(value))
 
 
-def trajectory_playback(trajectory: Any, fps: float = DEFAULT_FPS) -> RobotFrames:
-    """Resample a simulated trajectory (``t_s`` (T,), ``x`` (T, 12), ``q_k`` (T, 12), ``mode`` (T,)).
+def _phase_names(record: Any) -> list[str]:
+    names = _optional(record, "phase_names")
+    if names is not None:
+        return [str(n) for n in names]
+    from mmplan.sim.state_machine import PHASES  # the simulator's phase order (TrajectoryRecord.phase indexes it)
 
-    ``x`` = [p_b, (roll, pitch, yaw), p_b dot, theta_b dot] with p_b the body
-    centre in W; ``q_k`` = (phi, psi, l) for legs FL, FR, HL, HR.
+    return [p.value for p in PHASES]
+
+
+def legs_from_phases(record: Any, geom: RobotGeometry) -> np.ndarray:
+    """(T, 12) leg joints for a simulated record that stores no ``q_k``.
+
+    The simulator's record (``mmplan.sim.tracking.TrajectoryRecord``) has the
+    body state, the phase of its state machine, the base point (feet /
+    landing-gear height) and which feet are in stance, but not the joints.
+    Walking (``walk``, ``done``): each foot under its hip on the base plane,
+    lifted while it swings.  ``to_air`` / ``to_ground``: the transformation
+    sequence by progress through the phase.  ``fly`` / ``land``: legs folded out.
+    """
+    t = _field(record, "t_s").astype(float).reshape(-1)
+    x = _field(record, "x").astype(float)
+    phase_idx = _field(record, "phase").astype(int).reshape(-1)
+    base = _field(record, "base_W").astype(float).reshape(-1, 3)
+    stance = _optional(record, "stance")
+    names = _phase_names(record)
+    phases = [names[i] for i in phase_idx]
+    T = len(t)
+    q = np.zeros((T, 4, 3))
+    fly_pose = leg_pose(Mode.FLY, geom)
+    k = 0
+    while k < T:  # runs of one phase
+        end = k
+        while end + 1 < T and phases[end + 1] == phases[k]:
+            end += 1
+        span = max(t[end] - t[k], 1e-9)
+        for j in range(k, end + 1):
+            ph = phases[j]
+            if ph in ("to_air", "to_ground"):
+                s = (t[j] - t[k]) / span if end > k else 1.0
+                q[j] = transition_pose(s if ph == "to_air" else 1.0 - s, geom)[0]
+            elif ph in ("fly", "land"):
+                q[j] = fly_pose
+            else:
+                R = rot_rpy(*x[j, 3:6])
+                for i, leg in enumerate(LEG_NAMES):
+                    hip_W = x[j, :3] + R @ geom.hip_B(leg)
+                    lift = 0.0 if stance is None or bool(stance[j, i]) else SWING_LIFT_M
+                    foot_W = np.array([hip_W[0], hip_W[1], base[j, 2] + lift])
+                    q[j, i] = joints_from_foot_B(leg, R.T @ (foot_W - x[j, :3]), geom)
+        k = end + 1
+    return q.reshape(T, 12)
+
+
+def trajectory_playback(trajectory: Any, fps: float = DEFAULT_FPS, geom: RobotGeometry | None = None) -> RobotFrames:
+    """Resample a simulated trajectory to ``fps``.
+
+    Accepts a mapping (e.g. ``np.load("trajectory.npz")``) or an object (the
+    simulator's ``TrajectoryRecord``) with ``t_s`` (T,), ``x`` (T, 12) =
+    [p_b, (roll, pitch, yaw), p_b dot, theta_b dot] (p_b the body centre in W)
+    and ``mode`` (T,), plus either ``q_k`` (T, 12) = (phi, psi, l) for legs
+    FL, FR, HL, HR, or ``phase`` and ``base_W`` (then the legs come from
+    :func:`legs_from_phases`, which needs ``geom``).
     """
     t = _field(trajectory, "t_s").astype(float).reshape(-1)
     x = _field(trajectory, "x").astype(float)
-    q_k = _field(trajectory, "q_k").astype(float)
     mode_raw = _field(trajectory, "mode").reshape(-1)
     T = len(t)
-    if T < 1 or x.shape[0] != T or q_k.shape[0] != T or len(mode_raw) != T:
-        raise MmplanError(f"trajectory arrays disagree in length: t_s {T}, x {x.shape[0]}, q_k {q_k.shape[0]}, mode {len(mode_raw)}")
-    if x.shape[1] < 6 or q_k.shape[1] != 12:
+    if T < 1 or x.shape[0] != T or len(mode_raw) != T:
+        raise MmplanError(f"trajectory arrays disagree in length: t_s {T}, x {x.shape[0]}, mode {len(mode_raw)}")
+    q_k = _optional(trajectory, "q_k")
+    if q_k is None:
+        if _optional(trajectory, "phase") is None:
+            raise MmplanError("trajectory has no 'q_k' (nor 'phase' and 'base_W' to rebuild the legs from)")
+        if geom is None:
+            raise MmplanError("trajectory has no 'q_k': pass the robot geometry to rebuild the legs")
+        q_k = legs_from_phases(trajectory, geom)
+    q_k = np.asarray(q_k, dtype=float)
+    if q_k.shape[0] != T:
+        raise MmplanError(f"trajectory arrays disagree in length: t_s {T}, q_k {q_k.shape[0]}")
+    if x.ndim != 2 or x.shape[1] < 6 or q_k.ndim != 2 or q_k.shape[1] != 12:
         raise MmplanError(f"trajectory shapes: x must be (T, 12) and q_k (T, 12), got {x.shape} and {q_k.shape}")
     if np.any(np.diff(t) < 0):
         raise MmplanError("trajectory t_s must be non-decreasing")

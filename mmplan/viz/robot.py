@@ -269,6 +269,17 @@ def leg_points_B(leg: str, q_leg: np.ndarray, geom: RobotGeometry) -> dict[str, 
     return {"hip": hip, "knee": knee, "foot": foot, "R_BL": R_BL}
 
 
+def joints_from_foot_B(leg: str, foot_B: np.ndarray, geom: RobotGeometry) -> np.ndarray:
+    """Inverse kinematics: (phi, psi, l) that put the foot of ``leg`` at ``foot_B`` (body frame)."""
+    d = np.asarray(foot_B, dtype=float) - geom.hip_B(leg)
+    length = float(np.linalg.norm(d))
+    if length < 1e-9:
+        return np.array([0.0, 0.0, 0.0])
+    psi = math.asin(max(-1.0, min(1.0, -d[0] / length)))
+    phi = math.atan2(d[1], -d[2])
+    return np.array([phi, psi, length])
+
+
 def leg_part_transforms_B(q_legs: np.ndarray, geom: RobotGeometry) -> dict[str, np.ndarray]:
     """Poses in B of thigh, shank and propeller of every leg for (4, 3) joints."""
     out: dict[str, np.ndarray] = {}

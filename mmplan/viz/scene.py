@@ -223,7 +223,7 @@ def _geometry_for(experiment: Experiment, trajectory: Any) -> rb.RobotGeometry:
 def _robot_frames(experiment: Experiment, result: Any, trajectory: Any, geom: rb.RobotGeometry) -> tuple[pb.RobotFrames, list[str]]:
     notes = []
     if trajectory is not None:
-        return pb.trajectory_playback(trajectory), notes
+        return pb.trajectory_playback(trajectory, geom=geom), notes
     waypoints = tuple(getattr(result, "waypoints", ()) or ()) if result is not None else ()
     if waypoints:
         return pb.kinematic_playback(experiment, waypoints, geom), notes

@@ -97,3 +97,14 @@ def test_transformation_figure_kinematic_and_from_a_trajectory(tmp_path, viz_exp
     traj["mode"] = np.full(len(frames.t_s), Mode.WALK.index)
     with pytest.raises(MmplanError, match="never changes mode"):
         fg.figure_transformation(tmp_path / "none.png", trajectory=traj)
+
+
+def test_transformation_figure_uses_the_simulator_phases(tmp_path):
+    from mmplan.config_model import ModelConfig
+    from mmplan.viz import robot as rb
+    from test_playback import _fake_sim_record
+
+    rec = _fake_sim_record(rb.geometry_from_model(ModelConfig()))
+    windows = fg._transformation_windows(rec)
+    assert windows == {"walk to fly": pytest.approx((2.0, 4.9)), "fly to walk": pytest.approx((8.0, 10.9))}
+    _png_ok(fg.figure_transformation(tmp_path / "phases.png", trajectory=rec, n_poses=3))

@@ -159,3 +159,58 @@ def test_no_waypoints_is_an_error_and_static_frame_stands_still(viz_experiment, 
     frame = pb.static_frame(np.array([1.0, 2.0, 0.0]), 0.3, F, geom)
     assert len(frame.t_s) == 1 and frame.modes == (F,)
     np.testing.assert_allclose(frame.p_WB[0], [1.0, 2.0, geom.body_height_m(F)])
+
+
+def _fake_sim_record(geom):
+    """A record shaped like mmplan.sim.tracking.TrajectoryRecord: no joints, phases and base points instead."""
+    from mmplan.sim.state_machine import PHASES, Phase
+    from mmplan.sim.tracking import TrajectoryRecord
+
+    plan = [(Phase.WALK, 20), (Phase.TO_AIR, 30), (Phase.FLY, 20), (Phase.LAND, 10), (Phase.TO_GROUND, 30), (Phase.WALK, 10)]
+    phases = np.concatenate([[PHASES.index(p)] * n for p, n in plan])
+    K = len(phases)
+    t = np.arange(K) * 0.1
+    x = np.zeros((K, 12))
+    x[:, 0] = 0.05 * np.arange(K)
+    x[:, 2] = geom.body_height_m(W)
+    x[:, 5] = 0.3
+    base = np.zeros((K, 3))
+    base[:, :2] = x[:, :2]
+    stance = np.ones((K, 4), dtype=bool)
+    stance[::2, [0, 3]] = False  # FL, HR swing on even samples
+    z = np.zeros((K, 4))
+    return TrajectoryRecord(
+        t_s=t, x=x, phase=phases, mode=np.array([PHASES[i].mode.index for i in phases]), base_W=base,
+        grf_N=np.zeros((K, 4, 3)), stance=stance, cone_margin_N=z, slip_mps=z, thrust_N=z,
+        joint_power_W=np.zeros(K), thrust_power_W=np.zeros(K), energy_J=np.zeros(K), rg_active=np.zeros(K, bool), penetration_m=np.zeros(K),
+    )
+
+
+def test_simulator_record_without_joints_gets_legs_from_its_phases():
+    from mmplan.config_model import ModelConfig
+
+    geom = rb.geometry_from_model(ModelConfig())
+    rec = _fake_sim_record(geom)
+    q = pb.legs_from_phases(rec, geom).reshape(-1, 4, 3)
+    for k in range(0, 20):  # walking: stance feet on the base plane under the hips, swing feet lifted
+        T_WB = rb.transform(rb.rot_rpy(*rec.x[k, 3:6]), rec.x[k, :3])
+        feet = rb.feet_W(T_WB, q[k], geom)
+        hips = np.array([T_WB[:3, :3] @ geom.hip_B(leg) + T_WB[:3, 3] for leg in rb.LEG_NAMES])
+        np.testing.assert_allclose(feet[:, :2], hips[:, :2], atol=1e-12)
+        np.testing.assert_allclose(feet[:, 2], np.where(rec.stance[k], 0.0, pb.SWING_LIFT_M), atol=1e-12)
+    np.testing.assert_allclose(q[20], rb.transition_pose(0.0, geom)[0])  # to_air starts in the walk pose ...
+    np.testing.assert_allclose(q[49], rb.transition_pose(1.0, geom)[0])  # ... and ends folded out
+    np.testing.assert_allclose(q[50:80], np.broadcast_to(rb.leg_pose(F, geom), (30, 4, 3)))  # fly and land
+    np.testing.assert_allclose(q[80], rb.transition_pose(1.0, geom)[0])  # to_ground runs the sequence backwards
+    np.testing.assert_allclose(q[109], rb.transition_pose(0.0, geom)[0])
+    # the whole record plays, as an object and as the saved .npz mapping
+    frames = pb.trajectory_playback(rec, fps=10.0, geom=geom)
+    assert frames.source == "simulation" and frames.duration_s == pytest.approx(11.9)
+    from dataclasses import asdict
+    from mmplan.sim.state_machine import PHASES
+
+    saved = {k: v for k, v in asdict(rec).items() if isinstance(v, np.ndarray)}
+    saved["phase_names"] = np.array([p.value for p in PHASES])
+    np.testing.assert_array_equal(pb.trajectory_playback(saved, fps=10.0, geom=geom).q_legs, frames.q_legs)
+    with pytest.raises(MmplanError, match="geometry"):
+        pb.trajectory_playback(rec)
