@@ -161,11 +161,15 @@ def view(
     standalone page that opens offline, and its path is returned.  Without it
     a meshcat server is started, its URL printed, and the call blocks until
     Ctrl-C; the server is stopped on the way out (also on SIGTERM / SIGHUP).
-    ``trajectory`` (a simulated record with ``t_s``, ``x``, ``q_k``, ``mode``)
-    is animated instead of the kinematic playback of the path.
+    ``trajectory`` (a simulated record: ``mmplan.sim.tracking.TrajectoryRecord``,
+    a mapping of its arrays, or the path of its ``trajectory.npz``) is
+    animated instead of the kinematic playback of the path.
     """
+    from mmplan.viz.playback import load_trajectory
     from mmplan.viz.scene import build_scene, draw_scene
 
+    if isinstance(trajectory, (str, os.PathLike)):
+        trajectory = load_trajectory(trajectory)
     spec = build_scene(experiment, result, trajectory=trajectory, show_edges=show_edges)
     for note in spec.notes:
         print(f"mmplan view: {note}", file=sys.stderr)

@@ -17,7 +17,9 @@ the transformation completes.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
@@ -229,6 +231,21 @@ def _phase_names(record: Any) -> list[str]:
     from mmplan.sim.state_machine import PHASES  # the simulator's phase order (TrajectoryRecord.phase indexes it)
 
     return [p.value for p in PHASES]
+
+
+def load_trajectory(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read a simulated trajectory written by ``mmplan simulate`` (``trajectory.npz``)."""
+    try:
+        with np.load(Path(path), allow_pickle=False) as data:
+            record = {k: data[k] for k in data.files}
+    except FileNotFoundError:
+        raise MmplanError(f"{path}: no such file") from None
+    except (OSError, ValueError) as exc:
+        raise MmplanError(f"{path}: not a trajectory .npz ({exc})") from None
+    for name in ("t_s", "x", "mode"):
+        if name not in record:
+            raise MmplanError(f"{path}: no '{name}' array (expected a trajectory written by mmplan simulate)")
+    return record
 
 
 def legs_from_phases(record: Any, geom: RobotGeometry) -> np.ndarray:

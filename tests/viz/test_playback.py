@@ -214,3 +214,21 @@ def test_simulator_record_without_joints_gets_legs_from_its_phases():
     np.testing.assert_array_equal(pb.trajectory_playback(saved, fps=10.0, geom=geom).q_legs, frames.q_legs)
     with pytest.raises(MmplanError, match="geometry"):
         pb.trajectory_playback(rec)
+
+
+def test_load_trajectory_reads_the_npz_and_rejects_other_files(tmp_path):
+    from mmplan.config_model import ModelConfig
+
+    rec = _fake_sim_record(rb.geometry_from_model(ModelConfig()))
+    rec.save_npz(tmp_path / "trajectory.npz")
+    loaded = pb.load_trajectory(tmp_path / "trajectory.npz")
+    np.testing.assert_array_equal(loaded["x"], rec.x)
+    assert [str(n) for n in loaded["phase_names"]][:2] == ["walk", "to_air"]
+    with pytest.raises(MmplanError, match="no such file"):
+        pb.load_trajectory(tmp_path / "missing.npz")
+    (tmp_path / "junk.npz").write_text("not an archive")
+    with pytest.raises(MmplanError, match="not a trajectory"):
+        pb.load_trajectory(tmp_path / "junk.npz")
+    np.savez(tmp_path / "other.npz", a=np.zeros(3))
+    with pytest.raises(MmplanError, match="no 't_s'"):
+        pb.load_trajectory(tmp_path / "other.npz")
