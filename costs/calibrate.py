@@ -23,7 +23,6 @@ number; ``run_calibration`` does all three for the CLI.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Union

@@ -46,7 +46,7 @@ NU = 28
 LEG_SIDE = (1, -1, 1, -1)  # +1 left, -1 right (same as sim/rom.py)
 # swing-phase offset of each leg (FL, FR, HL, HR) as a fraction of the period
 TROT_OFFSETS = (0.0, 0.5, 0.5, 0.0)
-N_GAIT_PARAMS = 13
+N_GAIT_PARAMS = 12
 
 
 @dataclass(frozen=True)
@@ -68,21 +68,9 @@ def pack_gait(g: TrotGaitConfig, stand_sink_m: float) -> np.ndarray:
     """Run-time parameter vector of the compiled trot controller."""
     return np.array(
         [g.speed_mps, g.period_s, g.duty_factor, g.step_height_m, g.body_height_m, g.settle_s, g.ramp_s,
-         g.kp_z, g.kd_z, g.kp_att, g.kd_att, stand_sink_m, 0.0],
+         g.kp_z, g.kd_z, g.kp_att, g.kd_att, stand_sink_m],
         dtype=float,
     )
-
-
-def body_displacement_m(t_s, g: TrotGaitConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Desired body travel s_b(t) (m) and speed v(t) (m/s): rest, linear ramp, constant speed."""
-    t = np.asarray(t_s, dtype=float) - g.settle_s
-    v_max = g.speed_mps
-    ramp = max(g.ramp_s, 1e-12)
-    tau = np.clip(t, 0.0, None)
-    in_ramp = tau < ramp
-    v = np.where(in_ramp, v_max * tau / ramp, v_max)
-    s = np.where(in_ramp, v_max * tau**2 / (2 * ramp), v_max * ramp / 2 + v_max * (tau - ramp))
-    return s, v
 
 
 def trot_controller_sx(ca, t, x, G, hips, lmin, lmax):

@@ -44,7 +44,8 @@ thrust points outward with the legs down and upward with the legs folded out
 
 Dynamics (Euler-Lagrange, derived symbolically here)
 ----------------------------------------------------
-``q_d = [p_b, theta_b]``; body angular velocity from ``skew(w_b) = R^T dR/dt``;
+``q_d = [p_b, theta_b]``; body angular velocity ``w_b = T(theta) thetadot`` (closed form, equal to
+``vee(R^T dR/dt)``, which the tests check);
 ``L = 1/2 m |pdot|^2 + 1/2 w_b^T I w_b - m g z``;
 ``M = d2L/dqdot2``, ``h = d/dq(dL/dqdot) qdot - dL/dq``,
 ``M qddot + h = sum_i u_g,i + u_t,i + u_tau,i + sum_skids u_s,j`` with
@@ -316,9 +317,16 @@ def _build_symbolic(n_surf: int, integrator: str):
     pd, thd = qd[0:3], qd[3:6]
     R = _rot_zyx(ca, th)
     dR = [ca.jacobian(ca.vec(R), th[k]).reshape((3, 3)) for k in range(3)]  # dR/dtheta_k
+    # body angular velocity w_b = T(theta) thetadot in closed form; the same as
+    # vee(R^T dR/dt) (checked by fns["rom_wb"] in the tests) with a far smaller graph
+    w_b = ca.vertcat(
+        thd[0] - ca.sin(th[1]) * thd[2],
+        ca.cos(th[0]) * thd[1] + ca.sin(th[0]) * ca.cos(th[1]) * thd[2],
+        -ca.sin(th[0]) * thd[1] + ca.cos(th[0]) * ca.cos(th[1]) * thd[2],
+    )
     Rdot = dR[0] * thd[0] + dR[1] * thd[1] + dR[2] * thd[2]
     Wsk = R.T @ Rdot
-    w_b = ca.vertcat(Wsk[2, 1], Wsk[0, 2], Wsk[1, 0])
+    w_b_from_R = ca.vertcat(Wsk[2, 1], Wsk[0, 2], Wsk[1, 0])
     inertia = ca.diag(ca.vertcat(Ixx, Iyy, Izz))
     kinetic = 0.5 * m * ca.dot(pd, pd) + 0.5 * ca.dot(w_b, inertia @ w_b)
     lag = kinetic - m * g * pos[2]
@@ -416,6 +424,7 @@ def _build_symbolic(n_surf: int, integrator: str):
         ["foot", "grf", "contact", "tau", "power", "thruster", "skid", "hip", "jp", "thrust", "qdd"],
     )
     fns["rom_W"] = fun("rom_W", [x, u, P], [M, K_c, D_c])
+    fns["rom_wb"] = ca.Function("rom_wb", [x], [w_b, w_b_from_R])  # symbolic only (tests)
 
     # one integration step
     if integrator == "rk4":
@@ -517,7 +526,7 @@ def _source_key(n_surf: int, integrator: str) -> str:
     h = hashlib.sha256()
     for fn in (_rot_zyx, _leg_dir, _ground_force, _build_symbolic, gait.trot_controller_sx):
         h.update(inspect.getsource(fn).encode())
-    h.update(repr((_I, N_BASE_PARAMS, ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ, LEG_SIDE, gait.TROT_OFFSETS, _BIG)).encode())
+    h.update(repr((_I, N_BASE_PARAMS, gait.N_GAIT_PARAMS, ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ, LEG_SIDE, gait.TROT_OFFSETS, _BIG)).encode())
     h.update(repr(_FUNCTION_NAMES).encode())
     h.update(f"{ca.__version__}|{n_surf}|{integrator}|{sys.platform}|{' '.join(_cflags())}".encode())
     return h.hexdigest()[:16]
@@ -586,7 +595,7 @@ def model_functions(n_surf: int, integrator: str) -> dict:
         return fns
 
 
-def symbolic_functions(n_surf: int = 1, integrator: str = "ros2") -> dict:
+def symbolic_functions(n_surf: int = 2, integrator: str = "ros2") -> dict:
     """The uncompiled SX functions (for tests: Jacobians, comparison with the compiled code)."""
     return _build_symbolic(n_surf, integrator)
 

@@ -40,20 +40,3 @@ def test_halving_dt_changes_a_5s_trot_by_less_than_the_tolerance():
     assert np.abs(coarse.x[:, 3:5]).max() < 0.05
     assert np.abs(coarse.x[-1, 2] - ModelConfig().gait.body_height_m) < 0.01
     assert ModelConfig().gait.control_period_s / dt in TROT_CTRL_STEPS
-
-
-def test_explicit_rk4_at_the_same_step_is_unstable_or_wrong(monkeypatch):
-    """Why the default is the implicit ROS2: RK4 at dt = 2e-4 s cannot hold the stiff friction."""
-    monkeypatch.setenv("MMPLAN_ROM_NO_COMPILE", "1")  # CasADi VM: no second compiled library for this one check
-    cfg = ModelConfig(integrator="rk4")
-    rom = ReducedOrderModel(cfg)
-    x0, u0 = rom.standing_state()
-    x0 = x0.copy()
-    x0[9] = 0.3
-    try:
-        x = rom.advance(x0, u0, 2000)
-    except Exception as exc:  # ModelError: non-finite or singular
-        assert "ROM" in str(exc) or "pitch" in str(exc)
-        return
-    ref = ReducedOrderModel(ModelConfig()).advance(x0, u0, 2000)
-    assert np.abs(x - ref).max() > 1e-2

@@ -341,3 +341,12 @@ def test_hover_thrust_balances_gravity_and_power_is_momentum_theory():
     t = rom.hover_thrust_N()
     assert out["thrust_power_W"] == pytest.approx(4 * t**1.5 / (r.figure_of_merit * math.sqrt(2 * r.air_density_kg_per_m3 * area)))
     assert out["joint_power_W"] == 0.0
+
+
+def test_angular_velocity_is_vee_of_RT_Rdot():
+    fns = symbolic_functions()
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        x = rng.uniform(-1.2, 1.2, 12)
+        w, w_R = (np.array(v).ravel() for v in fns["rom_wb"](x))
+        assert np.allclose(w, w_R, atol=1e-12)
