@@ -253,7 +253,8 @@ def legs_from_phases(record: Any, geom: RobotGeometry) -> np.ndarray:
 
     The simulator's record (``mmplan.sim.tracking.TrajectoryRecord``) has the
     body state, the phase of its state machine, the base point (feet /
-    landing-gear height) and which feet are in stance, but not the joints.
+    landing-gear height) and which feet are in stance (``gait_stance``, the
+    controller's flags, else ``stance``, measured contacts), but not the joints.
     Walking (``walk``, ``done``): each foot under its hip on the base plane,
     lifted while it swings.  ``to_air`` / ``to_ground``: the transformation
     sequence by progress through the phase.  ``fly`` / ``land``: legs folded out.
@@ -262,7 +263,9 @@ def legs_from_phases(record: Any, geom: RobotGeometry) -> np.ndarray:
     x = _field(record, "x").astype(float)
     phase_idx = _field(record, "phase").astype(int).reshape(-1)
     base = _field(record, "base_W").astype(float).reshape(-1, 3)
-    stance = _optional(record, "stance")
+    stance = _optional(record, "gait_stance")  # the walking controller's stance flags, else measured contacts
+    if stance is None:
+        stance = _optional(record, "stance")
     names = _phase_names(record)
     phases = [names[i] for i in phase_idx]
     T = len(t)

@@ -178,12 +178,14 @@ def _fake_sim_record(geom):
     base[:, :2] = x[:, :2]
     stance = np.ones((K, 4), dtype=bool)
     stance[::2, [0, 3]] = False  # FL, HR swing on even samples
-    z = np.zeros((K, 4))
-    return TrajectoryRecord(
-        t_s=t, x=x, phase=phases, mode=np.array([PHASES[i].mode.index for i in phases]), base_W=base,
-        grf_N=np.zeros((K, 4, 3)), stance=stance, cone_margin_N=z, slip_mps=z, thrust_N=z,
-        joint_power_W=np.zeros(K), thrust_power_W=np.zeros(K), energy_J=np.zeros(K), rg_active=np.zeros(K, bool), penetration_m=np.zeros(K),
-    )
+    known = {"t_s": t, "x": x, "phase": phases, "mode": np.array([PHASES[i].mode.index for i in phases]), "base_W": base, "stance": stance}
+    # the simulator's record grows fields; ones the viewer does not read are filled with zeros
+    from dataclasses import MISSING, fields
+
+    args = {f.name: known.get(f.name, np.zeros((K, 4))) for f in fields(TrajectoryRecord) if f.default is MISSING and f.default_factory is MISSING}
+    if "gait_stance" in args:
+        args["gait_stance"] = stance
+    return TrajectoryRecord(**args)
 
 
 def test_simulator_record_without_joints_gets_legs_from_its_phases():
