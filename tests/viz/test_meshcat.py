@@ -86,9 +86,9 @@ LIVE = """
 import sys
 sys.path.insert(0, {here!r})
 from mmplan.config import experiment_from_dict
-from vizfakes import VIZ_WORLD, make_result
+from vizfakes import FAKE_PATH, VIZ_WORLD, make_result
 import mmplan.viz
-mmplan.viz.view(experiment_from_dict(VIZ_WORLD, "live.yaml"), make_result())
+mmplan.viz.view(experiment_from_dict(VIZ_WORLD, "live.yaml"), make_result(path=FAKE_PATH[:2]))  # a short scene: quick to draw
 print("view returned", flush=True)
 """
 
