@@ -345,6 +345,7 @@ def _build_symbolic(n_surf: int, integrator: str):
     K_c = ca.SX.zeros(6, 6)  # sum J^T df/dp J  (contact stiffness)
     D_c = ca.SX.zeros(6, 6)  # sum J^T df/dv J  (contact damping, friction slope)
     feet, grfs, contact, taus, thr_pos, thrusts, jp_each, skid_f = [], [], [], [], [], [], [], []
+    jac_check = []
     for i in range(4):
         qk = u[3 * i : 3 * i + 3]
         qkd = u[12 + 3 * i : 15 + 3 * i]
@@ -374,6 +375,7 @@ def _build_symbolic(n_surf: int, integrator: str):
         J_wk = ca.horzcat(ca.vertcat(1, 0, 0), a_sag, ca.vertcat(0, 0, 0))
         tau = -(J_fk.T @ (R.T @ f_g) + J_tk.T @ f_t_b + J_wk.T @ tau_r_b)
         feet.append(p_f)
+        jac_check.append((J_f, ca.jacobian(p_f, q), J_t, ca.jacobian(p_t, q)))
         grfs.append(f_g)
         contact.append(touching)
         taus.append(tau)
@@ -425,6 +427,11 @@ def _build_symbolic(n_surf: int, integrator: str):
     )
     fns["rom_W"] = fun("rom_W", [x, u, P], [M, K_c, D_c])
     fns["rom_wb"] = ca.Function("rom_wb", [x], [w_b, w_b_from_R])  # symbolic only (tests)
+    # analytic point Jacobians [I, dR/dtheta_k r] against ca.jacobian (symbolic only, tests)
+    fns["rom_jcheck"] = ca.Function(
+        "rom_jcheck", [x, u, P], [ca.vertcat(*[a for a, _, c, _ in jac_check], *[c for _, _, c, _ in jac_check]),
+                                   ca.vertcat(*[b for _, b, _, _ in jac_check], *[d for _, _, _, d in jac_check])]
+    )
 
     # one integration step
     if integrator == "rk4":

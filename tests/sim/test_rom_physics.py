@@ -350,3 +350,13 @@ def test_angular_velocity_is_vee_of_RT_Rdot():
         x = rng.uniform(-1.2, 1.2, 12)
         w, w_R = (np.array(v).ravel() for v in fns["rom_wb"](x))
         assert np.allclose(w, w_R, atol=1e-12)
+
+
+def test_generalized_force_jacobians_are_dpdot_dqdot(rom):
+    """u_g = (d pdot_f / d qdot_d)^T f_g: the analytic point Jacobians equal CasADi's jacobian."""
+    fns = symbolic_functions(rom.n_surf, CFG.integrator)
+    rng = np.random.default_rng(7)
+    for x, u in _random_states(rng, 10):
+        mine, ref = (np.array(v) for v in fns["rom_jcheck"](x, u, rom.params))
+        assert mine.shape == (24, 6)
+        assert np.allclose(mine, ref, atol=1e-12)
