@@ -102,7 +102,7 @@ def test_transformation_figure_kinematic_and_from_a_trajectory(tmp_path, viz_exp
 def test_transformation_figure_uses_the_simulator_phases(tmp_path):
     from mmplan.config_model import ModelConfig
     from mmplan.viz import robot as rb
-    from test_playback import _fake_sim_record
+    from vizfakes import fake_sim_record as _fake_sim_record
 
     rec = _fake_sim_record(rb.geometry_from_model(ModelConfig()))
     windows = fg._transformation_windows(rec)

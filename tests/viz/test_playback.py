@@ -10,6 +10,7 @@ from mmplan.modes import Mode
 from mmplan.viz import playback as pb
 from mmplan.viz import robot as rb
 
+from vizfakes import fake_sim_record as _fake_sim_record
 from vizfakes import make_waypoints
 
 W, F = Mode.WALK, Mode.FLY
@@ -159,33 +160,6 @@ def test_no_waypoints_is_an_error_and_static_frame_stands_still(viz_experiment, 
     frame = pb.static_frame(np.array([1.0, 2.0, 0.0]), 0.3, F, geom)
     assert len(frame.t_s) == 1 and frame.modes == (F,)
     np.testing.assert_allclose(frame.p_WB[0], [1.0, 2.0, geom.body_height_m(F)])
-
-
-def _fake_sim_record(geom):
-    """A record shaped like mmplan.sim.tracking.TrajectoryRecord: no joints, phases and base points instead."""
-    from mmplan.sim.state_machine import PHASES, Phase
-    from mmplan.sim.tracking import TrajectoryRecord
-
-    plan = [(Phase.WALK, 20), (Phase.TO_AIR, 30), (Phase.FLY, 20), (Phase.LAND, 10), (Phase.TO_GROUND, 30), (Phase.WALK, 10)]
-    phases = np.concatenate([[PHASES.index(p)] * n for p, n in plan])
-    K = len(phases)
-    t = np.arange(K) * 0.1
-    x = np.zeros((K, 12))
-    x[:, 0] = 0.05 * np.arange(K)
-    x[:, 2] = geom.body_height_m(W)
-    x[:, 5] = 0.3
-    base = np.zeros((K, 3))
-    base[:, :2] = x[:, :2]
-    stance = np.ones((K, 4), dtype=bool)
-    stance[::2, [0, 3]] = False  # FL, HR swing on even samples
-    known = {"t_s": t, "x": x, "phase": phases, "mode": np.array([PHASES[i].mode.index for i in phases]), "base_W": base, "stance": stance}
-    # the simulator's record grows fields; ones the viewer does not read are filled with zeros
-    from dataclasses import MISSING, fields
-
-    args = {f.name: known.get(f.name, np.zeros((K, 4))) for f in fields(TrajectoryRecord) if f.default is MISSING and f.default_factory is MISSING}
-    if "gait_stance" in args:
-        args["gait_stance"] = stance
-    return TrajectoryRecord(**args)
 
 
 def test_simulator_record_without_joints_gets_legs_from_its_phases():
