@@ -626,6 +626,7 @@ class _Buffered:
         self.args = [np.zeros(fn.sparsity_in(i).numel()) for i in range(fn.n_in())]
         self.res = [np.zeros(fn.sparsity_out(i).numel()) for i in range(fn.n_out())]
         self.shapes = [fn.sparsity_out(i).shape for i in range(fn.n_out())]
+        self.const = None  # the parameter array last copied into the buffer (identity check)
         for i, a in enumerate(self.args):
             self.buf.set_arg(i, memoryview(a))
         for i, r in enumerate(self.res):
@@ -633,8 +634,11 @@ class _Buffered:
 
     def __call__(self, *args):
         for a, v in zip(self.args, args):
-            v = np.asarray(v, dtype=float)
-            a[...] = v.reshape(-1, order="F") if v.ndim > 1 else v
+            if v is None:  # keep the value already in the buffer (constant parameters)
+                continue
+            if isinstance(v, np.ndarray) and v.ndim > 1:
+                v = v.reshape(-1, order="F")
+            a[:] = v
         self.trigger()
         return [r.reshape(shp, order="F") for r, shp in zip(self.res, self.shapes)]
 
@@ -689,6 +693,8 @@ class ReducedOrderModel:
         self._fns: Optional[dict] = None
         self._buffered: dict[str, _Buffered] = {}
         self.last_energy_J = np.zeros(3)
+        self._chunk_plans: dict[int, tuple[int, ...]] = {}
+        self._cos_limit = math.cos(self.pitch_limit_rad)
 
     # -- compiled functions (lazy) ------------------------------------------
     def _fn(self, name: str) -> _Buffered:
@@ -701,15 +707,16 @@ class ReducedOrderModel:
 
     # -- checks ---------------------------------------------------------------
     def _check_state(self, x: np.ndarray, t_s: Optional[float] = None) -> None:
+        pitch = x.item(4)
+        if math.isfinite(x.sum().item()) and -self.pitch_limit_rad < pitch < self.pitch_limit_rad:
+            return
         when = f" at t = {t_s:.4f} s" if t_s is not None else ""
         if not np.all(np.isfinite(x)):
             raise ModelError(f"ROM state became non-finite{when}: {np.array2string(x, precision=3)}")
-        pitch = float(x[4])
-        if abs(pitch) >= self.pitch_limit_rad or abs(math.cos(pitch)) <= math.cos(self.pitch_limit_rad):
-            raise ModelError(
-                f"pitch {math.degrees(pitch):.1f} deg{when} is beyond the limit +-{math.degrees(self.pitch_limit_rad):.1f} deg: "
-                "ZYX Euler angles are singular at +-90 deg, the reduced-order model cannot continue"
-            )
+        raise ModelError(
+            f"pitch {math.degrees(pitch):.1f} deg{when} is beyond the limit +-{math.degrees(self.pitch_limit_rad):.1f} deg: "
+            "ZYX Euler angles are singular at +-90 deg, the reduced-order model cannot continue"
+        )
 
     @staticmethod
     def _as(v, n: int, what: str) -> np.ndarray:
@@ -732,23 +739,40 @@ class ReducedOrderModel:
         """h(q_d, qdot_d) (6,): Coriolis, centrifugal and gravity terms."""
         return self._fn("rom_mh")(self._as(x, NX, "x"), self.params)[1].reshape(-1).copy()
 
+    def _chunks(self, n: int) -> tuple[int, ...]:
+        plan = self._chunk_plans.get(n)
+        if plan is None:
+            plan, left = [], n
+            while left > 0:
+                c = next(c for c in ADV_CHUNKS if c <= left)
+                plan.append(c)
+                left -= c
+            plan = self._chunk_plans[n] = tuple(plan)
+        return plan
+
     def advance_with_energy(self, x, u, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
         """Integrate ``n_steps`` steps with ``u`` held; returns (x_next, energy_J (3,)).
 
         energy_J = [joint positive work, joint net work, thruster energy] over the interval.
         """
-        x, u = self._as(x, NX, "x").copy(), self._as(u, NU, "u")
+        x = np.array(x, dtype=float).reshape(-1)
+        u = np.asarray(u, dtype=float).reshape(-1)
+        if x.shape[0] != NX or u.shape[0] != NU:
+            raise ModelError(f"x must have {NX} entries and u {NU}, got {np.shape(x)} and {np.shape(u)}")
         n = int(n_steps)
         if n < 0 or n != n_steps:
             raise ModelError(f"n_steps must be a non-negative integer, got {n_steps!r}")
         self._check_state(x)
         energy = np.zeros(3)
-        while n > 0:
-            chunk = next(c for c in ADV_CHUNKS if c <= n)
-            res = self._fn(f"rom_adv{chunk}")(x, u, self.params)
+        for chunk in self._chunks(n):
+            fn = self._fn(f"rom_adv{chunk}")
+            if fn.const is not self.params:
+                fn.const = self.params
+                res = fn(x, u, self.params)
+            else:
+                res = fn(x, u, None)
             x = res[0].reshape(-1).copy()
             energy += res[1].reshape(-1)
-            n -= chunk
         self._check_state(x)
         self.last_energy_J = energy
         return x, energy
