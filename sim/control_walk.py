@@ -48,6 +48,7 @@ N_LEGS = 4
 PAIR_A = (0, 3)  # FL, HR
 PAIR_B = (1, 2)  # FR, HL
 DUTY = 0.6  # stance fraction of the trot (> 0.5: short four-foot support phases)
+V_W_MAX = 0.3  # m/s, the RG's applied sweep velocity never leaves the nominal by more than this
 LOAD_RAMP = 0.1  # fraction of the gait cycle over which a stance leg is loaded / unloaded
 
 
@@ -313,7 +314,10 @@ class WalkController:
             info.rg_min_h_nominal = float(np.min(h(x_r)))
             if self.rg is not None:
                 out = self.rg.step(self.v_w, x_r, h, dt, jac=None)
-                self.v_w = out.x_w
+                # hard bound: the applied sweep stays within V_W_MAX of the nominal one
+                dv_w = out.x_w - x_r
+                nrm = float(np.linalg.norm(dv_w))
+                self.v_w = x_r + dv_w * (min(1.0, V_W_MAX / nrm) if nrm > 0 else 1.0)
                 info.rg_min_h = float(np.min(out.h_w))
                 info.rg_active = bool(np.max(np.abs(out.x_w - x_r)) > 1e-6)
             else:

@@ -59,6 +59,7 @@ class TrajectoryRecord:
     energy_J: np.ndarray  # (K,) cumulative: positive joint work + rotor energy
     rg_active: np.ndarray  # (K,) bool
     penetration_m: np.ndarray  # (K,) deepest body-box penetration into a world box
+    gait_stance: np.ndarray  # (K, 4) the walking controller's stance flags (False outside walking)
     stats: dict = field(default_factory=dict)  # every-control-step checks (see track_path)
 
     def save_npz(self, path: Path) -> None:
@@ -170,12 +171,13 @@ def track_path(
     rec_every = max(1, int(round(sim_cfg.control_rate_Hz / sim_cfg.record_rate_Hz)))
     box_c, box_h = boxes
 
-    cols: dict[str, list] = {k: [] for k in ("t", "x", "phase", "mode", "base", "grf", "stance", "cone", "slip", "thrust", "pj", "pt", "E", "rg", "pen")}
+    cols: dict[str, list] = {k: [] for k in ("t", "x", "phase", "mode", "base", "grf", "stance", "cone", "slip", "thrust", "pj", "pt", "E", "rg", "pen", "gst")}
     stats = {
         "walk_stance_samples": 0, "walk_violations": 0, "walk_min_margin_N": math.inf,
         "all_stance_samples": 0, "all_violations": 0, "all_min_margin_N": math.inf,
         "walk_max_slip_mps": 0.0, "walk_slip_samples": 0, "rg_active_steps": 0, "walk_steps": 0,
         "max_penetration_m": -math.inf, "collision_steps": 0, "control_steps": 0,
+        "gait_stance_samples": 0, "gait_violations": 0, "gait_min_margin_N": math.inf, "collision_phases": {},
     }
     energy = 0.0
     energy_phase = {p.value: 0.0 for p in PHASES}
@@ -217,6 +219,11 @@ def track_path(
                 stats["all_stance_samples"] += int(stance.sum())
                 stats["all_violations"] += int(np.sum(m < -sim_cfg.cone_tolerance_N))
                 stats["all_min_margin_N"] = min(stats["all_min_margin_N"], float(m.min()))
+                if so.phase is Phase.WALK and so.stance is not None and (stance & so.stance).any():
+                    g = margin[stance & so.stance]
+                    stats["gait_stance_samples"] += int(g.size)
+                    stats["gait_violations"] += int(np.sum(g < -sim_cfg.cone_tolerance_N))
+                    stats["gait_min_margin_N"] = min(stats["gait_min_margin_N"], float(g.min()))
                 if so.phase is Phase.WALK:
                     stats["walk_stance_samples"] += int(stance.sum())
                     stats["walk_violations"] += int(np.sum(m < -sim_cfg.cone_tolerance_N))
@@ -236,7 +243,9 @@ def track_path(
             else:
                 pen = -math.inf
             stats["max_penetration_m"] = max(stats["max_penetration_m"], pen)
-            stats["collision_steps"] += int(pen > sim_cfg.collision_tolerance_m)
+            if pen > sim_cfg.collision_tolerance_m:
+                stats["collision_steps"] += 1
+                stats["collision_phases"][so.phase.value] = stats["collision_phases"].get(so.phase.value, 0) + 1
             if k % rec_every == 0 or sm.done:
                 cols["t"].append(t)
                 cols["x"].append(x.copy())
@@ -253,6 +262,7 @@ def track_path(
                 cols["E"].append(energy)
                 cols["rg"].append(so.rg_active)
                 cols["pen"].append(pen)
+                cols["gst"].append(so.stance.copy() if so.stance is not None else np.zeros(4, dtype=bool))
                 if bar is not None:
                     bar.n = round(min(t, t_budget), 1)
                     bar.refresh()
@@ -277,6 +287,7 @@ def track_path(
         energy_J=np.array(cols["E"]),
         rg_active=np.array(cols["rg"], dtype=bool),
         penetration_m=np.array(cols["pen"]),
+        gait_stance=np.array(cols["gst"], dtype=bool).reshape(-1, 4),
         stats=stats,
     )
     return record, sm
@@ -342,6 +353,9 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
         files.update(make_figures(record, as_waypoints(waypoints), boxes_of_world(experiment.world), out_dir, planned_J))
     friction = {
         "mu": float(rom.cfg.ground.mu_c),
+        "gait_stance_samples": st["gait_stance_samples"],
+        "gait_violations": st["gait_violations"],
+        "gait_min_margin_N": st["gait_min_margin_N"],
         "walk_stance_samples": st["walk_stance_samples"],
         "walk_violations": st["walk_violations"],
         "walk_min_margin_N": st["walk_min_margin_N"],
@@ -369,7 +383,7 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
         phases=st["phases"],
         rg_enabled=sim_cfg.rg.enabled,
         friction=friction,
-        collision={"max_penetration_m": st["max_penetration_m"], "collision_steps": st["collision_steps"], "tolerance_m": sim_cfg.collision_tolerance_m},
+        collision={"max_penetration_m": st["max_penetration_m"], "collision_steps": st["collision_steps"], "by_phase": st["collision_phases"], "tolerance_m": sim_cfg.collision_tolerance_m},
         tolerances={"cone_N": sim_cfg.cone_tolerance_N, "contact_force_N": sim_cfg.contact_force_N, "slip_mps": sim_cfg.slip_speed_mps, "goal_m": 0.3},
         files=files,
         message=message,

@@ -1,0 +1,62 @@
+"""Walking controller: unicycle command, gait helpers, and a short straight trot on the ROM."""
+
+import numpy as np
+import pytest
+
+from mmplan.config_model import ModelConfig
+from mmplan.config_sim import SimulationConfig
+from mmplan.sim.control_walk import WalkController, cycloid, unicycle_command
+from mmplan.sim.rg import friction_cone_margin_N
+from mmplan.sim.tracking import build_rom
+
+GROUND = ((0.0, (-20.0, -20.0, 20.0, 20.0)),)
+
+
+def test_unicycle_turns_in_place_before_walking():
+    cmd = unicycle_command(np.zeros(2), 0.0, np.array([0.0, 2.0]), 0.3, 0.6, 1.5, 0.35, 0.1, True, 0.3)
+    assert cmd.v_mps == 0.0 and cmd.yaw_rate_radps == pytest.approx(0.6)  # target at +90°: turn left, no forward
+    cmd = unicycle_command(np.zeros(2), np.pi / 2, np.array([0.0, 2.0]), 0.3, 0.6, 1.5, 0.35, 0.1, True, 0.3)
+    assert cmd.v_mps == pytest.approx(0.3) and abs(cmd.yaw_rate_radps) < 1e-9
+    near = unicycle_command(np.zeros(2), 0.0, np.array([0.15, 0.0]), 0.3, 0.6, 1.5, 0.35, 0.1, True, 0.3)
+    assert 0.0 < near.v_mps < 0.3  # braking to stop at a final target
+    done = unicycle_command(np.zeros(2), 0.0, np.array([0.05, 0.0]), 0.3, 0.6, 1.5, 0.35, 0.1, True, 0.3)
+    assert done.reached and done.v_mps == 0.0
+
+
+def test_cycloid_has_zero_slope_at_both_ends():
+    assert cycloid(0.0) == (0.0, 0.0)
+    f, d = cycloid(1.0)
+    assert f == pytest.approx(1.0) and d == pytest.approx(0.0)
+    assert cycloid(0.5)[0] == pytest.approx(0.5)
+
+
+@pytest.fixture(scope="module")
+def rom():
+    return build_rom(ModelConfig(), SimulationConfig(), GROUND)
+
+
+@pytest.mark.parametrize("rg_on", [True, False])
+def test_trot_walks_straight_and_level(rom, rg_on):
+    cfg = SimulationConfig(rg={"enabled": rg_on})
+    dt = 1.0 / cfg.control_rate_Hz
+    n = int(round(dt / rom.dt))
+    x, u = rom.standing_state()
+    wc = WalkController(rom, cfg, GROUND, dt)
+    wc.reset(0.0, x, u[:12])
+    wc.start_gait(0.0)
+    t, margins, rg_steps = 0.0, [], 0
+    for _ in range(int(2.4 / dt)):
+        q, qd, info = wc.step(t, x, 0.3, 0.0, rom.outputs(x, u)["grf_N"])
+        u = np.concatenate([q, qd, np.zeros(4)])
+        x = rom.advance(x, u, n)
+        t += dt
+        grf = rom.outputs(x, u)["grf_N"]
+        st = grf[:, 2] > cfg.contact_force_N
+        margins.extend(friction_cone_margin_N(grf[st], rom.cfg.ground.mu_c))
+        rg_steps += info.rg_active
+    assert x[0] > 0.25  # ramps to 0.3 m/s within the first second
+    assert abs(x[1]) < 0.05 and abs(x[5]) < 0.05
+    assert abs(x[3]) < 0.05 and abs(x[4]) < 0.05
+    assert abs(x[2] - 0.35) < 0.01
+    assert min(margins) > -0.05  # N; stance feet stay (essentially) inside the pyramid
+    assert (rg_steps > 0) == rg_on

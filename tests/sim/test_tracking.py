@@ -1,0 +1,120 @@
+"""Closed-loop tracking: waypoint handling, geometry checks, and one short walk-fly-land-walk run."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mmplan.config import experiment_from_dict
+from mmplan.errors import ConfigError
+from mmplan.modes import Mode
+from mmplan.sim.frames import obb_aabb_penetration_m, rot_z
+from mmplan.sim.state_machine import as_waypoints, segments_of
+from mmplan.sim.tracking import simulate_experiment, surfaces_of_world
+from mmplan.sim.transform import aerial_to_legged, fly_configuration, legged_to_aerial
+
+
+def test_waypoints_from_dicts_and_segments():
+    wps = as_waypoints(
+        [
+            {"position": [0, 0, 0], "yaw": 0.0, "mode": "walk"},
+            {"position": [1, 0, 0], "yaw": 0.0, "mode": Mode.WALK},
+            {"position": [2, 0, 1], "yaw": 0.0, "mode": "fly"},
+            {"position": [3, 0, 0], "yaw": 0.0, "mode": "walk"},
+            {"position": [4, 0, 0], "yaw": 0.0, "mode": "walk"},
+        ]
+    )
+    segs = segments_of(wps)
+    assert [s.mode for s in segs] == [Mode.WALK, Mode.FLY, Mode.WALK]
+    assert len(segs[1].points) == 3 and segs[1].end_mode is Mode.WALK
+    with pytest.raises(ConfigError, match=r"waypoints\[1\]"):
+        as_waypoints([{"position": [0, 0, 0], "yaw": 0, "mode": "walk"}, {"position": [1, 0], "yaw": 0, "mode": "walk"}])
+    with pytest.raises(ConfigError, match="at least 2"):
+        as_waypoints([{"position": [0, 0, 0], "yaw": 0, "mode": "walk"}])
+
+
+def test_box_penetration_sat():
+    box_c, box_h = np.array([[2.0, 0.0, 0.5]]), np.array([[0.5, 0.5, 0.5]])
+    half = np.array([0.3, 0.2, 0.2])
+    assert obb_aabb_penetration_m(np.array([1.3, 0.0, 0.5]), half, np.eye(3), box_c, box_h)[0] == pytest.approx(0.1)
+    assert obb_aabb_penetration_m(np.array([0.9, 0.0, 0.5]), half, np.eye(3), box_c, box_h)[0] < 0
+    # rotated by 90°: the 0.3 half-length now points along y, the x half-extent is 0.2
+    assert obb_aabb_penetration_m(np.array([1.35, 0.0, 0.5]), half, rot_z(np.pi / 2), box_c, box_h)[0] == pytest.approx(0.05)
+
+
+def test_transform_routines_end_in_the_right_configuration():
+    from mmplan.config_model import ModelConfig
+    from mmplan.sim.rom import ReducedOrderModel
+
+    rom = ReducedOrderModel(ModelConfig())
+    _, u = rom.standing_state()
+    up = legged_to_aerial(rom, u[:12], np.pi / 2)
+    q_end, qd_end, name = up.at(up.duration_s + 1.0)
+    assert np.allclose(q_end, fly_configuration(rom, np.pi / 2)) and np.allclose(qd_end, 0)
+    q_mid, _, name = up.at(rom.cfg.transition.crouch_s * 0.999)
+    assert name == "crouch"
+    # crouch raises the feet straight up in the body frame: x, y fixed
+    assert np.allclose(rom.foot_body(q_mid)[:, :2], rom.foot_body(u[:12])[:, :2], atol=1e-9)
+    down = aerial_to_legged(rom, q_end, 0.35)
+    q_stand, _, _ = down.at(down.duration_s)
+    feet = rom.foot_body(q_stand)
+    assert np.allclose(feet[:, :2], rom.hips_body[:, :2], atol=1e-9) and np.all(feet[:, 2] < -0.35)
+    assert up.duration_s == pytest.approx(down.duration_s)
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    exp = experiment_from_dict(
+        {
+            "world": {
+                "bounds": {"min": [0, 0, 0], "max": [6, 4, 3]},
+                "boxes": [
+                    {"name": "low wall", "center": [1.6, 2.0, 0.15], "size": [0.3, 4.0, 0.3]},
+                    {"name": "platform", "center": [3.3, 2.0, 0.15], "size": [1.6, 1.6, 0.3], "walkable": True},
+                ],
+            },
+            "start": {"position": [0.6, 2.0, 0.0], "mode": "walk"},
+            "goal": {"position": [3.5, 2.0, 0.3], "mode": "walk"},
+        },
+        "small",
+    )
+    plan = {
+        "energy_J": 2000.0,
+        "energy_breakdown": {"transitions": 2},
+        "waypoints": [
+            {"position": [0.6, 2.0, 0.0], "yaw": 0.0, "mode": "walk"},
+            {"position": [0.9, 2.0, 0.0], "yaw": 0.0, "mode": "walk"},
+            {"position": [1.6, 2.0, 0.8], "yaw": 0.0, "mode": "fly"},
+            {"position": [3.1, 2.0, 0.3], "yaw": 0.0, "mode": "walk"},
+            {"position": [3.5, 2.0, 0.3], "yaw": 0.0, "mode": "walk"},
+        ],
+    }
+    out = tmp_path_factory.mktemp("sim")
+    return exp, simulate_experiment(exp, plan, out, progress=False), out
+
+
+def test_small_mission_reaches_goal_through_every_phase(small_run):
+    exp, rep, out = small_run
+    assert rep.reached, rep.message
+    assert rep.goal_error_m < 0.3
+    assert rep.phases == ["walk", "to_air", "fly", "land", "to_ground", "walk"]
+    assert rep.transitions_simulated == 2 == rep.transitions_planned
+    assert rep.collision["collision_steps"] == 0
+    # friction: with the RG every walking stance foot stays inside its pyramid within 0.05 N
+    assert rep.friction["gait_min_margin_N"] > -0.05
+    # energy is dominated by flight: at least the hover power over the flight time
+    assert rep.energy_by_phase_J["fly"] > 500.0
+    assert surfaces_of_world(exp.world)[1][0] == pytest.approx(0.3)
+
+
+def test_small_mission_writes_trajectory_summary_and_figures(small_run):
+    _, rep, out = small_run
+    data = np.load(out / "trajectory.npz")
+    for key in ("t_s", "x", "phase", "mode", "grf_N", "thrust_N", "energy_J", "cone_margin_N", "phase_names"):
+        assert key in data
+    assert data["x"].shape[1] == 12 and data["grf_N"].shape[1:] == (4, 3)
+    assert np.all(np.diff(data["energy_J"]) >= -1e-9)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["reached"] is True and summary["planned_energy_J"] == 2000.0
+    for name in ("trajectory_3d", "states", "friction", "energy"):
+        assert (out / f"{name}.png").stat().st_size > 10_000
