@@ -137,6 +137,69 @@ def cmd_costs_calibrate(args) -> int:
     return 0
 
 
+def _out_dir(args, experiment: Experiment) -> Path:
+    return Path(args.out) if args.out else Path(experiment.simulation.output_dir) / experiment.name
+
+
+def format_simulation(report) -> str:
+    f = report.friction
+    lines = [
+        f"simulation: {'reached the goal' if report.reached else 'did NOT reach the goal'} "
+        f"(error {report.goal_error_m:.3f} m, tolerance {report.tolerances['goal_m']} m); {report.message}",
+        f"  simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.1f} s wall (real-time factor {report.real_time_factor:.1f});"
+        f" phases: {' > '.join(report.phases)}",
+        f"  transitions: {report.transitions_simulated} simulated, {report.transitions_planned} planned",
+        f"  energy: {report.energy_J:.1f} J simulated against {report.planned_energy_J:.1f} J planned (ratio {report.energy_ratio:.3f})",
+        f"  friction pyramid (mu {f['mu']:.2f}, RG {'on' if report.rg_enabled else 'off'}): {f['walk_violations']} violations in"
+        f" {f['walk_stance_samples']} walking stance samples (min margin {f['walk_min_margin_N']:.3f} N), max slip {f['walk_max_slip_mps']:.4f} m/s",
+        f"  body-obstacle collision: {report.collision['collision_steps']} steps (max penetration {report.collision['max_penetration_m']:.4f} m)",
+    ]
+    return "\n".join(lines)
+
+
+def _plan_and_simulate(args, experiment: Experiment):
+    from mmplan.planner import plan
+    from mmplan.sim.tracking import simulate_experiment
+
+    out = _out_dir(args, experiment)
+    out.mkdir(parents=True, exist_ok=True)
+    result = plan(experiment, progress=sys.stderr.isatty())
+    print(format_plan(result, experiment))
+    result.write_json(out / "plan.json")
+    if not result.solved:
+        return result, None, out
+    report = simulate_experiment(experiment, result, out, progress=sys.stderr.isatty())
+    print(format_simulation(report))
+    return result, report, out
+
+
+def cmd_simulate(args) -> int:
+    experiment = _experiment(args)
+    if args.no_rg:
+        experiment = experiment.model_copy(
+            update={"simulation": experiment.simulation.model_copy(update={"rg": experiment.simulation.rg.model_copy(update={"enabled": False})})}
+        )
+    result, report, out = _plan_and_simulate(args, experiment)
+    if report is None:
+        return 1
+    print(f"wrote {out}/: plan.json, " + ", ".join(Path(p).name for p in report.files.values()))
+    return 0 if report.reached else 1
+
+
+def cmd_run(args) -> int:
+    """The main job: plan, simulate and write the viewer page for one experiment."""
+    experiment = _experiment(args)
+    import mmplan.viz as viz  # fail early, before minutes of simulation, if the viewer extra is missing
+
+    result, report, out = _plan_and_simulate(args, experiment)
+    if report is None:
+        return 1
+    page = viz.view(experiment, result, html_path=out / "view.html", trajectory=report.files["trajectory"])
+    print(f"wrote {out}/: plan.json, " + ", ".join(Path(p).name for p in report.files.values()) + ", view.html")
+    print(f"open {page} in a browser (offline page), or `mmplan view {args.experiment}` for the live viewer")
+    return 0 if report.reached else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mmplan", description="Energy-optimal walk/fly planning for legged-aerial robots.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -161,6 +224,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--html", metavar="FILE", help="write a standalone HTML page instead of serving live")
     p.add_argument("--edges", action="store_true", help="draw the roadmap's edges too")
     p.set_defaults(func=cmd_view)
+
+    p = sub.add_parser("simulate", help="plan, then track the path on the reduced-order model (trajectory, figures, report)")
+    experiment_args(p)
+    p.add_argument("--out", metavar="DIR", help="output directory (default: simulation.output_dir/NAME)")
+    p.add_argument("--no-rg", action="store_true", help="switch the reference governor off (the ablation)")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("run", help="the main job: plan, simulate and write a Meshcat page of the result")
+    experiment_args(p)
+    p.add_argument("--out", metavar="DIR", help="output directory (default: simulation.output_dir/NAME)")
+    p.set_defaults(func=cmd_run)
 
     costs = sub.add_parser("costs", help="energy cost model").add_subparsers(dest="costs_command", required=True)
     p = costs.add_parser("calibrate", help="derive walking, transition and hover costs from the reduced-order model")
