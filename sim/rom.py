@@ -263,6 +263,8 @@ def _ground_force(ca, p, v, P, n_surf):
 
     def fric(w):
         """friction along one axis, d/dfz and d/dw"""
+        # off the ground the force is 0 anyway; a zero argument makes exp/tanh cheap there
+        w = ca.if_else(touching, w, 0)
         ex = ca.exp(-(w**2) / v_s**2)
         mu = mu_c + (mu_s - mu_c) * ex
         th = ca.tanh(w * inv_vreg)
