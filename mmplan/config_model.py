@@ -86,7 +86,7 @@ class RotorConfig(_Model):
 
 
 class TrotGaitConfig(_Model):
-    """Open-loop trot used to calibrate walking power (sim/gait.py)."""
+    """Closed-loop trot used to calibrate walking power (sim/gait.py, compiled with the model)."""
 
     speed_mps: float = Field(0.3, gt=0)  # m/s, forward speed (the planner's walking speed)
     period_s: float = Field(0.4, gt=0)  # s, one full gait cycle (engineering estimate, 2.5 Hz trot)

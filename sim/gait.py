@@ -12,19 +12,22 @@ ramps linearly to ``speed_mps`` over ``ramp_s``.  In the *body* frame a stance
 foot sweeps backward from ``hip_x + a`` to ``hip_x - a``, ``a = v duty T / 2``, at
 ``-v`` (so a foot that holds on the ground pushes the body forward at ``v``); a
 swing foot returns along a cubic Hermite curve whose end velocities are
-``-v`` (no slip at touch-down) and lifts by ``16 h s^2 (1 - s)^2``.  Height and
-attitude are held by a PD through the leg lengths: every foot's vertical
-reference is moved by
+``-v`` (no slip at touch-down) and lifts by ``16 h s^2 (1 - s)^2``.  Feet are
+commanded flat in the body frame (``hip_z - body_height``), so whenever four
+feet are down the stiff ground levels the body and holds its height; with
+diagonal support the body can only roll about the support line, and the
+two-foot phases ((1 - duty) T = 0.16 s by default) are short against the
+falling time sqrt(h/g) = 0.19 s.  An optional PD through the leg lengths moves
+every foot's vertical reference by
 
-    dz_i = -(kp_z e_z + kd_z edot_z) - (kp_att roll + kd_att rolldot) y_i + (kp_att pitch + kd_att pitchdot) x_i
+    dz_i = -(kp_z e_z + kd_z zdot) - (kp_att roll + kd_att rolldot) y_i + (kp_att pitch + kd_att pitchdot) x_i
 
-(planar in the hip coordinates, so four stance feet never fight each other).
-With ``kp_att = 1`` the four-foot phases level the body in one step; the
-two-foot phases are short against the falling time sqrt(h/g).  Joint
+(planar in the hip coordinates, so four stance feet never fight each other;
+the defaults are 0 because the ground already does this job).  Joint
 references come from the leg inverse kinematics; their rates are the exact
 derivative of the references along the motion (time and body-position
-dependence; the damping terms' own derivative, which needs accelerations, is
-left out).  The controller is evaluated at every integration step inside the
+dependence; the rate terms' own derivative, which needs accelerations, is
+left out).  The controller runs every ``control_period_s`` inside the
 compiled rollout (``rom.trot_rollout``).
 """
 
