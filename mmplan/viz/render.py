@@ -31,9 +31,15 @@ def screenshot_html(
     width_px: int = 1280,
     height_px: int = 800,
     virtual_time_budget_ms: int = 2500,
-    timeout_s: float = 90.0,
+    timeout_s: float = 60.0,
+    attempts: int = 2,
 ) -> Path:
-    """Render ``html_path`` (file://, offline) headless and write a PNG screenshot; returns its path."""
+    """Render ``html_path`` (file://, offline) headless and write a PNG screenshot; returns its path.
+
+    Headless Chromium occasionally never finishes a ``--virtual-time-budget``
+    run on a loaded machine: each attempt is killed after ``timeout_s`` and
+    retried, up to ``attempts`` runs.
+    """
     browser = find_chromium()
     if browser is None:
         raise MmplanError("no chromium found on PATH: apt-get install chromium")
@@ -43,6 +49,21 @@ def screenshot_html(
     png = Path(png_path).resolve()
     if png.exists():
         png.unlink()
+    for attempt in range(1, attempts + 1):
+        try:
+            code, err = _run_chromium(browser, html, png, width_px, height_px, virtual_time_budget_ms, timeout_s)
+            break
+        except subprocess.TimeoutExpired:
+            if attempt == attempts:
+                raise MmplanError(f"chromium did not finish the screenshot within {timeout_s:.0f} s ({attempts} attempts)") from None
+    if not png.is_file() or png.stat().st_size == 0:
+        tail = err.decode("utf-8", "replace").strip().splitlines()[-1:] or ["no output"]
+        raise MmplanError(f"chromium wrote no screenshot (exit {code}): {tail[0]}")
+    return png
+
+
+def _run_chromium(browser: str, html: Path, png: Path, width_px: int, height_px: int, budget_ms: int, timeout_s: float) -> tuple[int, bytes]:
+    """One headless screenshot run: (exit code, stderr).  Kills the browser's process group after it, and on timeout (re-raised)."""
     with tempfile.TemporaryDirectory(prefix="mmplan-chromium-") as profile:
         args = [
             browser,
@@ -58,25 +79,19 @@ def screenshot_html(
             "--hide-scrollbars",
             f"--user-data-dir={profile}",
             f"--window-size={width_px},{height_px}",
-            f"--virtual-time-budget={virtual_time_budget_ms}",
+            f"--virtual-time-budget={budget_ms}",
             f"--screenshot={png}",
             html.as_uri(),
         ]
         proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
         try:
             _, err = proc.communicate(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)  # chromium's own helpers live in its process group
-            proc.wait()
-            raise MmplanError(f"chromium did not finish the screenshot within {timeout_s:.0f} s") from None
         finally:
-            try:  # stragglers of chromium's process group (helpers, zygote)
+            try:  # the browser and its helpers share its process group
                 os.killpg(proc.pid, signal.SIGKILL)
             except (ProcessLookupError, PermissionError):
                 pass
-            if proc.poll() is None:
-                proc.wait()
-    if not png.is_file() or png.stat().st_size == 0:
-        tail = (err or b"").decode("utf-8", "replace").strip().splitlines()[-1:] or ["no output"]
-        raise MmplanError(f"chromium wrote no screenshot (exit {proc.returncode}): {tail[0]}")
-    return png
+            proc.wait()
+            if proc.stderr is not None:
+                proc.stderr.close()
+    return proc.returncode, err or b""

@@ -113,3 +113,16 @@ def test_animation_moves_the_robot_along_the_path(tmp_path):
     # same camera in both pages; the start marker is unhidden once the robot has left it
     assert np.linalg.norm(robot[False] - marker[True]) < 40  # paused at frame 0: standing on the start
     assert np.linalg.norm(robot[True] - marker[True]) > 150  # played: it walked 16 m away (clamped at the end)
+
+
+def test_screenshot_errors_are_one_line_mmplan_errors(tmp_path, monkeypatch):
+    from mmplan.errors import MmplanError
+    from mmplan.viz import render
+
+    with pytest.raises(MmplanError, match="no such file"):
+        screenshot_html(tmp_path / "missing.html", tmp_path / "x.png")
+    page = tmp_path / "blank.html"
+    page.write_text("<html><body></body></html>")
+    monkeypatch.setattr(render, "find_chromium", lambda: None)
+    with pytest.raises(MmplanError, match="no chromium"):
+        screenshot_html(page, tmp_path / "x.png")
