@@ -40,7 +40,12 @@ from mmplan.errors import MmplanError
 
 MESHCAT_MISSING = "meshcat is not installed: pip install 'mmplan[viz]'"
 
-__all__ = ["view", "MESHCAT_MISSING", "MeshcatSession"]
+__all__ = ["view", "require_meshcat", "MESHCAT_MISSING", "MeshcatSession"]
+
+
+def require_meshcat() -> None:
+    """Raise MmplanError with the install hint now if meshcat is missing (to fail before long work)."""
+    _import_meshcat()
 
 
 def _import_meshcat() -> Any:

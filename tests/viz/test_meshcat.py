@@ -31,6 +31,8 @@ def test_missing_meshcat_raises_the_install_hint(monkeypatch, tmp_path, viz_expe
     with pytest.raises(MmplanError, match=r"meshcat is not installed: pip install 'mmplan\[viz\]'"):
         viz.view(viz_experiment, fake_result, html_path=tmp_path / "x.html")
     assert not (tmp_path / "x.html").exists()
+    with pytest.raises(MmplanError, match="pip install 'mmplan\\[viz\\]'"):
+        viz.require_meshcat()
 
 
 def test_core_never_imports_viz_or_meshcat():
