@@ -60,7 +60,7 @@ def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, plann
 
     fig = plt.figure(figsize=(8, 6))
     ax = fig.add_subplot(111, projection="3d")
-    for c, h in zip(*boxes):
+    for c, h in zip(boxes[0], boxes[1]):
         _box_edges(ax, c, h, color="0.6", lw=0.6)
     ax.plot(wp[:, 0], wp[:, 1], wp[:, 2], "k--", lw=1, label="plan")
     ax.scatter(wp[~wmode, 0], wp[~wmode, 1], wp[~wmode, 2], c="tab:green", s=18, label="walk waypoint")

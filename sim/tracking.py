@@ -40,6 +40,9 @@ from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.state_machine import PHASES, Phase, StateMachine, as_waypoints
 
 
+SUPPORT_BAND_M = 0.03  # m, bottom band of the body box allowed to compress into a walkable top it stands on
+
+
 @dataclass
 class TrajectoryRecord:
     """Samples at ``record_rate_Hz`` (arrays, first axis = time)."""
@@ -112,13 +115,14 @@ def surfaces_of_world(world) -> tuple[Surface, ...]:
     return tuple(out)
 
 
-def boxes_of_world(world) -> tuple[np.ndarray, np.ndarray]:
-    """(centers (n,3), half sizes (n,3)) of the world's boxes."""
+def boxes_of_world(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centers (n,3), half sizes (n,3), walkable (n,)) of the world's boxes."""
     if not world.boxes:
-        return np.zeros((0, 3)), np.zeros((0, 3))
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool)
     return (
         np.array([b.center for b in world.boxes], dtype=float),
         np.array([b.size for b in world.boxes], dtype=float) / 2.0,
+        np.array([b.walkable for b in world.boxes], dtype=bool),
     )
 
 
@@ -141,7 +145,7 @@ def track_path(
     rom: ReducedOrderModel,
     sim_cfg: SimulationConfig,
     waypoints: Sequence[Any],
-    boxes: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 3)), np.zeros((0, 3))),
+    boxes: tuple = (np.zeros((0, 3)), np.zeros((0, 3))),
     robot_boxes: Optional[dict] = None,
     progress: bool = False,
     max_time_s: Optional[float] = None,
@@ -169,7 +173,8 @@ def track_path(
     mu = float(rom.cfg.ground.mu_c)
     thr = sim_cfg.contact_force_N
     rec_every = max(1, int(round(sim_cfg.control_rate_Hz / sim_cfg.record_rate_Hz)))
-    box_c, box_h = boxes
+    box_c, box_h = boxes[0], boxes[1]
+    box_walk = np.asarray(boxes[2], bool) if len(boxes) > 2 else np.zeros(len(box_c), dtype=bool)
 
     cols: dict[str, list] = {k: [] for k in ("t", "x", "phase", "mode", "base", "grf", "stance", "cone", "slip", "thrust", "pj", "pt", "E", "rg", "pen", "gst")}
     stats = {
@@ -239,7 +244,14 @@ def track_path(
             base = sm.base_point(x, so.phase)
             if len(box_c):
                 c, h, R = body_box(x, base, robot_boxes[mode], off)
-                pen = float(np.max(obb_aabb_penetration_m(c, h, R, box_c, box_h)))
+                pen_all = obb_aabb_penetration_m(c, h, R, box_c, box_h)
+                if box_walk.any():
+                    # a walkable top is a support surface: the feet / skids at the bottom of the box
+                    # compress into it (ground spring); only the box raised by SUPPORT_BAND_M counts
+                    c2 = c + np.array([0.0, 0.0, SUPPORT_BAND_M / 2.0])
+                    h2 = h - np.array([0.0, 0.0, SUPPORT_BAND_M / 2.0])
+                    pen_all[box_walk] = obb_aabb_penetration_m(c2, h2, R, box_c[box_walk], box_h[box_walk])
+                pen = float(np.max(pen_all))
             else:
                 pen = -math.inf
             stats["max_penetration_m"] = max(stats["max_penetration_m"], pen)
