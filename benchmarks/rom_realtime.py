@@ -38,13 +38,17 @@ def main(argv=None) -> int:
     rom.trot_rollout(x0, cfg.gait, 0.01)  # build/compile or load the cached library
     print(f"model: {cfg.integrator}, dt = {cfg.dt_s} s; library ready in {time.perf_counter() - t0:.2f} s")
 
-    best = float("inf")
+    best, best_cpu = float("inf"), float("inf")
     for _ in range(args.repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         ro = rom.trot_rollout(x0, cfg.gait, args.seconds)
         best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
     dist = float(np.hypot(*(ro.x[-1, :2] - ro.x[0, :2])))
-    print(f"closed-loop trot {args.seconds:.0f} s ({dist:.2f} m): best wall {best:.3f} s -> real-time factor {args.seconds / best:.1f}")
+    print(
+        f"closed-loop trot {args.seconds:.0f} s ({dist:.2f} m): best wall {best:.3f} s -> real-time factor {args.seconds / best:.1f} "
+        f"(CPU time {best_cpu:.3f} s -> {args.seconds / best_cpu:.1f}; the two differ when other jobs share the cores)"
+    )
 
     n = int(round(cfg.gait.control_period_s / rom.dt))
     u = rom.trot_input(0.0, x0, cfg.gait)

@@ -166,7 +166,7 @@ class ModelConfig(_Model):
     rotor: RotorConfig = RotorConfig()
     # s, integration step of the linearly implicit Rosenbrock integrator (ROS2);
     # convergence under halving is tested (tests/sim/test_rom_convergence.py).
-    dt_s: float = Field(2e-4, gt=0, le=5e-3)
+    dt_s: float = Field(2.5e-4, gt=0, le=5e-3)
     # "ros2" (L-stable W-method, 2nd order, default), "lie" (linearly implicit
     # Euler, 1st order, about half the cost) or "rk4" (explicit; needs dt <~ 1e-5 with this friction)
     integrator: str = "ros2"

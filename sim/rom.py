@@ -81,9 +81,9 @@ df/dv J_c``), where the friction entry of ``df/dv`` is the *secant* slope
 overshoot through v = 0 (the ROS2 stability function is positive for real
 negative arguments).  The 12x12 solve reduces to one 6x6 solve
 ``(M - gamma dt D_c - gamma^2 dt^2 K_c) k_v = M r_v + gamma dt K_c r_q``.
-Default dt = 2e-4 s; halving it changes a 5 s trot by 3.1 mm (position),
-2.2 mrad (attitude) and 0.9 % (joint energy) (tests/sim/test_rom_convergence.py:
-tolerances 5 mm, 4 mrad, 3 %).  ``integrator: lie`` (linearly implicit Euler,
+Default dt = 2.5e-4 s; halving it changes a 5 s trot by 3.7 mm (position),
+3.8 mrad (attitude) and 0.7 % (joint energy) (tests/sim/test_rom_convergence.py:
+tolerances 5 mm, 5 mrad, 3 %).  ``integrator: lie`` (linearly implicit Euler,
 first order, one function evaluation per step) and ``rk4`` (explicit; only for
 tiny dt) are available.  Every function is generated as C, compiled with gcc
 once and cached under ``$MMPLAN_CACHE_DIR`` (default ``~/.cache/mmplan``)
@@ -145,9 +145,9 @@ _I = {"m": 0, "inertia": 1, "g": 4, "hips": 5, "d_t": 17, "skids": 18, "k_p": 30
       "dt": 44, "cos_lim": 45, "fom": 46, "rho": 47, "area": 48, "lmin": 49, "lmax": 50}
 N_BASE_PARAMS = 51  # length of the parameter vector before the surfaces
 SURFACE_BUCKETS = (2, 8, 32, 64)  # compiled variants by surface count (the ground plus a platform share one)
-ADV_CHUNKS = (200, 100, 50, 20, 10, 5, 2, 1)
+ADV_CHUNKS = (200, 100, 50, 20, 10, 8, 5, 4, 2, 1)
 SEQ_LEN = 500  # integration steps per compiled rollout call
-TROT_CTRL_STEPS = (1, 2, 5, 10)  # integration steps per control period the compiled trot supports (ZOH)
+TROT_CTRL_STEPS = (1, 2, 4, 5, 8, 10)  # integration steps per control period the compiled trot supports (ZOH)
 TROT_SEQ = 200  # control periods per compiled trot call
 _BIG = 1e9
 

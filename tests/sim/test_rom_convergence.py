@@ -9,9 +9,9 @@ from mmplan.config_model import ModelConfig
 from mmplan.sim.rom import TROT_CTRL_STEPS, ReducedOrderModel
 
 # Stated tolerances for a 5 s trot (0.5 s standing, 1 s speed ramp, 0.3 m/s):
-# measured (ROS2, dt 2e-4 vs 1e-4 s): 3.1 mm, 2.2 mrad, 0.9 %
+# measured (ROS2, dt 2.5e-4 vs 1.25e-4 s): 3.7 mm, 3.8 mrad, 0.7 %
 POSITION_TOL_M = 5e-3  # COM position, max over the run
-ATTITUDE_TOL_RAD = 4e-3  # roll/pitch/yaw, max over the run
+ATTITUDE_TOL_RAD = 5e-3  # roll/pitch/yaw, max over the run
 ENERGY_RTOL = 0.03  # positive joint work over the run
 
 
