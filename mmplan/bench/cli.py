@@ -103,7 +103,8 @@ def cmd_convergence(args) -> int:
     records = load_results(results)
     if not records:
         raise ConfigError(f"--results {results}: no finished cells")
-    study = Study(spec.name, grid_energy, grid_time, args.tolerance, tuple(group_settings(records, grid_energy, args.tolerance)))
+    name = f"{records[0].get('experiment', spec.name)} (sweep {spec.name})"
+    study = Study(name, grid_energy, grid_time, args.tolerance, tuple(group_settings(records, grid_energy, args.tolerance)))
     print(format_study(study))
     plots = plot_study(study, Path(args.plots) if args.plots else results)
     print("plots: " + ", ".join(str(p) for p in plots))
@@ -146,7 +147,7 @@ def register(subparsers) -> None:
     experiment_args(p)
     p.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 (default 5)")
     p.add_argument("--time", type=float, default=5.0, help="RRT*/BIT* time budget per run in s (default 5)")
-    p.add_argument("--planners", help="comma-separated subset of mm_prm,mm_prm_fly,prm_star,rrt_star,bit_star")
+    p.add_argument("--planners", help="comma-separated subset of mm_prm,mm_prm_fcl,mm_prm_fly,prm_star,rrt_star,bit_star")
     p.add_argument("--ompl-seed", type=int, default=1, help="seed of OMPL's RNG (RRT*, BIT*), set once per process")
     p.add_argument("--log", metavar="FILE", help="write an OMPL benchmark log (for ompl_benchmark_statistics / Planner Arena)")
     p.add_argument("--json", metavar="FILE", help="write every run as JSON")

@@ -6,6 +6,8 @@ and the same energy objective with its admissible heuristic:
 
 - ``mm_prm``: our MM-PRM (OMPL PRM, neighbours within R, edges decided in one
   vectorised pass, PRM's A*);
+- ``mm_prm_fcl``: the same roadmap with every edge checked by fcl inside
+  OMPL's motion-validator callback (no vectorised pass), as PRM* is checked;
 - ``mm_prm_fly``: the same with flight only (``planner.modes = [fly]``), the
   flight-only reference of the graph planners;
 - ``prm_star``: OMPL PRM* on the MM-PRM's own node set (k* nearest
@@ -60,9 +62,10 @@ from mmplan.statespaces.space import make_state_space, read_mode, read_position,
 from mmplan.statespaces.validity import EdgeTable, MultiModalMotionValidator, WorldValidityChecker
 from mmplan.world import World
 
-PLANNERS = ("mm_prm", "mm_prm_fly", "prm_star", "rrt_star", "bit_star")
+PLANNERS = ("mm_prm", "mm_prm_fcl", "mm_prm_fly", "prm_star", "rrt_star", "bit_star")
 OMPL_NAMES = {
     "mm_prm": "geometric_MM-PRM",
+    "mm_prm_fcl": "geometric_MM-PRM-fcl-callbacks",
     "mm_prm_fly": "geometric_MM-PRM-flight-only",
     "prm_star": "geometric_PRMstar",
     "rrt_star": "geometric_RRTstar",
@@ -138,11 +141,11 @@ def _path_run(name: str, seed: int, model: EnergyModel, pdef, objective, elapsed
     return Run(name, seed, elapsed_s, True, EXACT, b.total_J, cost, b.walk_m, b.fly_m, b.transitions, states, motions)
 
 
-def run_mm_prm(experiment: Experiment, seed: int, modes: Sequence[Mode] = (Mode.WALK, Mode.FLY)) -> Run:
+def run_mm_prm(experiment: Experiment, seed: int, modes: Sequence[Mode] = (Mode.WALK, Mode.FLY), batch_edges: bool = True) -> Run:
     exp = experiment.model_copy(update={"planner": experiment.planner.model_copy(update={"seed": seed, "modes": tuple(modes)})})
-    name = "mm_prm" if Mode.WALK in modes else "mm_prm_fly"
+    name = ("mm_prm" if batch_edges else "mm_prm_fcl") if Mode.WALK in modes else "mm_prm_fly"
     t = time.perf_counter()
-    planner = MultiModalPlanner.from_experiment(exp)
+    planner = MultiModalPlanner.from_experiment(exp, batch_edges=batch_edges)
     try:
         r = planner.query(exp.start, exp.goal)
         elapsed = time.perf_counter() - t
@@ -200,6 +203,8 @@ def run_one(planner: str, experiment: Experiment, seed: int, time_s: float) -> R
     try:
         if planner == "mm_prm":
             return run_mm_prm(experiment, seed)
+        if planner == "mm_prm_fcl":
+            return run_mm_prm(experiment, seed, batch_edges=False)
         if planner == "mm_prm_fly":
             return run_mm_prm(experiment, seed, (Mode.FLY,))
         if planner == "prm_star":

@@ -185,6 +185,7 @@ def run_cell(cell: Cell) -> dict:
             "overrides": list(cell.overrides),
             "experiment": experiment.name,
             "planner": experiment.planner.model_dump(mode="json"),
+            "costs": experiment.costs.model_dump(mode="json"),
             "status": result.status,
             "energy_J": float(result.energy_J) if result.solved else None,
             "energy_breakdown": result.breakdown.to_dict(),

@@ -112,6 +112,7 @@ class Table1:
     z_max_m: Optional[float]
     mm_prm: MethodRun
     grid: MethodRun
+    costs: dict  # the cost model both paths were priced with
 
     @property
     def speedup(self) -> float:
@@ -138,6 +139,7 @@ class Table1:
             "speedup": self.speedup,
             "speedup_cpu": self.speedup_cpu,
             "energy_gap": self.energy_gap,
+            "costs": self.costs,
             "paper": PAPER_TABLE1,
         }
 
@@ -148,7 +150,7 @@ def run_table1(experiment: Experiment, spacing_m: float = PAPER_SPACING_M, z_max
         run_mm_prm(experiment)  # first-use costs of imports, fcl and OMPL
     mm, _ = run_mm_prm(experiment)
     grid, _ = run_grid(experiment, spacing_m, z_max_m)
-    return Table1(experiment.name, spacing_m, z_max_m, mm, grid)
+    return Table1(experiment.name, spacing_m, z_max_m, mm, grid, experiment.costs.model_dump(mode="json"))
 
 
 def format_table1(t: Table1) -> str:
