@@ -312,7 +312,12 @@ class WalkController:
             h_pose = self._predicted_margin_fn(x, loaded, joints)
             h = lambda v: h_pose(pose_of(v))  # noqa: E731
             info.rg_min_h_nominal = float(np.min(h(x_r)))
-            if self.rg is not None:
+            if self.rg is not None and info.rg_min_h_nominal >= 0.0:
+                # applying x_r now keeps every stance foot inside its pyramid over the next
+                # period (the lookahead is from the current state): the governor passes it
+                self.v_w = x_r.copy()
+                info.rg_min_h = info.rg_min_h_nominal
+            elif self.rg is not None:
                 out = self.rg.step(self.v_w, x_r, h, dt, jac=None)
                 # hard bound: the applied sweep stays within V_W_MAX of the nominal one
                 dv_w = out.x_w - x_r
