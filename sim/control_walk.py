@@ -1,36 +1,43 @@
-"""Walking: a trot gait driven by a unicycle-style waypoint controller, legs through the RG.
+"""Walking: a trot gait driven by a unicycle-style waypoint controller, stance legs through the RG.
 
 Paper section III-A: "Given a waypoint, the robot will turn to face the
 target waypoint and walk forward until it reaches the destination", the
 gait being a simple trot.  On the massless-leg ROM the body is moved only by
-where the stance feet are put:
+where the legs put the feet:
 
-* a desired body pose (x, y, yaw from the unicycle command; height above the
-  surface; roll = pitch = 0) is integrated at the control rate;
-* each stance foot is anchored in the world; its nominal body-frame position
-  is ``R_des^T (anchor - p_des)`` -- the reference ``x_r`` of that leg's
-  (φ, ψ, l) by inverse kinematics.  With the stiff Stribeck friction of the
-  ROM the body velocity locks to the sweep of the stance feet, so the
-  reference is, in effect, a body-pose servo;
-* swing feet follow a cycloid in the world from lift-off to a Raibert
-  touchdown point (zero velocity over the ground at both ends);
-* the stance legs' references pass through the reference governor
-  (``sim.rg``) with ``h_r`` the friction pyramids of the contact forces the
-  reference *demands* (``demanded_grf_N``): the applied reference ``x_w``
-  changes only as fast as the feet can push without slipping.
+* the unicycle command (forward speed, yaw rate) gives a desired planar
+  velocity ``v_des`` and heading; the body height is held above the surface
+  under it, roll = pitch = 0;
+* each stance foot is anchored in the world; all feet are referenced to the
+  *applied* planar pose (x, y, yaw) -- stance feet at their anchors, swing
+  feet on a cycloid from lift-off to a Raibert touchdown point (zero
+  velocity over the ground at both ends) -- and inverse kinematics gives
+  q_k; q̇_k is the difference over the control period.  With the stiff
+  Stribeck friction of the ROM the body velocity locks to the sweep of the
+  stance feet, so the applied pose is, in effect, a body-pose servo;
+* stance legs are loaded / unloaded over ``LOAD_RAMP`` of the cycle around
+  touchdown and lift-off (rate-limited leg lengths: a step in l kicks through
+  the ground damper).
 
-Demanded contact force (the ``h_r(q_d, q̇_d, x_w)`` of the paper) for stance
-foot i and candidate joints x_w, over one control period Δt:
+Reference governor (paper eqs. 4-6, ``sim.rg``).  The governed reference
+``x_w`` is the stance legs' planar sweep velocity (v_x, v_y): the applied pose
+advances by ``dt·x_w`` and q_k of every stance leg follows from it, so the
+RG acts on the applied reference to q_k through one rigid-body-consistent
+parameter; ``x_r`` is the unicycle's ``v_des``.  The constraint
+``h_r(q_d, q̇_d, x_w)`` is the friction pyramid (μ_rg f_z ± f_x, μ_rg f_z ± f_y,
+f_z; μ_rg = ``mu_safety``·μ) of every loaded stance foot's contact force one
+control period ahead, predicted by the ROM itself (``rom.advance`` from the
+current state with the candidate q_k, q̇_k, then ``rom.outputs``); its
+Jacobian by forward differences.  When applying ``x_r`` now is predicted
+feasible it passes unchanged; otherwise the RG step of eqs. 4-6 runs.
 
-* the foot's predicted world position if the body kept its velocity,
-  ``p_i(x_w)``, and its velocity over the ground ``v_i = (p_i(x_w) - p_i,now)/Δt``;
-* tangential: the force that cancels that slip within Δt, shared by the
-  n stance feet, ``f_t = -(m/n) v_t / Δt``;
-* normal: the ROM's ground law at the predicted penetration,
-  ``f_z = k_p (z_surface - p_z) - k_d v_z``.
-
-So the RG bounds each stance foot's share of the body acceleration by
-μ·f_z -- the friction pyramid -- while the actual forces come from the ROM.
+Readings and limits found in development (kept in the code as choices):
+governing each stance joint separately made the feet fight each other
+(inconsistent sweeps); governing the pose (position) instead of its rate made
+any lag of x_w read as an impossible jump; governing the heading as well let
+the RG twist the trotting diagonal off balance; an RG free to lengthen legs
+buys friction capacity by pushing down and launches the body.  Hence the
+planar sweep velocity.
 """
 
 from __future__ import annotations
