@@ -114,8 +114,9 @@ def cmd_view(args) -> int:
     from mmplan.planner import plan
 
     experiment = _experiment(args)
-    import mmplan.viz as viz  # the optional extra: raises with an install hint when meshcat is missing
+    import mmplan.viz as viz
 
+    viz.require_meshcat()  # the optional extra: stop with the install hint before any work
     result = plan(experiment, progress=sys.stderr.isatty())
     print(format_plan(result, experiment))
     written = viz.view(experiment, result, html_path=args.html, show_edges=args.edges)
@@ -189,7 +190,9 @@ def cmd_simulate(args) -> int:
 def cmd_run(args) -> int:
     """The main job: plan, simulate and write the viewer page for one experiment."""
     experiment = _experiment(args)
-    import mmplan.viz as viz  # fail early, before minutes of simulation, if the viewer extra is missing
+    import mmplan.viz as viz
+
+    viz.require_meshcat()  # fail before minutes of simulation if the viewer extra is missing
 
     result, report, out = _plan_and_simulate(args, experiment)
     if report is None:
@@ -198,6 +201,38 @@ def cmd_run(args) -> int:
     print(f"wrote {out}/: plan.json, " + ", ".join(Path(p).name for p in report.files.values()) + ", view.html")
     print(f"open {page} in a browser (offline page), or `mmplan view {args.experiment}` for the live viewer")
     return 0 if report.reached else 1
+
+
+def cmd_figures(args) -> int:
+    """The paper's figures as PNGs: roadmap (Fig. 4), MM-PRM vs grid nodes (Fig. 5), paths (Fig. 6), tracking (Fig. 7)."""
+    from mmplan.bench.grid import PAPER_SPACING_M, grid_nodes
+    from mmplan.planner import plan
+    from mmplan.statespaces.robot import RobotShape
+    from mmplan.viz import figures
+    from mmplan.viz.playback import load_trajectory
+    from mmplan.world import World
+
+    experiments = [load_experiment(path, list(args.set or [])) for path in args.experiments]
+    trajectory = load_trajectory(args.trajectory) if args.trajectory else None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = [(e, plan(e)) for e in experiments]
+    first, first_result = runs[0]
+    written = [
+        figures.figure_roadmap(first, first_result, out / "fig4_roadmap.png"),
+        figures.figure_node_comparison(
+            first_result.roadmap.positions,
+            grid_nodes(World(first.world), RobotShape.from_config(first.robot), PAPER_SPACING_M).positions_m,
+            out / "fig5_nodes.png",
+        ),
+        figures.figure_paths(runs, out / "fig6_paths.png"),
+    ]
+    if trajectory is not None:
+        written.append(figures.figure_tracking(trajectory, out / "fig7_tracking.png", experiment=first, result=first_result))
+        written.append(figures.figure_transformation(out / "fig7_transformation.png", experiment=first, trajectory=trajectory))
+    for path in written:
+        print(f"wrote {path}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -235,6 +270,13 @@ def build_parser() -> argparse.ArgumentParser:
     experiment_args(p)
     p.add_argument("--out", metavar="DIR", help="output directory (default: simulation.output_dir/NAME)")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("figures", help="the paper's figures (roadmap, node sets, paths, tracking) as PNG")
+    p.add_argument("experiments", nargs="*", default=[f"configs/{n}.yaml" for n in ("env_a", "env_b", "env_c")], help="experiments (default: configs/env_a, env_b, env_c)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field in every experiment")
+    p.add_argument("--trajectory", metavar="NPZ", help="a trajectory.npz from `mmplan simulate` for the tracking figures (Fig. 7)")
+    p.add_argument("--out", default="out/figures", metavar="DIR", help="output directory (default out/figures)")
+    p.set_defaults(func=cmd_figures)
 
     costs = sub.add_parser("costs", help="energy cost model").add_subparsers(dest="costs_command", required=True)
     p = costs.add_parser("calibrate", help="derive walking, transition and hover costs from the reduced-order model")

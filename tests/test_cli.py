@@ -122,3 +122,18 @@ def test_view_writes_a_standalone_page(tmp_path):
     html = page.read_text()
     assert len(html) > 100_000 and "<script" in html
     assert "http://" not in html.split("<script", 1)[0]  # nothing fetched from the network before the inlined viewer
+
+
+def test_figures_write_the_papers_plots(tmp_path):
+    small = tmp_path / "small.yaml"
+    small.write_text(
+        "world:\n  bounds: {min: [0, 0, 0], max: [6, 6, 3]}\n  boxes:\n"
+        "    - {center: [3, 3, 0.75], size: [1, 6, 1.5]}\n"
+        "start: {position: [1, 1, 0], mode: walk}\ngoal: {position: [5, 5, 0], mode: walk}\n"
+        "planner: {walk_nodes: 80, fly_nodes: 80, radius: 3.0}\n"
+    )
+    proc = run("figures", str(small), "--out", str(tmp_path / "figs"))
+    assert proc.returncode == 0, proc.stderr
+    for name in ("fig4_roadmap.png", "fig5_nodes.png", "fig6_paths.png"):
+        png = tmp_path / "figs" / name
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
