@@ -283,7 +283,10 @@ def _run_local(pending: list[Cell], out_dir: Path, workers: int, bar, report: Sw
 
 
 def _run_dask(pending: list[Cell], out_dir: Path, scheduler: str, bar, report: SweepReport) -> None:
-    from distributed import Client, as_completed
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ConfigError(f"--scheduler {scheduler}: needs Dask distributed (pip install 'dask[distributed]')") from None
 
     try:
         client = Client(scheduler, timeout="20s")
