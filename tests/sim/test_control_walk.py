@@ -60,3 +60,40 @@ def test_trot_walks_straight_and_level(rom, rg_on):
     assert abs(x[2] - 0.35) < 0.01
     assert min(margins) > -0.05  # N; stance feet stay (essentially) inside the pyramid
     assert (rg_steps > 0) == rg_on
+
+
+def _velocity_step(rom, rg_on: bool, v_step: float = 0.1):
+    """Standing on four feet, the nominal planar velocity steps to v_step for 0.1 s, then back to 0."""
+    cfg = SimulationConfig(rg={"enabled": rg_on}, walk={"accel_mps2": 100.0})  # an (infeasible) step, not a ramp
+    dt = 1.0 / cfg.control_rate_Hz
+    n = int(round(dt / rom.dt))
+    x, u = rom.standing_state()
+    wc = WalkController(rom, cfg, GROUND, dt)
+    wc.reset(0.0, x, u[:12])
+    feet_prev = rom.outputs(x, u)["foot_W"]
+    violations, worst, slip = 0, np.inf, 0.0
+    for k in range(int(0.3 / dt)):
+        q, qd, _ = wc.step(k * dt, x, v_step if k * dt < 0.1 else 0.0, 0.0, rom.outputs(x, u)["grf_N"])
+        u = np.concatenate([q, qd, np.zeros(4)])
+        x = rom.advance(x, u, n)
+        o = rom.outputs(x, u)
+        st = o["grf_N"][:, 2] > cfg.contact_force_N
+        m = friction_cone_margin_N(o["grf_N"][st], rom.cfg.ground.mu_c)
+        violations += int(np.sum(m < -cfg.cone_tolerance_N))
+        worst = min(worst, float(m.min()))
+        s = np.linalg.norm((o["foot_W"][:, :2] - feet_prev[:, :2]) / dt, axis=1)
+        feet_prev = o["foot_W"].copy()
+        slip = max(slip, float(s[st].max()))
+    return violations, worst, slip, x
+
+
+def test_rg_keeps_the_feet_inside_the_pyramid_on_a_velocity_step(rom):
+    """Ablation: the same step with the RG switched off slips and leaves the pyramid."""
+    v_on, worst_on, slip_on, x_on = _velocity_step(rom, True)
+    v_off, worst_off, slip_off, x_off = _velocity_step(rom, False)
+    cfg = SimulationConfig()
+    assert v_on == 0 and worst_on > 0.0  # inside, with margin (tolerance cone_tolerance_N = 1e-3 N)
+    assert slip_on < cfg.slip_speed_mps
+    assert v_off > 0 and worst_off < -cfg.cone_tolerance_N
+    assert slip_off > 3 * cfg.slip_speed_mps
+    assert abs(x_on[0] - x_off[0]) < 0.005  # the RG delays the motion, it does not cancel it
