@@ -84,6 +84,7 @@ class Run:
     planner: str
     seed: int
     time_s: float  # wall time of build + query (graph planners) or of solve (RRT*, BIT*)
+    cpu_s: float  # process CPU time of the same (robust on a shared machine)
     solved: bool  # the goal was reached exactly
     status: int  # index into STATUS_NAMES
     energy_J: float  # directed energy of the path (nan if unsolved)
@@ -126,33 +127,33 @@ def _pdef(space, si, objective, experiment: Experiment) -> ob.ProblemDefinition:
     return pdef
 
 
-def _path_run(name: str, seed: int, model: EnergyModel, pdef, objective, elapsed_s: float, status: int, planner) -> Run:
+def _path_run(name: str, seed: int, model: EnergyModel, pdef, objective, elapsed_s: float, cpu_s: float, status: int, planner) -> Run:
     exact = pdef.hasExactSolution() or (pdef.hasSolution() and pdef.getSolutionDifference() <= 1e-9)
     pd = ob.PlannerData(planner.getSpaceInformation())
     planner.getPlannerData(pd)
     states, motions = int(pd.numVertices()), int(pd.numEdges())
     if not exact:
-        return Run(name, seed, elapsed_s, False, status, math.nan, math.nan, 0.0, 0.0, 0, states, motions)
+        return Run(name, seed, elapsed_s, cpu_s, False, status, math.nan, math.nan, 0.0, 0.0, 0, states, motions)
     path = pdef.getSolutionPath()
     pts = np.array([read_position(path.getState(i)) for i in range(path.getStateCount())])
     modes = np.array([read_mode(path.getState(i)).index for i in range(path.getStateCount())])
     b = path_energy(model, pts, modes)
     cost = float(path.cost(objective).value())
-    return Run(name, seed, elapsed_s, True, EXACT, b.total_J, cost, b.walk_m, b.fly_m, b.transitions, states, motions)
+    return Run(name, seed, elapsed_s, cpu_s, True, EXACT, b.total_J, cost, b.walk_m, b.fly_m, b.transitions, states, motions)
 
 
 def run_mm_prm(experiment: Experiment, seed: int, modes: Sequence[Mode] = (Mode.WALK, Mode.FLY), batch_edges: bool = True) -> Run:
     exp = experiment.model_copy(update={"planner": experiment.planner.model_copy(update={"seed": seed, "modes": tuple(modes)})})
     name = ("mm_prm" if batch_edges else "mm_prm_fcl") if Mode.WALK in modes else "mm_prm_fly"
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     planner = MultiModalPlanner.from_experiment(exp, batch_edges=batch_edges)
     try:
         r = planner.query(exp.start, exp.goal)
-        elapsed = time.perf_counter() - t
+        elapsed, cpu_s = time.perf_counter() - t, time.process_time() - cpu
         b = r.breakdown
         if r.solved:
-            return Run(name, seed, elapsed, True, EXACT, r.energy_J, r.roadmap_weight_J, b.walk_m, b.fly_m, b.transitions, r.roadmap.n_nodes + 2, 2 * r.roadmap.n_edges)
-        return Run(name, seed, elapsed, False, APPROXIMATE, math.nan, math.nan, 0.0, 0.0, 0, r.roadmap.n_nodes + 2, 2 * r.roadmap.n_edges)
+            return Run(name, seed, elapsed, cpu_s, True, EXACT, r.energy_J, r.roadmap_weight_J, b.walk_m, b.fly_m, b.transitions, r.roadmap.n_nodes + 2, 2 * r.roadmap.n_edges)
+        return Run(name, seed, elapsed, cpu_s, False, APPROXIMATE, math.nan, math.nan, 0.0, 0.0, 0, r.roadmap.n_nodes + 2, 2 * r.roadmap.n_edges)
     finally:
         del planner
         gc.collect()
@@ -162,7 +163,7 @@ def _run_prm_star(experiment: Experiment, seed: int, time_s: float) -> Run:
     world = World(experiment.world)
     shape = RobotShape.from_config(experiment.robot)
     model = EnergyModel.from_config(experiment.costs)
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     nodes = draw_nodes(world, shape, experiment.planner.walk_nodes, experiment.planner.fly_nodes, np.random.default_rng(seed))
     space, si, _ = _setup_si(world, shape, (Mode.WALK, Mode.FLY), nodes)
     objective = EnergyObjective(si, model)
@@ -176,8 +177,8 @@ def _run_prm_star(experiment: Experiment, seed: int, time_s: float) -> Run:
     pdef = _pdef(space, si, objective, experiment)
     prm.setProblemDefinition(pdef)
     prm.solve(ob.plannerAlwaysTerminatingCondition())
-    elapsed = time.perf_counter() - t
-    return _path_run("prm_star", seed, model, pdef, objective, elapsed, APPROXIMATE, prm)
+    elapsed, cpu_s = time.perf_counter() - t, time.process_time() - cpu
+    return _path_run("prm_star", seed, model, pdef, objective, elapsed, cpu_s, APPROXIMATE, prm)
 
 
 def _run_sampling_planner(name: str, make: Callable, experiment: Experiment, seed: int, time_s: float) -> Run:
@@ -190,12 +191,12 @@ def _run_sampling_planner(name: str, make: Callable, experiment: Experiment, see
     planner = make(si)
     planner.setProblemDefinition(pdef)
     planner.setup()
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     status = planner.solve(float(time_s))
-    elapsed = time.perf_counter() - t
+    elapsed, cpu_s = time.perf_counter() - t, time.process_time() - cpu
     code = EXACT if pdef.hasExactSolution() else (APPROXIMATE if pdef.hasSolution() else TIMEOUT)
     del status
-    return _path_run(name, seed, model, pdef, objective, elapsed, code, planner)
+    return _path_run(name, seed, model, pdef, objective, elapsed, cpu_s, code, planner)
 
 
 def run_one(planner: str, experiment: Experiment, seed: int, time_s: float) -> Run:
@@ -227,6 +228,7 @@ class Summary:
     energy_std_J: float
     energy_min_J: float
     time_mean_s: float
+    cpu_mean_s: float
     walk_mean_m: float
     fly_mean_m: float
 
@@ -249,6 +251,7 @@ def summarise(runs: Iterable[Run]) -> list[Summary]:
                 statistics.stdev(e) if len(e) > 1 else (0.0 if e else nan),
                 min(e) if e else nan,
                 statistics.fmean(r.time_s for r in rs),
+                statistics.fmean(r.cpu_s for r in rs),
                 statistics.fmean(r.walk_m for r in ok) if ok else nan,
                 statistics.fmean(r.fly_m for r in ok) if ok else nan,
             )
@@ -316,7 +319,7 @@ def run_compare(
 def format_comparison(c: Comparison) -> str:
     lines = [
         f"{c.experiment}: {len(c.seeds)} seeds, RRT*/BIT* budget {c.time_s:g} s, same space, validity and energy objective",
-        f"{'planner':14s} {'success':>7s} {'energy mean [J]':>16s} {'std [J]':>8s} {'min [J]':>8s} {'walk [m]':>8s} {'fly [m]':>7s} {'time [s]':>8s}",
+        f"{'planner':14s} {'success':>7s} {'energy mean [J]':>16s} {'std [J]':>8s} {'min [J]':>8s} {'walk [m]':>8s} {'fly [m]':>7s} {'time [s]':>8s} {'CPU [s]':>8s}",
     ]
     for s in c.summaries:
         def f(v, w, d=1):
@@ -324,13 +327,14 @@ def format_comparison(c: Comparison) -> str:
 
         lines.append(
             f"{s.planner:14s} {100 * s.success_rate:6.0f}% {f(s.energy_mean_J, 16)} {f(s.energy_std_J, 8)} {f(s.energy_min_J, 8)}"
-            f" {f(s.walk_mean_m, 8, 2)} {f(s.fly_mean_m, 7, 2)} {f(s.time_mean_s, 8, 3)}"
+            f" {f(s.walk_mean_m, 8, 2)} {f(s.fly_mean_m, 7, 2)} {f(s.time_mean_s, 8, 3)} {f(s.cpu_mean_s, 8, 3)}"
         )
     return "\n".join(lines)
 
 
 _PROPERTIES = (
     ("time", "REAL", lambda r: f"{r.time_s:.6f}"),
+    ("cpu time", "REAL", lambda r: f"{r.cpu_s:.6f}"),
     ("solved", "BOOLEAN", lambda r: str(int(r.solved))),
     ("approximate solution", "BOOLEAN", lambda r: str(int(r.status == APPROXIMATE))),
     ("status", "ENUM", lambda r: str(r.status)),
