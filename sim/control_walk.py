@@ -43,12 +43,12 @@ planar sweep velocity.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from mmplan.config_sim import SimulationConfig
-from mmplan.sim.frames import R_WB, Surface, rot_z, surface_height_m, wrap_angle
+from mmplan.sim.frames import Surface, rot_z, surface_height_m, wrap_angle
 from mmplan.sim.rg import ReferenceGovernor, RGGains
 
 N_LEGS = 4

@@ -34,7 +34,7 @@ from mmplan.config_model import ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.errors import MmplanError, ModelError
 from mmplan.modes import Mode
-from mmplan.sim.frames import R_WB, Surface, obb_aabb_penetration_m, rot_z
+from mmplan.sim.frames import R_WB, Surface, obb_aabb_penetration_m
 from mmplan.sim.rg import friction_cone_margin_N
 from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.state_machine import PHASES, Phase, StateMachine, as_waypoints
