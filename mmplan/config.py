@@ -72,6 +72,7 @@ class PlannerConfig(_Model):
     radius: float = Field(4.0, gt=0)  # m, R: neighbours within this distance are connected (paper: 4)
     seed: int = Field(0, ge=0)  # seeds the node sampler; same seed, same path, bit for bit
     modes: tuple[Mode, ...] = (Mode.WALK, Mode.FLY)  # locomotion modes the path may use
+    refine: bool = True  # shortcut and locally optimise A*'s roadmap path (mmplan.refine); false: the paper's raw path
 
     @field_validator("modes")
     @classmethod

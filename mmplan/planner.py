@@ -39,6 +39,7 @@ from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_weights_J, pa
 from mmplan.costs.objective import EnergyObjective
 from mmplan.errors import ConfigError, WorldError
 from mmplan.modes import Mode
+from mmplan.refine import PathRefiner
 from mmplan.result import NO_PATH, SOLVED, PlanResult, Roadmap, Waypoint
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.sampler import NodeSet, NodeSetSampler, draw_nodes
@@ -253,16 +254,26 @@ class MultiModalPlanner:
         if path is not None:
             states = [(read_position(path.getState(i)), read_mode(path.getState(i))) for i in range(path.getStateCount())]
         query_s = time.perf_counter() - t
-        timing = dict(self.timing_s, query=query_s, total=self.timing_s["roadmap"] + query_s)
-        if reached:
-            result = self._solved(states, start, goal, timing, float(path.cost(self._objective).value()))
-        else:
+        if not reached:
+            timing = dict(self.timing_s, query=query_s, refine=0.0, total=self.timing_s["roadmap"] + query_s)
             result = self._no_path(pdef, start, goal, states, timing)
+            self._prm.clearQuery()
+            return result
         self._prm.clearQuery()
-        return result
+        weight_J = float(path.cost(self._objective).value())
+        t = time.perf_counter()
+        positions = np.array([p for p, _ in states])
+        modes = np.array([m.index for _, m in states])
+        roadmap_energy_J = path_energy(self.energy, positions, modes).total_J
+        if self.config.refine:
+            positions, modes = PathRefiner(self.world, self.shape, self.energy, self.modes).refine(positions, modes)
+        refine_s = time.perf_counter() - t
+        timing = dict(self.timing_s, query=query_s, refine=refine_s, total=self.timing_s["roadmap"] + query_s + refine_s)
+        waypoints = self._waypoints(positions, modes, start, goal)
+        return self._solved(waypoints, timing, weight_J, roadmap_energy_J)
 
-    def _waypoints(self, states, start: PoseConfig, goal: PoseConfig) -> tuple[Waypoint, ...]:
-        pts = [np.array(p) for p, _ in states]
+    def _waypoints(self, positions: np.ndarray, modes: np.ndarray, start: PoseConfig, goal: PoseConfig) -> tuple[Waypoint, ...]:
+        pts = [np.array(p, dtype=float) for p in positions]
         yaws = []
         heading = start.yaw
         for i in range(len(pts)):
@@ -271,7 +282,7 @@ class MultiModalPlanner:
                 if math.hypot(d[0], d[1]) > 1e-6:
                     heading = math.atan2(d[1], d[0])
             yaws.append(heading if i + 1 < len(pts) else goal.yaw)
-        return tuple(Waypoint(p, y, m) for p, y, (_, m) in zip(pts, yaws, states))
+        return tuple(Waypoint(p, y, Mode.from_index(m)) for p, y, m in zip(pts, yaws, modes))
 
     def _common(self) -> dict:
         return dict(
@@ -283,8 +294,7 @@ class MultiModalPlanner:
             experiment=self.name,
         )
 
-    def _solved(self, states, start, goal, timing, weight_J: float) -> PlanResult:
-        waypoints = self._waypoints(states, start, goal)
+    def _solved(self, waypoints, timing, weight_J: float, roadmap_energy_J: float) -> PlanResult:
         positions = np.array([w.position for w in waypoints])
         modes = np.array([w.mode.index for w in waypoints])
         breakdown = path_energy(self.energy, positions, modes)
@@ -296,6 +306,7 @@ class MultiModalPlanner:
             waypoints=waypoints,
             timing_s=timing,
             roadmap_weight_J=weight_J,
+            roadmap_energy_J=roadmap_energy_J,
             **self._common(),
         )
 

@@ -80,7 +80,8 @@ class PlanResult:
     seed: int
     modes: tuple[Mode, ...]
     experiment: str = ""
-    roadmap_weight_J: float = float("nan")  # Σ of PRM's symmetric edge weights along the path
+    roadmap_weight_J: float = float("nan")  # Σ of PRM's symmetric edge weights along A*'s roadmap path
+    roadmap_energy_J: float = float("nan")  # directed energy of A*'s roadmap path, before refinement
     extra: dict = field(default_factory=dict)
 
     @property
@@ -123,6 +124,7 @@ class PlanResult:
                 "transitions": b.transitions,
             },
             "distance_m": {"walk": b.walk_m, "fly": b.fly_m},
+            "roadmap_path_energy_J": None if not self.solved else float(self.roadmap_energy_J),
             "waypoints": [w.to_dict() for w in self.waypoints],
             "roadmap": self.roadmap.to_dict(),
             "timing_s": dict(self.timing_s),

@@ -30,7 +30,8 @@ def test_plan_writes_a_complete_json(env, tmp_path):
     assert d["energy_J"] == pytest.approx(b["walk_J"] + b["fly_J"] + b["transition_J"], rel=1e-12)
     assert set(d["distance_m"]) == {"walk", "fly"}
     assert d["roadmap"]["nodes"] == 600 and d["roadmap"]["edges"] > 1000
-    assert {"roadmap", "query", "total"} <= set(d["timing_s"])
+    assert {"roadmap", "query", "refine", "total"} <= set(d["timing_s"])
+    assert d["energy_J"] <= d["roadmap_path_energy_J"]
     assert {"walk_power_W", "walk_speed_mps", "hover_power_W", "flight_speed_mps", "mass_kg", "gravity_mps2", "transition_power_W", "transition_time_s", "formula"} <= set(d["cost_model"])
     assert set(d["robot"]) >= {"walk", "fly", "clearance_m"}
     modes = [w["mode"] for w in d["waypoints"]]
@@ -53,7 +54,7 @@ def test_plan_writes_a_complete_json(env, tmp_path):
     world, shape = World(e.world), RobotShape.from_config(e.robot)
     assert d["waypoints"][0]["position"] == list(e.start.position) and d["waypoints"][-1]["position"] == list(e.goal.position)
     for a, b in zip(d["waypoints"][:-1], d["waypoints"][1:]):
-        assert edge_rejection(world, shape, e.planner.radius, (Mode.WALK, Mode.FLY), a["position"], Mode(a["mode"]), b["position"], Mode(b["mode"])) is None
+        assert edge_rejection(world, shape, np.inf, (Mode.WALK, Mode.FLY), a["position"], Mode(a["mode"]), b["position"], Mode(b["mode"])) is None
     # and it beats flight only
     fly_json = tmp_path / "fly.json"
     assert run("plan", str(CONFIGS / f"{env}.yaml"), "--modes", "fly", "--json", str(fly_json)).returncode == 0

@@ -16,7 +16,8 @@ def assert_path_is_valid(planner: MultiModalPlanner, result, experiment):
     assert wps[0].position.tolist() == list(experiment.start.position) and wps[0].mode is experiment.start.mode
     assert wps[-1].position.tolist() == list(experiment.goal.position) and wps[-1].mode is experiment.goal.mode
     for a, b in zip(wps[:-1], wps[1:]):
-        reason = edge_rejection(planner.world, planner.shape, experiment.planner.radius, planner.modes, a.position, a.mode, b.position, b.mode)
+        # refined paths may shortcut past R, the roadmap's connection radius; every other rule holds
+        reason = edge_rejection(planner.world, planner.shape, np.inf, planner.modes, a.position, a.mode, b.position, b.mode)
         assert reason is None, f"edge {a.position} ({a.mode.value}) -> {b.position} ({b.mode.value}): {reason}"
         if a.mode is Mode.WALK and b.mode is Mode.WALK:
             assert a.position[2] == b.position[2]
@@ -30,7 +31,8 @@ def test_shipped_environments_plan_valid_paths_that_beat_flight_only(shipped_exp
     assert_path_is_valid(planner, result, e)
     b = result.breakdown
     assert result.energy_J == pytest.approx(b.walk_J + b.fly_J + b.climb_J + b.transition_J, rel=1e-12)
-    assert result.energy_J == pytest.approx(result.roadmap_weight_J + weight_offset_J(planner.energy, e.start.position[2], e.goal.position[2]), rel=1e-9)
+    assert result.roadmap_energy_J == pytest.approx(result.roadmap_weight_J + weight_offset_J(planner.energy, e.start.position[2], e.goal.position[2]), rel=1e-9)
+    assert result.energy_J <= result.roadmap_energy_J
     assert b.transitions >= 2 and b.fly_m > 0 and b.walk_m > 0  # each environment needs a flight phase
     flight_only = plan(e, modes=[Mode.FLY])
     assert flight_only.solved

@@ -43,12 +43,14 @@ class MethodRun:
     radius_m: float
     build_s: float  # node generation + roadmap
     query_s: float
+    refine_s: float  # shortcut and local refinement of the A* path (mmplan.refine)
     total_s: float
     cpu_s: float  # process CPU time of node generation + build + query (robust on a shared machine)
     status: str
     energy_J: float
     energy_breakdown: dict
     roadmap_weight_J: float
+    graph_path_energy_J: float  # the A* path on the graph, before refinement
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -58,6 +60,7 @@ def _method_run(method: str, planner: MultiModalPlanner, result: PlanResult, nod
     rm = result.roadmap
     build = nodes_s + planner.timing_s["roadmap"]
     query = result.timing_s["query"]
+    refine = result.timing_s.get("refine", 0.0)
     return MethodRun(
         method=method,
         nodes=rm.n_nodes,
@@ -67,12 +70,14 @@ def _method_run(method: str, planner: MultiModalPlanner, result: PlanResult, nod
         radius_m=float(planner.config.radius),
         build_s=build,
         query_s=query,
-        total_s=build + query,
+        refine_s=refine,
+        total_s=build + query + refine,
         cpu_s=cpu_s,
         status=result.status,
         energy_J=float(result.energy_J),
         energy_breakdown=result.breakdown.to_dict(),
         roadmap_weight_J=float(result.roadmap_weight_J),
+        graph_path_energy_J=float(result.roadmap_energy_J),
     )
 
 
@@ -167,10 +172,12 @@ def format_table1(t: Table1) -> str:
         ("Number of edges (undirected)", f"{mm.edges}", f"{g.edges}", f"{p['mm_prm']['edges']}", f"{p['grid']['edges']}"),
         ("Connection radius [m]", f"{mm.radius_m:g}", f"{g.radius_m:.3f}", "4", "?"),
         ("Build time [s]", f"{mm.build_s:.3f}", f"{g.build_s:.2f}", "", ""),
-        ("Query time [s]", f"{mm.query_s:.3f}", f"{g.query_s:.2f}", "", ""),
+        ("Query time (A*) [s]", f"{mm.query_s:.3f}", f"{g.query_s:.2f}", "", ""),
+        ("Refinement time [s]", f"{mm.refine_s:.3f}", f"{g.refine_s:.2f}", "", ""),
         ("Computation time [s]", f"{mm.total_s:.3f}", f"{g.total_s:.2f}", f"{p['mm_prm']['time_s']}", f"{p['grid']['time_s']}"),
         ("CPU time [s]", f"{mm.cpu_s:.3f}", f"{g.cpu_s:.2f}", "", ""),
-        ("Path energy [J]", energy(mm), energy(g), "", ""),
+        ("A* path energy on the graph [J]", f"{mm.graph_path_energy_J:.1f}", f"{g.graph_path_energy_J:.1f}", "", ""),
+        ("Path energy, refined [J]", energy(mm), energy(g), "", ""),
     ]
     head = ("", "MM-PRM", f"grid {t.spacing_m:g} m", "paper MM-PRM", "paper grid")
     widths = [max(len(r[i]) for r in rows + [head]) for i in range(5)]

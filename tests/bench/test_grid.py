@@ -76,7 +76,8 @@ def test_grid_path_energy_equals_breakdown_and_is_graph_optimal(small_experiment
     exp = small_experiment
     world, shape = _world(exp)
     nodes = grid_nodes(world, shape, 0.25)
-    config = exp.planner.model_copy(update={"radius": grid_radius_m(0.25)})
+    # the raw A* path: refinement would leave the lattice
+    config = exp.planner.model_copy(update={"radius": grid_radius_m(0.25), "refine": False})
     planner = MultiModalPlanner(exp.world, exp.robot, exp.costs, config, nodes=nodes).build()
     result = planner.query(exp.start, exp.goal)
     assert result.solved
