@@ -110,5 +110,5 @@ def test_run_grid_reports_build_and_query(small_experiment):
     run, result = run_grid(small_experiment, 0.5)
     assert run.status == "solved" and run.method == "grid"
     assert run.nodes == result.roadmap.n_nodes and run.edges == result.roadmap.n_edges
-    assert run.build_s > 0 and run.query_s > 0 and run.total_s == pytest.approx(run.build_s + run.query_s)
+    assert run.build_s > 0 and run.query_s > 0 and run.total_s == pytest.approx(run.build_s + run.query_s + run.refine_s)
     assert run.energy_J == pytest.approx(sum(v for k, v in run.energy_breakdown.items() if k.endswith("_J")))
