@@ -153,8 +153,9 @@ def format_simulation(report) -> str:
         f" phases: {' > '.join(report.phases)}",
         f"  transitions: {report.transitions_simulated} simulated, {report.transitions_planned} planned",
         f"  energy: {report.energy_J:.1f} J simulated against {report.planned_energy_J:.1f} J planned (ratio {report.energy_ratio:.3f})",
-        f"  friction pyramid (mu {f['mu']:.2f}, RG {'on' if report.rg_enabled else 'off'}): {f['walk_violations']} violations in"
-        f" {f['walk_stance_samples']} walking stance samples (min margin {f['walk_min_margin_N']:.3f} N), max slip {f['walk_max_slip_mps']:.4f} m/s",
+        f"  friction pyramid (mu {f['mu']:.2f}, RG {'on' if report.rg_enabled else 'off'}, tolerance {report.tolerances['cone_N']} N):"
+        f" {f['gait_violations']} violations in {f['gait_stance_samples']} stance-foot samples (min margin {f['gait_min_margin_N']:.3f} N);"
+        f" any foot in contact while walking: {f['walk_violations']} of {f['walk_stance_samples']}; max slip {f['walk_max_slip_mps']:.3f} m/s",
         f"  body-obstacle collision: {report.collision['collision_steps']} steps (max penetration {report.collision['max_penetration_m']:.4f} m)",
     ]
     return "\n".join(lines)
@@ -224,7 +225,7 @@ def cmd_figures(args) -> int:
         figures.figure_roadmap(first, first_result, out / "fig4_roadmap.png"),
         figures.figure_node_comparison(
             first_result.roadmap.positions,
-            grid_nodes(World(first.world), RobotShape.from_config(first.robot), PAPER_SPACING_M).positions_m,
+            grid_nodes(World(first.world, first.robot.safety_margin_m), RobotShape.from_config(first.robot), PAPER_SPACING_M).positions_m,
             out / "fig5_nodes.png",
         ),
         figures.figure_paths(runs, out / "fig6_paths.png"),

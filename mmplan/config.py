@@ -98,6 +98,9 @@ class RobotConfig(_Model):
     walk: BodyShape = BodyShape(size=(0.60, 0.40, 0.45))
     fly: BodyShape = BodyShape(size=(0.90, 0.90, 0.30))
     clearance_m: float = Field(0.02, ge=0)  # m, gap kept between the collision box and the surface below the feet
+    # m, planned paths keep this distance from every obstacle (boxes are inflated by it; walkable
+    # tops stay put so the robot can still stand and land on them): room for tracking errors
+    safety_margin_m: float = Field(0.25, ge=0)
 
 
 class CostConfig(_Model):

@@ -76,7 +76,7 @@ class MultiModalPlanner:
         instead of the vectorised pass: the same roadmap, slower (a baseline and a cross-check).
         ``nodes`` replaces the random draw with a given node set (e.g. a uniform grid); its
         nodes must be valid states (``state_rejection`` is None)."""
-        self.world = World(world)
+        self.world = World(world, robot.safety_margin_m)
         self.shape = RobotShape.from_config(robot)
         self.energy = EnergyModel.from_config(costs)
         self.config = planner
@@ -288,7 +288,7 @@ class MultiModalPlanner:
         return dict(
             roadmap=self._roadmap,
             cost_model=self.energy.to_dict(),
-            robot=self.shape.to_dict(),
+            robot={**self.shape.to_dict(), "safety_margin_m": self.world.margin_m},
             seed=self.config.seed,
             modes=self.modes,
             experiment=self.name,

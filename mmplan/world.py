@@ -45,15 +45,26 @@ class Surface:
 
 
 class World:
-    """Boxes (``box_center_m``, ``box_half_m``: (n, 3)), bounds and walkable surfaces."""
+    """Boxes (``box_center_m``, ``box_half_m``: (n, 3)), bounds and walkable surfaces.
 
-    def __init__(self, config: WorldConfig):
+    ``margin_m`` inflates every box for collision checking — sideways and
+    downwards, and upwards too unless its top is walkable — so a path keeps
+    that clearance from obstacles while standing on and landing on platform
+    tops stays possible.  Walkable surfaces keep their true extents.
+    """
+
+    def __init__(self, config: WorldConfig, margin_m: float = 0.0):
         self.config = config
+        self.margin_m = float(margin_m)
         self.bounds_min_m = np.array(config.bounds.min, dtype=float)
         self.bounds_max_m = np.array(config.bounds.max, dtype=float)
-        self.box_center_m = np.array([b.center for b in config.boxes], dtype=float).reshape(-1, 3)
-        self.box_half_m = np.array([b.size for b in config.boxes], dtype=float).reshape(-1, 3) / 2.0
+        center = np.array([b.center for b in config.boxes], dtype=float).reshape(-1, 3)
+        half = np.array([b.size for b in config.boxes], dtype=float).reshape(-1, 3) / 2.0
         self.box_walkable = np.array([b.walkable for b in config.boxes], dtype=bool)
+        lo = center - half - self.margin_m
+        hi = center + half + np.where(self.box_walkable[:, None], [self.margin_m, self.margin_m, 0.0], self.margin_m)
+        self.box_center_m = (lo + hi) / 2.0
+        self.box_half_m = (hi - lo) / 2.0
         ground = Surface(
             GROUND_SURFACE_ID,
             float(self.bounds_min_m[2]),
@@ -63,8 +74,8 @@ class World:
         )
         platforms = []
         for i in np.flatnonzero(self.box_walkable):
-            lo = self.box_center_m[i] - self.box_half_m[i]
-            hi = self.box_center_m[i] + self.box_half_m[i]
+            lo = center[i] - half[i]
+            hi = center[i] + half[i]
             platforms.append(Surface(len(platforms) + 1, float(hi[2]), (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), int(i)))
         self.surfaces: tuple[Surface, ...] = (ground, *platforms)
 

@@ -62,3 +62,15 @@ def test_world_without_boxes_never_collides():
     w = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}}))
     assert not swept_boxes_collide(w, np.zeros((3, 3)), np.ones((3, 3)), 0.3, 0.2, 0.0, 0.5).any()
     assert len(w.surfaces) == 1
+
+
+def test_safety_margin_inflates_obstacles_but_not_walkable_tops():
+    w = World(WORLD, margin_m=0.2)
+    lo, hi = w.box_center_m - w.box_half_m, w.box_center_m + w.box_half_m
+    assert np.allclose(lo[0], [9.3, 3.8, -0.2]) and np.allclose(hi[0], [10.7, 16.2, 4.2])  # obstacle: every side
+    assert np.allclose(lo[1], [14.8, 14.8, -0.2]) and np.allclose(hi[1], [19.2, 19.2, 2.0])  # platform: top stays
+    assert w.surfaces[1].z_m == 2.0 and w.surfaces[1].xy_min == (15.0, 15.0)  # surfaces keep true extents
+    # a path that grazes the wall's top by 0.1 m is fine without a margin and rejected with it
+    a, b = np.array([[8.0, 10, 3.98]]), np.array([[12.0, 10, 3.98]])
+    assert not swept_boxes_collide(World(WORLD), a, b, 0.45, 0.45, 0.02, 0.3)[0]
+    assert swept_boxes_collide(w, a, b, 0.45, 0.45, 0.02, 0.3)[0]

@@ -160,7 +160,7 @@ def run_mm_prm(experiment: Experiment, seed: int, modes: Sequence[Mode] = (Mode.
 
 
 def _run_prm_star(experiment: Experiment, seed: int, time_s: float) -> Run:
-    world = World(experiment.world)
+    world = World(experiment.world, experiment.robot.safety_margin_m)
     shape = RobotShape.from_config(experiment.robot)
     model = EnergyModel.from_config(experiment.costs)
     t, cpu = time.perf_counter(), time.process_time()
@@ -182,7 +182,7 @@ def _run_prm_star(experiment: Experiment, seed: int, time_s: float) -> Run:
 
 
 def _run_sampling_planner(name: str, make: Callable, experiment: Experiment, seed: int, time_s: float) -> Run:
-    world = World(experiment.world)
+    world = World(experiment.world, experiment.robot.safety_margin_m)
     shape = RobotShape.from_config(experiment.robot)
     model = EnergyModel.from_config(experiment.costs)
     space, si, _ = _setup_si(world, shape, (Mode.WALK, Mode.FLY), None)
