@@ -5,7 +5,9 @@ the same fcl state validity checker, the same edge rules (motion validator)
 and the same energy objective with its admissible heuristic:
 
 - ``mm_prm``: our MM-PRM (OMPL PRM, neighbours within R, edges decided in one
-  vectorised pass, PRM's A*);
+  vectorised pass, PRM's A*), its raw roadmap path like every other planner's;
+- ``mm_prm_refined``: the same, with mmplan's path refinement (the planner's
+  default: shortcuts and compass search after A*);
 - ``mm_prm_fcl``: the same roadmap with every edge checked by fcl inside
   OMPL's motion-validator callback (no vectorised pass), as PRM* is checked;
 - ``mm_prm_fly``: the same with flight only (``planner.modes = [fly]``), the
@@ -62,9 +64,10 @@ from mmplan.statespaces.space import make_state_space, read_mode, read_position,
 from mmplan.statespaces.validity import EdgeTable, MultiModalMotionValidator, WorldValidityChecker
 from mmplan.world import World
 
-PLANNERS = ("mm_prm", "mm_prm_fcl", "mm_prm_fly", "prm_star", "rrt_star", "bit_star")
+PLANNERS = ("mm_prm", "mm_prm_refined", "mm_prm_fcl", "mm_prm_fly", "prm_star", "rrt_star", "bit_star")
 OMPL_NAMES = {
     "mm_prm": "geometric_MM-PRM",
+    "mm_prm_refined": "geometric_MM-PRM-refined",
     "mm_prm_fcl": "geometric_MM-PRM-fcl-callbacks",
     "mm_prm_fly": "geometric_MM-PRM-flight-only",
     "prm_star": "geometric_PRMstar",
@@ -142,9 +145,13 @@ def _path_run(name: str, seed: int, model: EnergyModel, pdef, objective, elapsed
     return Run(name, seed, elapsed_s, cpu_s, True, EXACT, b.total_J, cost, b.walk_m, b.fly_m, b.transitions, states, motions)
 
 
-def run_mm_prm(experiment: Experiment, seed: int, modes: Sequence[Mode] = (Mode.WALK, Mode.FLY), batch_edges: bool = True) -> Run:
-    exp = experiment.model_copy(update={"planner": experiment.planner.model_copy(update={"seed": seed, "modes": tuple(modes)})})
+def run_mm_prm(
+    experiment: Experiment, seed: int, modes: Sequence[Mode] = (Mode.WALK, Mode.FLY), batch_edges: bool = True, refine: bool = False
+) -> Run:
+    exp = experiment.model_copy(update={"planner": experiment.planner.model_copy(update={"seed": seed, "modes": tuple(modes), "refine": refine})})
     name = ("mm_prm" if batch_edges else "mm_prm_fcl") if Mode.WALK in modes else "mm_prm_fly"
+    if refine:
+        name += "_refined"
     t, cpu = time.perf_counter(), time.process_time()
     planner = MultiModalPlanner.from_experiment(exp, batch_edges=batch_edges)
     try:
@@ -204,6 +211,8 @@ def run_one(planner: str, experiment: Experiment, seed: int, time_s: float) -> R
     try:
         if planner == "mm_prm":
             return run_mm_prm(experiment, seed)
+        if planner == "mm_prm_refined":
+            return run_mm_prm(experiment, seed, refine=True)
         if planner == "mm_prm_fcl":
             return run_mm_prm(experiment, seed, batch_edges=False)
         if planner == "mm_prm_fly":
