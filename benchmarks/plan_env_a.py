@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 from mmplan import load_experiment  # noqa: E402
 from mmplan.planner import MultiModalPlanner  # noqa: E402
 
-STAGES = ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "ompl_roadmap", "query")
+STAGES = ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "ompl_roadmap", "query", "refine")
 
 
 def run_once(experiment, batch_edges: bool):
@@ -60,10 +60,11 @@ def main() -> int:
         "costs": "edge energies",
         "ompl_roadmap": f"OMPL PRM growRoadmap ({r0['checks']['table']} checkMotion + motionCost callbacks)",
         "query": "query: connect start/goal (fcl) + A*",
+        "refine": "path refinement (shortcuts + compass search)",
     }
     for k in STAGES:
         print(f"  {labels[k]:62s} {med[k] * 1e3:8.1f} ms  {100 * med[k] / med['total']:5.1f}%")
-    print(f"  {'total (build + query)':62s} {med['total'] * 1e3:8.1f} ms")
+    print(f"  {'total (build + query + refinement)':62s} {med['total'] * 1e3:8.1f} ms")
     print(f"baseline, fcl inside OMPL's callbacks ({baseline['checks']['fcl']} fcl edge checks): {baseline['total']:.2f} s,"
           f" same energy: {baseline['energy'] == r0['energy']}")
     print(f"speed-up over the baseline: {baseline['total'] / med['total']:.1f}x")

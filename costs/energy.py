@@ -18,6 +18,7 @@ a constant per query, which leaves A*'s choice of path unchanged.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -118,6 +119,16 @@ def path_energy(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) 
         walk_m=walk_m,
         fly_m=fly_m,
     )
+
+
+def edge_energy_J(model: EnergyModel, p_a_m, mode_a: int, p_b_m, mode_b: int) -> float:
+    """Directed energy of one edge a → b, the scalar twin of ``path_energy`` for hot loops."""
+    dx, dy, dz = (float(p_b_m[0]) - float(p_a_m[0]), float(p_b_m[1]) - float(p_a_m[1]), float(p_b_m[2]) - float(p_a_m[2]))
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if mode_a == WALK and mode_b == WALK:
+        return model.walk_J_per_m * d
+    energy = model.fly_J_per_m * d + model.weight_N * max(dz, 0.0)
+    return energy + (model.transition_J if mode_a != mode_b else 0.0)
 
 
 def weight_offset_J(model: EnergyModel, z_start_m: float, z_goal_m: float) -> float:

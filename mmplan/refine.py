@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mmplan.costs.energy import EnergyModel, path_energy
+from mmplan.costs.energy import EnergyModel, edge_energy_J
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.validity import edge_rejection, state_rejection
@@ -48,10 +48,13 @@ class PathRefiner:
         self._settings = settings
 
     def _edge_ok(self, p_a, m_a: int, p_b, m_b: int) -> bool:
-        return edge_rejection(self._world, self._shape, np.inf, self._modes, p_a, Mode.from_index(m_a), p_b, Mode.from_index(m_b)) is None
+        return (
+            edge_rejection(self._world, self._shape, np.inf, self._modes, p_a, Mode.from_index(m_a), p_b, Mode.from_index(m_b), sweep_with_fcl=False)
+            is None
+        )
 
     def _energy_J(self, p: np.ndarray, m: np.ndarray) -> float:
-        return path_energy(self._energy, p, m).total_J
+        return sum(edge_energy_J(self._energy, p[i], int(m[i]), p[i + 1], int(m[i + 1])) for i in range(len(p) - 1))
 
     def shortcut(self, p: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         keep = [0]

@@ -96,8 +96,13 @@ def edge_rejection(
     radius_m: float,
     allowed_modes: Iterable[Mode],
     p_a, mode_a: Mode, p_b, mode_b: Mode,
+    sweep_with_fcl: bool = True,
 ) -> Optional[str]:
-    """Why the straight edge a → b is invalid (None if valid); fcl on the exact swept hull."""
+    """Why the straight edge a → b is invalid (None if valid).
+
+    The sweep is checked by fcl on the exact swept hull, or with
+    ``sweep_with_fcl=False`` by the equivalent vectorised test (faster for
+    one edge at a time too: no hull to build)."""
     a = np.asarray(p_a, dtype=float)
     b = np.asarray(p_b, dtype=float)
     if float(np.linalg.norm(b - a)) > radius_m:
@@ -118,9 +123,14 @@ def edge_rejection(
         for p, m in ((a, mode_a), (b, mode_b)):
             if m is Mode.WALK and state_rejection(world, shape, p, Mode.FLY):
                 return "no room to transform at the walk end"
-    if np.allclose(a, b):
+    if not np.any(a != b):
         return None
-    if world.collides(_swept_hull_object(shape.body(kind), a, b)):
+    body = shape.body(kind)
+    if sweep_with_fcl:
+        hit = world.collides(_swept_hull_object(body, a, b))
+    else:
+        hit = bool(swept_boxes_collide(world, a, b, body.length_m / 2, body.width_m / 2, body.clearance_m, body.height_m)[0])
+    if hit:
         return "swept body hits a box"
     return None
 

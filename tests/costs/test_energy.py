@@ -7,7 +7,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from mmplan.config import CostConfig
-from mmplan.costs.energy import EnergyModel, edge_weights_J, heuristic_J, path_energy, weight_offset_J
+from mmplan.costs.energy import EnergyModel, edge_energy_J, edge_weights_J, heuristic_J, path_energy, weight_offset_J
 from mmplan.modes import Mode
 
 W, F = Mode.WALK.index, Mode.FLY.index
@@ -43,6 +43,8 @@ def test_edge_weight_equals_its_energy_breakdown_in_both_directions():
             assert fwd.fly_J == pytest.approx(MODEL.fly_J_per_m * d)
             assert fwd.climb_J == pytest.approx(MODEL.weight_N * max(b[2] - a[2], 0.0))
         assert fwd.transitions == int(ma != mb)
+        assert edge_energy_J(MODEL, a, ma, b, mb) == pytest.approx(fwd.total_J, rel=1e-12, abs=1e-12)
+        assert edge_energy_J(MODEL, b, mb, a, ma) == pytest.approx(back.total_J, rel=1e-12, abs=1e-12)
 
 
 def test_path_energy_is_sum_of_weights_plus_offset():

@@ -49,6 +49,13 @@ def test_batch_agrees_with_fcl_on_every_candidate_edge(modes):
     assert 0.05 < batch.mean() < 0.95  # both answers occur
     mismatch = np.flatnonzero(batch != single)
     assert mismatch.size == 0, f"{mismatch.size} of {len(pairs)} edges disagree, e.g. {pairs[mismatch[:3]].tolist()}"
+    # the one-edge vectorised path (used by path refinement) gives the same answers
+    some = pairs[:: max(1, len(pairs) // 400)]
+    one_by_one = [
+        edge_rejection(WORLD, SHAPE, 4.0, modes, nodes.positions_m[i], Mode.from_index(nodes.modes[i]), nodes.positions_m[j], Mode.from_index(nodes.modes[j]), sweep_with_fcl=False) is None
+        for i, j in some
+    ]
+    assert one_by_one == single[:: max(1, len(pairs) // 400)].tolist()
 
 
 def test_edge_rules():
