@@ -178,20 +178,8 @@ def register(subparsers) -> None:
 
 def main(argv=None) -> int:
     """``python -m mmplan.bench``: the same commands, without the rest of mmplan's CLI."""
-    import gc
-
-    from mmplan.errors import MmplanError
+    from mmplan.cli import run_parser
 
     parser = argparse.ArgumentParser(prog="mmplan", description="mmplan benchmarks and sweeps")
     register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    try:
-        code = args.func(args)
-    except MmplanError as err:
-        print(f"mmplan: error: {err}", file=sys.stderr)
-        code = err.exit_code
-    except KeyboardInterrupt:
-        print("mmplan: interrupted", file=sys.stderr)
-        code = 130
-    gc.collect()
-    return code
+    return run_parser(parser, argv)
