@@ -166,9 +166,9 @@ def _plan_and_simulate(args, experiment: Experiment):
     from mmplan.sim.tracking import simulate_experiment
 
     out = _out_dir(args, experiment)
-    out.mkdir(parents=True, exist_ok=True)
     result = plan(experiment, progress=sys.stderr.isatty())
     print(format_plan(result, experiment))
+    out.mkdir(parents=True, exist_ok=True)
     result.write_json(out / "plan.json")
     if not result.solved:
         return result, None, out
