@@ -1,0 +1,44 @@
+"""Every shipped config is exercised: experiments plan (tests/test_cli.py runs them end to end),
+sweep specs expand into fully validated experiments, and the main job runs on a small world."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from mmplan.bench.sweep import expand_cells, load_spec
+from tests.conftest import CONFIGS
+
+SWEEPS = sorted((CONFIGS / "sweeps").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("spec_path", SWEEPS, ids=[p.name for p in SWEEPS])
+def test_sweep_specs_expand_into_valid_experiments(spec_path):
+    spec, base = load_spec(spec_path)
+    cells = expand_cells(spec, base)
+    assert cells and len({c.cell_id for c in cells}) == len(cells)
+    for cell in cells:
+        assert cell.experiment["planner"]["seed"] == cell.params["planner.seed"]
+
+
+def test_main_job_plans_simulates_and_writes_the_page(tmp_path):
+    small = tmp_path / "hop.yaml"
+    small.write_text(
+        "# a low wall across a small field: walk, hop over, walk\n"
+        "world:\n  bounds: {min: [0, 0, 0], max: [8, 6, 3]}\n  boxes:\n"
+        "    - {name: wall, center: [4, 3, 0.3], size: [0.4, 6, 0.6]}\n"
+        "start: {position: [1.5, 3, 0], mode: walk}\ngoal: {position: [6.5, 3, 0], mode: walk}\n"
+        "planner: {walk_nodes: 150, fly_nodes: 150, radius: 3.0}\n"
+    )
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "mmplan.cli", "run", str(small), "--out", str(out)], capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "reached the goal" in proc.stdout and "Traceback" not in proc.stderr
+    for name in ("plan.json", "trajectory.npz", "summary.json", "view.html", "friction.png", "energy.png"):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "summary.json").read_text())
+    plan = json.loads((out / "plan.json").read_text())
+    assert summary["reached"] and summary["goal_error_m"] <= 0.3
+    assert summary["collision"]["collision_steps"] == 0
+    assert summary["transitions_simulated"] == plan["energy_breakdown"]["transitions"] >= 2
