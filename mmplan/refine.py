@@ -12,15 +12,18 @@ construction, not here) and the path's directed energy strictly falls:
 1. shortcut — from each waypoint, jump to the farthest later waypoint whose
    direct edge is valid and cheaper than the stretch it replaces;
 2. local moves — compass search: each interior waypoint tries a step of
-   ±s along each axis (walk waypoints within their surface, fly waypoints
-   in 3-D) and keeps the best valid improvement; s halves after a sweep that
-   improves nothing, down to ``min_step_m``.
+   length s towards each of the 26 lattice directions (walk waypoints the 8
+   horizontal ones, staying on their surface) and keeps the best valid
+   improvement; s halves after a sweep that improves nothing, down to
+   ``min_step_m``.  Diagonal steps matter: near an obstacle's edge an
+   axis-aligned step is often blocked where a diagonal one is free.
 
 Both are deterministic.
 """
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,8 +31,13 @@ import numpy as np
 from mmplan.costs.energy import EnergyModel, edge_energy_J
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
-from mmplan.statespaces.validity import edge_rejection, state_rejection
+from mmplan.statespaces.validity import edge_rejection, state_is_valid
 from mmplan.world import World
+
+
+_SPATIAL = np.array([d for d in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(d)])
+_SPATIAL = _SPATIAL / np.linalg.norm(_SPATIAL, axis=1, keepdims=True)
+_PLANAR = _SPATIAL[_SPATIAL[:, 2] == 0.0]
 
 
 @dataclass(frozen=True)
@@ -48,8 +56,12 @@ class PathRefiner:
         self._settings = settings
 
     def _edge_ok(self, p_a, m_a: int, p_b, m_b: int) -> bool:
+        """Every waypoint the refiner keeps is a valid state, so only the edge itself needs checking."""
         return (
-            edge_rejection(self._world, self._shape, np.inf, self._modes, p_a, Mode.from_index(m_a), p_b, Mode.from_index(m_b), sweep_with_fcl=False)
+            edge_rejection(
+                self._world, self._shape, np.inf, self._modes, p_a, Mode.from_index(m_a), p_b, Mode.from_index(m_b),
+                sweep_with_fcl=False, ends_known_valid=True,
+            )
             is None
         )
 
@@ -71,8 +83,9 @@ class PathRefiner:
         return p[keep], m[keep]
 
     def local_moves(self, p: np.ndarray, m: np.ndarray) -> np.ndarray:
-        """Compass search: try ±step along each axis at every interior waypoint, keep the best valid
-        improvement; halve the step after a sweep that improves nothing."""
+        """Compass search: try a step of length s towards each of the 26 lattice directions (the 8
+        horizontal ones for walk waypoints) at every interior waypoint and keep the best valid
+        improvement; halve s after a sweep that improves nothing."""
         p = p.copy()
         step = self._settings.initial_step_m
         sweeps = 0
@@ -80,28 +93,29 @@ class PathRefiner:
             sweeps += 1
             improved = False
             for k in range(1, len(p) - 1):
-                axes = 2 if m[k] == Mode.WALK.index else 3  # a walk waypoint stays on its surface
+                directions = _PLANAR if m[k] == Mode.WALK.index else _SPATIAL  # walk waypoints stay on their surface
                 window = p[k - 1 : k + 2].copy()
-                best = self._energy_J(window, m[k - 1 : k + 2])
-                best_point = None
-                for axis in range(axes):
-                    for sign in (1.0, -1.0):
-                        trial = p[k].copy()
-                        trial[axis] += sign * step
-                        window[1] = trial
-                        e = self._energy_J(window, m[k - 1 : k + 2])
-                        if e < best and self._move_ok(p, m, k, trial):
-                            best, best_point = e, trial
-                if best_point is not None:
-                    p[k] = best_point
-                    improved = True
+                current = self._energy_J(window, m[k - 1 : k + 2])
+                trials = p[k] + step * directions
+                energies = []
+                for trial in trials:
+                    window[1] = trial
+                    energies.append(self._energy_J(window, m[k - 1 : k + 2]))
+                # validity is the expensive part: check candidates cheapest first, stop at the first valid one
+                for i in np.argsort(energies):
+                    if energies[i] >= current:
+                        break
+                    if self._move_ok(p, m, k, trials[i]):
+                        p[k] = trials[i]
+                        improved = True
+                        break
             if not improved:
                 step /= 2.0
         return p
 
     def _move_ok(self, p: np.ndarray, m: np.ndarray, k: int, trial: np.ndarray) -> bool:
         return (
-            state_rejection(self._world, self._shape, trial, Mode.from_index(m[k])) is None
+            state_is_valid(self._world, self._shape, trial, Mode.from_index(m[k]))
             and self._edge_ok(p[k - 1], m[k - 1], trial, m[k])
             and self._edge_ok(trial, m[k], p[k + 1], m[k + 1])
         )

@@ -22,7 +22,7 @@ from mmplan.modes import Mode
 from mmplan.world import World
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.space import write_state
-from mmplan.statespaces.validity import state_rejection
+from mmplan.statespaces.validity import state_is_valid
 
 MAX_ATTEMPTS_PER_NODE = 200
 
@@ -56,7 +56,7 @@ def draw_nodes(world: World, shape: RobotShape, n_walk: int, n_fly: int, rng: np
             x = rng.uniform(s.xy_min[0] + walk_r, s.xy_max[0] - walk_r)
             y = rng.uniform(s.xy_min[1] + walk_r, s.xy_max[1] - walk_r)
             p = np.array([x, y, s.z_m])
-            if state_rejection(world, shape, p, Mode.WALK) is None:
+            if state_is_valid(world, shape, p, Mode.WALK):
                 positions.append(p)
                 surfaces.append(s.surface_id)
     n_walk_drawn = len(positions)
@@ -68,7 +68,7 @@ def draw_nodes(world: World, shape: RobotShape, n_walk: int, n_fly: int, rng: np
         while len(positions) - n_walk_drawn < n_fly and attempts < budget:
             attempts += 1
             p = rng.uniform(lo, hi)
-            if state_rejection(world, shape, p, Mode.FLY) is None:
+            if state_is_valid(world, shape, p, Mode.FLY):
                 positions.append(p)
                 surfaces.append(-1)
     n = len(positions)

@@ -40,27 +40,48 @@ def _cylinder_object(body: BodyBox, p_m) -> fcl.CollisionObject:
     return fcl.CollisionObject(fcl.Cylinder(body.turn_radius_m, body.height_m), fcl.Transform(centre))
 
 
-def state_rejection(world: World, shape: RobotShape, p_m, mode: Mode) -> Optional[str]:
-    """Why the state (base point ``p_m``, ``mode``) is invalid, or None if it is valid."""
+def _state_problem(world: World, shape: RobotShape, p: np.ndarray, mode: Mode) -> Optional[str]:
+    """Which state rule fails first ("bounds_xy", "bounds_z", "surface", "collision"), or None."""
     body = shape.body(mode)
-    p = np.asarray(p_m, dtype=float)
     r = body.turn_radius_m
     lo, hi = world.bounds_min_m, world.bounds_max_m
     if not (lo[0] + r <= p[0] <= hi[0] - r and lo[1] + r <= p[1] <= hi[1] - r):
-        return f"outside the world bounds (the {mode.value} body needs {r:.2f} m from the x/y walls)"
+        return "bounds_xy"
     if p[2] < lo[2] - _EPS or p[2] + body.top_m > hi[2]:
-        return f"outside the world bounds in z (the {mode.value} body spans z + [{body.clearance_m:.2f}, {body.top_m:.2f}] m)"
+        return "bounds_z"
     if mode is Mode.WALK and world.surface_under(p, margin_m=r) is None:
+        return "surface"
+    if world.collides(_cylinder_object(body, p)):
+        return "collision"
+    return None
+
+
+def state_is_valid(world: World, shape: RobotShape, p_m, mode: Mode) -> bool:
+    """The state rules of ``state_rejection``, without building a message (for hot loops)."""
+    return _state_problem(world, shape, np.asarray(p_m, dtype=float), mode) is None
+
+
+def state_rejection(world: World, shape: RobotShape, p_m, mode: Mode) -> Optional[str]:
+    """Why the state (base point ``p_m``, ``mode``) is invalid, or None if it is valid."""
+    p = np.asarray(p_m, dtype=float)
+    problem = _state_problem(world, shape, p, mode)
+    if problem is None:
+        return None
+    body = shape.body(mode)
+    r = body.turn_radius_m
+    if problem == "bounds_xy":
+        return f"outside the world bounds (the {mode.value} body needs {r:.2f} m from the x/y walls)"
+    if problem == "bounds_z":
+        return f"outside the world bounds in z (the {mode.value} body spans z + [{body.clearance_m:.2f}, {body.top_m:.2f}] m)"
+    if problem == "surface":
         heights = sorted({s.z_m for s in world.surfaces})
         return (
             "not on a walkable surface (walk states stand on the ground or a platform top, "
             f"at least {r:.2f} m inside its edges; surface heights: {', '.join(f'{h:g}' for h in heights)} m)"
         )
-    if world.collides(_cylinder_object(body, p)):
-        hits = world.boxes_overlapping_cylinder(p, r, p[2] + body.clearance_m, p[2] + body.top_m)
-        where = ", ".join(world.box_label(i) for i in hits) or "a box"
-        return f"in collision: the {mode.value} body overlaps {where}"
-    return None
+    hits = world.boxes_overlapping_cylinder(p, r, p[2] + body.clearance_m, p[2] + body.top_m)
+    where = ", ".join(world.box_label(i) for i in hits) or "a box"
+    return f"in collision: the {mode.value} body overlaps {where}"
 
 
 def _heading_axes(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -97,12 +118,14 @@ def edge_rejection(
     allowed_modes: Iterable[Mode],
     p_a, mode_a: Mode, p_b, mode_b: Mode,
     sweep_with_fcl: bool = True,
+    ends_known_valid: bool = False,
 ) -> Optional[str]:
     """Why the straight edge a → b is invalid (None if valid).
 
     The sweep is checked by fcl on the exact swept hull, or with
     ``sweep_with_fcl=False`` by the equivalent vectorised test (faster for
-    one edge at a time too: no hull to build)."""
+    one edge at a time too: no hull to build).  ``ends_known_valid`` skips
+    re-checking the end states (a caller that has just checked them)."""
     a = np.asarray(p_a, dtype=float)
     b = np.asarray(p_b, dtype=float)
     if float(np.linalg.norm(b - a)) > radius_m:
@@ -110,7 +133,7 @@ def edge_rejection(
     kind = edge_mode(mode_a, mode_b)
     if kind not in tuple(allowed_modes):
         return f"needs {kind.value}, which is not among the allowed modes"
-    for p, m in ((a, mode_a), (b, mode_b)):
+    for p, m in ((a, mode_a), (b, mode_b)) if not ends_known_valid else ():
         reason = state_rejection(world, shape, p, m)
         if reason:
             return f"end state {reason}"
@@ -121,7 +144,7 @@ def edge_rejection(
             return "walk edge between different surfaces"
     else:
         for p, m in ((a, mode_a), (b, mode_b)):
-            if m is Mode.WALK and state_rejection(world, shape, p, Mode.FLY):
+            if m is Mode.WALK and not state_is_valid(world, shape, p, Mode.FLY):
                 return "no room to transform at the walk end"
     if not np.any(a != b):
         return None
@@ -137,7 +160,7 @@ def edge_rejection(
 
 def transform_clearance(world: World, shape: RobotShape, p_m: np.ndarray) -> np.ndarray:
     """(n,) bool: the fly body is valid at each base point (room to transform in place)."""
-    return np.array([state_rejection(world, shape, p, Mode.FLY) is None for p in np.asarray(p_m).reshape(-1, 3)], dtype=bool)
+    return np.array([state_is_valid(world, shape, p, Mode.FLY) for p in np.asarray(p_m).reshape(-1, 3)], dtype=bool)
 
 
 def batch_edge_validity(
@@ -188,7 +211,7 @@ class WorldValidityChecker(ob.StateValidityChecker):
         self._shape = shape
 
     def isValid(self, state) -> bool:
-        return state_rejection(self._world, self._shape, read_position(state), read_mode(state)) is None
+        return state_is_valid(self._world, self._shape, read_position(state), read_mode(state))
 
 
 class MultiModalMotionValidator(ob.MotionValidator):
