@@ -73,6 +73,7 @@ class PlannerConfig(_Model):
     seed: int = Field(0, ge=0)  # seeds the node sampler; same seed, same path, bit for bit
     modes: tuple[Mode, ...] = (Mode.WALK, Mode.FLY)  # locomotion modes the path may use
     refine: bool = True  # shortcut and locally optimise A*'s roadmap path (mmplan.refine); false: the paper's raw path
+    refine_min_step_m: float = Field(0.05, gt=0)  # m, refinement stops below this step (smaller: better paths, slower)
 
     @field_validator("modes")
     @classmethod

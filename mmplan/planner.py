@@ -39,7 +39,7 @@ from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_weights_J, pa
 from mmplan.costs.objective import EnergyObjective
 from mmplan.errors import ConfigError, WorldError
 from mmplan.modes import Mode
-from mmplan.refine import PathRefiner
+from mmplan.refine import PathRefiner, RefineSettings
 from mmplan.result import NO_PATH, SOLVED, PlanResult, Roadmap, Waypoint
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.sampler import NodeSet, NodeSetSampler, draw_nodes
@@ -266,7 +266,8 @@ class MultiModalPlanner:
         modes = np.array([m.index for _, m in states])
         roadmap_energy_J = path_energy(self.energy, positions, modes).total_J
         if self.config.refine:
-            positions, modes = PathRefiner(self.world, self.shape, self.energy, self.modes).refine(positions, modes)
+            settings = RefineSettings(min_step_m=self.config.refine_min_step_m)
+            positions, modes = PathRefiner(self.world, self.shape, self.energy, self.modes, settings).refine(positions, modes)
         refine_s = time.perf_counter() - t
         timing = dict(self.timing_s, query=query_s, refine=refine_s, total=self.timing_s["roadmap"] + query_s + refine_s)
         waypoints = self._waypoints(positions, modes, start, goal)

@@ -43,7 +43,7 @@ _PLANAR = _SPATIAL[_SPATIAL[:, 2] == 0.0]
 @dataclass(frozen=True)
 class RefineSettings:
     initial_step_m: float = 0.5
-    min_step_m: float = 0.02
+    min_step_m: float = 0.05
     max_sweeps: int = 200
 
 

@@ -46,7 +46,7 @@ def test_experiment_is_frozen(minimal_experiment):
 @pytest.mark.parametrize(
     "override, expected",
     [
-        ("planner.walk_node=3", "unknown field 'planner.walk_node' (valid: fly_nodes, modes, radius, refine, seed, walk_nodes)"),
+        ("planner.walk_node=3", "unknown field 'planner.walk_node' (valid: fly_nodes, modes, radius, refine, refine_min_step_m, seed, walk_nodes)"),
         ("planner.walk_nodes=-5", "planner.walk_nodes = -5"),
         ("planner.radius=-1", "planner.radius = -1"),
         ("planner.radius=abc", "planner.radius = 'abc'"),
