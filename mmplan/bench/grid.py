@@ -6,10 +6,10 @@ the spacing (those of configs/env_*.yaml are) falls on a node:
 
 - walk nodes: every lattice point (x, y) on each walkable surface (the ground
   and every platform top) at that surface's height, kept when
-  ``state_rejection`` accepts the walking body there;
+  ``state_is_valid`` accepts the walking body there;
 - fly nodes: every lattice point (x, y, z) with z strictly above the ground
   (the paper's z > 0, z ≠ z_GND) up to ``z_max_m`` (default: the world's top),
-  kept when ``state_rejection`` accepts the flying body there and no walk node
+  kept when ``state_is_valid`` accepts the flying body there and no walk node
   occupies the same point (a platform top) — the planner's edge table keys
   nodes by position, so two nodes may not share one.
 
@@ -30,7 +30,7 @@ import numpy as np
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.sampler import NodeSet
-from mmplan.statespaces.validity import state_rejection
+from mmplan.statespaces.validity import state_is_valid
 from mmplan.world import World
 
 PAPER_SPACING_M = 0.25
@@ -84,7 +84,7 @@ def grid_nodes(
                     under = world.surface_under(p, margin_m=r)
                     if under is None or under.surface_id != s.surface_id:
                         continue
-                    if state_rejection(world, shape, p, Mode.WALK) is None:
+                    if state_is_valid(world, shape, p, Mode.WALK):
                         positions.append(p)
                         surfaces.append(s.surface_id)
     n_walk = len(positions)
@@ -104,7 +104,7 @@ def grid_nodes(
                     p = np.array([x, y, z])
                     if tuple(p) in taken:
                         continue
-                    if state_rejection(world, shape, p, Mode.FLY) is None:
+                    if state_is_valid(world, shape, p, Mode.FLY):
                         positions.append(p)
                         surfaces.append(-1)
     n = len(positions)

@@ -25,6 +25,7 @@ import numpy as np
 
 from mmplan.config import RobotConfig
 from mmplan.modes import Mode
+from mmplan.sim.frames import R_WB, rot_x, rot_y
 
 LEG_NAMES: tuple[str, ...] = ("FL", "FR", "HL", "HR")  # order of the ROM's q_k: front/hind, left/right
 LEFT_SIGN: dict[str, float] = {"FL": 1.0, "FR": -1.0, "HL": 1.0, "HR": -1.0}
@@ -128,24 +129,9 @@ def geometry_from_model(model: Any) -> RobotGeometry:
     )
 
 
-def rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def rot_y(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def rot_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R_WB for ZYX Euler angles (yaw about z, then pitch about y, then roll about x)."""
-    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+    return R_WB((roll, pitch, yaw))
 
 
 def transform(R: np.ndarray, p: np.ndarray) -> np.ndarray:
