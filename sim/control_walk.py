@@ -20,24 +20,31 @@ where the legs put the feet:
   the ground damper).
 
 Reference governor (paper eqs. 4-6, ``sim.rg``).  The governed reference
-``x_w`` is the stance legs' planar sweep velocity (v_x, v_y): the applied pose
-advances by ``dt·x_w`` and q_k of every stance leg follows from it, so the
-RG acts on the applied reference to q_k through one rigid-body-consistent
-parameter; ``x_r`` is the unicycle's ``v_des``.  The constraint
-``h_r(q_d, q̇_d, x_w)`` is the friction pyramid (μ_rg f_z ± f_x, μ_rg f_z ± f_y,
-f_z; μ_rg = ``mu_safety``·μ) of every loaded stance foot's contact force one
-control period ahead, predicted by the ROM itself (``rom.advance`` from the
-current state with the candidate q_k, q̇_k, then ``rom.outputs``); its
-Jacobian by forward differences.  When applying ``x_r`` now is predicted
-feasible it passes unchanged; otherwise the RG step of eqs. 4-6 runs.
+``x_w`` is the stance legs' planar sweep rate (v_x, v_y, ω_z): the applied pose
+advances by ``dt·x_w`` and q_k of every stance leg follows from it, so the RG
+acts on the applied reference to q_k through three rigid-body-consistent
+parameters; ``x_r`` is the unicycle's (velocity, yaw rate), whose turn command
+is a yaw-rate step (the unicycle turns at its rate limit) that would slide the
+stance feet.  P = diag(1, 1, r²) with r the hips' radius, so a yaw rate counts
+as the foot speed it causes.  The constraint ``h_r(q_d, q̇_d, x_w)`` is the
+friction pyramid (μ_rg f_z ± f_x, μ_rg f_z ± f_y, f_z; μ_rg = ``mu_safety``·μ)
+of every loaded stance foot's contact force one control period ahead,
+predicted by the ROM itself (``rom.advance`` from the current state with the
+candidate q_k, q̇_k, then ``rom.outputs``); its Jacobian by forward
+differences.  When applying ``x_r`` now is predicted feasible it passes
+unchanged; otherwise the RG step of eqs. 4-6 runs.
+
+Touchdown: the swing ends ``TOUCHDOWN_CLEARANCE_M`` above the surface and
+the load ramp lowers the foot from there; a foot arriving at the swing's
+descent speed (about 0.2 m/s) kicked its neighbours through the ground damper
+into sliding, which no choice of sweep rate can prevent.
 
 Readings and limits found in development (kept in the code as choices):
 governing each stance joint separately made the feet fight each other
-(inconsistent sweeps); governing the pose (position) instead of its rate made
-any lag of x_w read as an impossible jump; governing the heading as well let
-the RG twist the trotting diagonal off balance; an RG free to lengthen legs
-buys friction capacity by pushing down and launches the body.  Hence the
-planar sweep velocity.
+(inconsistent sweeps); governing the pose (position, heading) instead of its
+rate made any lag of x_w read as an impossible jump and let the RG twist the
+trotting diagonal off balance; an RG free to lengthen legs buys friction
+capacity by pushing down and launches the body.  Hence the planar sweep rate.
 """
 
 from __future__ import annotations
@@ -57,6 +64,9 @@ PAIR_B = (1, 2)  # FR, HL
 DUTY = 0.6  # stance fraction of the trot (> 0.5: short four-foot support phases)
 V_W_MAX = 0.3  # m/s, the RG's applied sweep velocity never leaves the nominal by more than this
 LOAD_RAMP = 0.1  # fraction of the gait cycle over which a stance leg is loaded / unloaded
+# m, the swing ends this far above the surface: a foot arriving with the swing's descent speed
+# kicks through the ground damper (k_d·ż) into its neighbours' friction; the load ramp is slower
+TOUCHDOWN_CLEARANCE_M = 0.002
 
 
 @dataclass
@@ -138,9 +148,13 @@ class WalkController:
         self.period = float(self.wc.gait_period_s)
         self.t_swing = (1.0 - DUTY) * self.period
         self.t_stance = DUTY * self.period
+        # P = diag(1, 1, r²): a yaw rate counts as the foot speed it causes at the hips' radius r
+        r_hip_m = float(np.max(np.linalg.norm(rom.hips_body[:, :2], axis=1)))
+        self.rg_scale = np.array([1.0, 1.0, r_hip_m])
         self.rg = (
             ReferenceGovernor(
-                RGGains(cfg.rg.alpha_r, cfg.rg.alpha_t, cfg.rg.alpha_n, feasibility_tol=cfg.rg.feasibility_tol)
+                RGGains(cfg.rg.alpha_r, cfg.rg.alpha_t, cfg.rg.alpha_n, feasibility_tol=cfg.rg.feasibility_tol),
+                p_diag=self.rg_scale**2,
             )
             if cfg.rg.enabled
             else None
@@ -149,7 +163,7 @@ class WalkController:
         self.q_applied = np.zeros(12)
         self.p_des = np.zeros(3)
         self.pose_w = np.zeros(3)
-        self.v_w = np.zeros(2)
+        self.v_w = np.zeros(3)
         self.yaw_des = 0.0
         self.v_des_W = np.zeros(2)
         self.v_cmd = 0.0
@@ -181,7 +195,7 @@ class WalkController:
         self.stop_requested = True
         self.pen_leg = np.full(N_LEGS, self._pen_nominal(N_LEGS))
         self.pose_w = np.array([x[0], x[1], x[5]], dtype=float)  # applied planar pose
-        self.v_w = np.zeros(2)  # applied (RG) sweep velocity, m/s, world
+        self.v_w = np.zeros(3)  # applied (RG) sweep rate (m/s, m/s, rad/s), world
 
     def start_gait(self, t_s: float) -> None:
         if not self.gait_on:
@@ -269,6 +283,9 @@ class WalkController:
             elif not leg.stance and want_stance and (t_s + dt - leg.swing_t0_s) >= 0.5 * self.t_swing:
                 leg.stance = True
                 leg.anchor_W = leg.touchdown_W.copy()
+                # the swing ended TOUCHDOWN_CLEARANCE_M above the surface; the rate-limited load
+                # ramp lowers the foot from there, so it meets the ground slowly (see _update_load)
+                self.pen_leg[i] = -TOUCHDOWN_CLEARANCE_M
         if self.stop_requested and all(leg.stance for leg in self.legs):
             self.gait_on = False
         stance = np.array([leg.stance for leg in self.legs])
@@ -284,7 +301,8 @@ class WalkController:
                 if s < 0.7:
                     leg.touchdown_W = self._touchdown_target(x, i, max(self.t_swing * (1 - s), 0.0), w_cmd)
                 frac, _ = cycloid(s)
-                lo, td = leg.liftoff_W, leg.touchdown_W  # touches down unloaded, at the surface
+                lo = leg.liftoff_W
+                td = leg.touchdown_W + np.array([0.0, 0.0, TOUCHDOWN_CLEARANCE_M])
                 p = lo + (td - lo) * frac
                 p[2] += self.wc.step_height_m * 0.5 * (1.0 - np.cos(2 * np.pi * min(max(s, 0.0), 1.0)))
                 swing_W[i] = p
@@ -303,17 +321,16 @@ class WalkController:
             q = self._unwrap(self.rom.joints_from_foot_body(feet_ref_B), self.q_applied)
             return q, (q - self.q_applied) / dt
 
-        # The reference governor acts on the planar sweep velocity of the stance legs
-        # (x_w = (v_x, v_y) in the world): the applied pose advances by dt·x_w, the joint
-        # references q_k follow by inverse kinematics.  x_r is the unicycle's velocity.
-        yaw_r = float(self.yaw_des)
-        x_r = self.v_des_W.copy()
+        # The reference governor acts on the stance legs' planar sweep rate x_w = (v_x, v_y, ω_z)
+        # in the world: the applied pose advances by dt·x_w, the joint references q_k follow by
+        # inverse kinematics.  x_r is the unicycle's (velocity, yaw rate).
+        x_r = np.array([self.v_des_W[0], self.v_des_W[1], w_cmd])
         info = WalkStepInfo(stance=stance.copy())
         loaded = stance & (np.asarray(grf_N, float)[:, 2] >= self.cfg.contact_force_N)
-        base = self.pose_w[:2].copy()
+        base = self.pose_w.copy()
 
         def pose_of(v: np.ndarray) -> np.ndarray:
-            return np.array([base[0] + dt * v[0], base[1] + dt * v[1], yaw_r])
+            return base + dt * v
 
         if loaded.any() and (self.rg is not None or self.evaluate_nominal):
             h_pose = self._predicted_margin_fn(x, loaded, joints)
@@ -326,20 +343,21 @@ class WalkController:
                 info.rg_min_h = info.rg_min_h_nominal
             elif self.rg is not None:
                 out = self.rg.step(self.v_w, x_r, h, dt, jac=None)
-                # hard bound: the applied sweep stays within V_W_MAX of the nominal one
+                # hard bound: the applied sweep stays within V_W_MAX of the nominal one (P-metric)
                 dv_w = out.x_w - x_r
-                nrm = float(np.linalg.norm(dv_w))
+                nrm = float(np.linalg.norm(dv_w * self.rg_scale))
                 self.v_w = x_r + dv_w * (min(1.0, V_W_MAX / nrm) if nrm > 0 else 1.0)
                 info.rg_min_h = float(np.min(out.h_w))
-                info.rg_active = bool(np.max(np.abs(out.x_w - x_r)) > 1e-6)
+                info.rg_active = bool(np.max(np.abs(out.x_w - x_r) * self.rg_scale) > 1e-6)
             else:
                 self.v_w = x_r
                 info.rg_min_h = info.rg_min_h_nominal
         else:
             self.v_w = x_r if self.rg is None else self.v_w
         self.pose_w = pose_of(self.v_w)
-        # the nominal position follows the applied one (the unicycle closes the loop on waypoints)
+        # the nominal pose follows the applied one (the unicycle closes the loop on waypoints)
         self.p_des[:2] = self.pose_w[:2]
+        self.yaw_des = float(self.pose_w[2])
         q_new, qd = joints(self.pose_w)
         self.q_applied = q_new
         return q_new, qd, info

@@ -44,26 +44,25 @@ def test_trot_walks_straight_and_level(rom, rg_on):
     wc = WalkController(rom, cfg, GROUND, dt)
     wc.reset(0.0, x, u[:12])
     wc.start_gait(0.0)
-    t, margins, rg_steps = 0.0, [], 0
+    t, margins = 0.0, []
     for _ in range(int(2.4 / dt)):
-        q, qd, info = wc.step(t, x, 0.3, 0.0, rom.outputs(x, u)["grf_N"])
+        q, qd, _ = wc.step(t, x, 0.3, 0.0, rom.outputs(x, u)["grf_N"])
         u = np.concatenate([q, qd, np.zeros(4)])
         x = rom.advance(x, u, n)
         t += dt
         grf = rom.outputs(x, u)["grf_N"]
         st = grf[:, 2] > cfg.contact_force_N
         margins.extend(friction_cone_margin_N(grf[st], rom.cfg.ground.mu_c))
-        rg_steps += info.rg_active
     assert x[0] > 0.25  # ramps to 0.3 m/s within the first second
     assert abs(x[1]) < 0.05 and abs(x[5]) < 0.05
     assert abs(x[3]) < 0.05 and abs(x[4]) < 0.05
     assert abs(x[2] - 0.35) < 0.01
-    assert min(margins) > -0.05  # N; stance feet stay (essentially) inside the pyramid
-    assert (rg_steps > 0) == rg_on
+    # the nominal ramp is feasible: inside the pyramid (tolerance cone_tolerance_N) with or without the RG
+    assert min(margins) > -cfg.cone_tolerance_N
 
 
-def _velocity_step(rom, rg_on: bool, v_step: float = 0.1):
-    """Standing on four feet, the nominal planar velocity steps to v_step for 0.1 s, then back to 0."""
+def _velocity_step(rom, rg_on: bool, v_step: float = 0.1, w_step: float = 0.0):
+    """Standing on four feet, the nominal planar velocity (m/s) and yaw rate (rad/s) step for 0.1 s, then back to 0."""
     cfg = SimulationConfig(rg={"enabled": rg_on}, walk={"accel_mps2": 100.0})  # an (infeasible) step, not a ramp
     dt = 1.0 / cfg.control_rate_Hz
     n = int(round(dt / rom.dt))
@@ -73,7 +72,8 @@ def _velocity_step(rom, rg_on: bool, v_step: float = 0.1):
     feet_prev = rom.outputs(x, u)["foot_W"]
     violations, worst, slip = 0, np.inf, 0.0
     for k in range(int(0.3 / dt)):
-        q, qd, _ = wc.step(k * dt, x, v_step if k * dt < 0.1 else 0.0, 0.0, rom.outputs(x, u)["grf_N"])
+        on = k * dt < 0.1
+        q, qd, _ = wc.step(k * dt, x, v_step if on else 0.0, w_step if on else 0.0, rom.outputs(x, u)["grf_N"])
         u = np.concatenate([q, qd, np.zeros(4)])
         x = rom.advance(x, u, n)
         o = rom.outputs(x, u)
@@ -97,3 +97,14 @@ def test_rg_keeps_the_feet_inside_the_pyramid_on_a_velocity_step(rom):
     assert v_off > 0 and worst_off < -cfg.cone_tolerance_N
     assert slip_off > 3 * cfg.slip_speed_mps
     assert abs(x_on[0] - x_off[0]) < 0.005  # the RG delays the motion, it does not cancel it
+
+
+def test_rg_governs_the_yaw_rate_of_a_turn(rom):
+    """The unicycle's turn command is a yaw-rate step (0.6 rad/s, its limit): the RG ramps it
+    without slipping; the same step ungoverned slides the stance feet."""
+    v_on, worst_on, slip_on, x_on = _velocity_step(rom, True, v_step=0.0, w_step=0.6)
+    v_off, worst_off, slip_off, x_off = _velocity_step(rom, False, v_step=0.0, w_step=0.6)
+    cfg = SimulationConfig()
+    assert v_on == 0 and worst_on > 0.0 and slip_on < cfg.slip_speed_mps
+    assert v_off > 0 and slip_off > 3 * cfg.slip_speed_mps
+    assert x_on[5] > 0.02  # it still turns
