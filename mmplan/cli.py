@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import json
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -153,6 +154,16 @@ def format_simulation(report) -> str:
         f" phases: {' > '.join(report.phases)}",
         f"  transitions: {report.transitions_simulated} simulated, {report.transitions_planned} planned",
         f"  energy: {report.energy_J:.1f} J simulated against {report.planned_energy_J:.1f} J planned (ratio {report.energy_ratio:.3f})",
+    ]
+    b = report.energy_budget
+    if b is not None:
+        fl = b["flight_s"]
+        lines.append(
+            f"  energy budget: {b['profile_J']:.1f} J for the plan flown at the controller's profile ({fl['profile']:.1f} s of flight"
+            f" against {fl['planned']:.1f} s at v_f, x{b['profile_over_planned']:.3f}); simulated/profile {b['simulated_over_profile']:.3f},"
+            f" {'within' if b['within_band'] else 'OUTSIDE'} +-{100 * b['band_frac']:.0f}% (summary.json: energy_budget, energy_explanation)"
+        )
+    lines += [
         f"  friction pyramid (mu {f['mu']:.2f}, RG {'on' if report.rg_enabled else 'off'}, tolerance {report.tolerances['cone_N']} N):"
         f" {f['gait_violations']} violations in {f['gait_stance_samples']} stance-foot samples (min margin {f['gait_min_margin_N']:.3f} N);"
         f" any foot in contact while walking: {f['walk_violations']} of {f['walk_stance_samples']}; max slip {f['walk_max_slip_mps']:.3f} m/s",
@@ -187,7 +198,45 @@ def cmd_simulate(args) -> int:
     if report is None:
         return 1
     print(f"wrote {out}/: plan.json, " + ", ".join(Path(p).name for p in report.files.values()))
+    if args.ablation:
+        _ablation(experiment, result, report, out)
     return 0 if report.reached else 1
+
+
+ABLATION_KEYS = (
+    "gait_violations", "gait_stance_samples", "gait_min_margin_N", "walk_violations", "walk_stance_samples",
+    "walk_max_slip_mps", "walk_slip_samples", "rg_active_fraction",
+)
+
+
+def _ablation(experiment: Experiment, result, report, out: Path) -> None:
+    """The same plan tracked again with the RG switched off; ablation.json and ablation.png in ``out``."""
+    import numpy as np
+
+    from mmplan.sim.report import make_ablation_figure
+    from mmplan.sim.tracking import simulate_experiment
+
+    print("ablation: the same plan with the reference governor off")
+    off = simulate_experiment(experiment, result, out / "rg_off", progress=sys.stderr.isatty(), rg_enabled=False, figures=False)
+    rows = {}
+    for rep in (report, off):
+        rows["rg_on" if rep.rg_enabled else "rg_off"] = {
+            **{k: rep.friction[k] for k in ABLATION_KEYS}, "reached": rep.reached, "goal_error_m": rep.goal_error_m, "energy_J": rep.energy_J,
+        }
+    rows["tolerances"] = report.tolerances
+    tmp = out / "ablation.json.tmp"
+    tmp.write_text(json.dumps(rows, indent=2, default=float) + "\n")
+    tmp.replace(out / "ablation.json")
+    runs = [(f"RG {'on' if r.rg_enabled else 'off'}", dict(np.load(r.files["trajectory"]))) for r in (report, off)]
+    fig = make_ablation_figure(runs, out / "ablation.png")
+    for name, r in (("RG on ", rows.get("rg_on")), ("RG off", rows.get("rg_off"))):
+        if r is not None:
+            print(
+                f"  {name}: {r['gait_violations']} pyramid violations in {r['gait_stance_samples']} stance-foot samples"
+                f" (min margin {r['gait_min_margin_N']:.3f} N), max slip {r['walk_max_slip_mps']:.3f} m/s,"
+                f" {r['walk_slip_samples']} samples slipping faster than {report.tolerances['slip_mps']} m/s"
+            )
+    print(f"wrote {out}/ablation.json, {Path(fig).name}, rg_off/")
 
 
 def cmd_run(args) -> int:
@@ -266,7 +315,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="plan, then track the path on the reduced-order model (trajectory, figures, report)")
     experiment_args(p)
     p.add_argument("--out", metavar="DIR", help="output directory (default: simulation.output_dir/NAME)")
-    p.add_argument("--no-rg", action="store_true", help="switch the reference governor off (the ablation)")
+    rg = p.add_mutually_exclusive_group()
+    rg.add_argument("--no-rg", action="store_true", help="switch the reference governor off")
+    rg.add_argument("--ablation", action="store_true", help="also track the same plan with the RG off; write ablation.json and ablation.png")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("run", help="the main job: plan, simulate and write a Meshcat page of the result")

@@ -19,7 +19,7 @@ class _Model(BaseModel):
 
 
 class ReferenceGovernorConfig(_Model):
-    """The explicit RG of paper eqs. 4-6 on the stance legs' joint references."""
+    """The explicit RG of paper eqs. 4-6 on the stance legs' sweep rate (v_x, v_y, yaw rate), hence their joint references."""
 
     enabled: bool = True  # off: the nominal leg references go to the joints unchanged (ablation)
     alpha_r: float = Field(60.0, ge=0)  # 1/s, α_r: direct convergence of x_w to x_r
@@ -43,9 +43,6 @@ class WalkConfig(_Model):
     step_height_m: float = Field(0.05, gt=0)  # m, swing-foot apex above the touchdown height
     stand_height_m: Optional[float] = Field(None, gt=0)  # m, body COM above the feet; None: the model's standing height
     raibert_k: float = Field(0.03, ge=0)  # s, foot placement gain on the body-velocity error
-    height_kp: float = Field(1.0, ge=0)  # 1/s, body height error -> vertical foot rate
-    attitude_kp: float = Field(1.0, ge=0)  # m/(rad·s), roll/pitch error -> vertical foot rate
-    lateral_kp: float = Field(1.0, ge=0)  # 1/s, cross-track velocity error -> lateral stance-foot rate
 
 
 class FlightConfig(_Model):
@@ -90,6 +87,9 @@ class SimulationConfig(_Model):
     cone_tolerance_N: float = Field(1e-3, ge=0)  # N, a stance foot violates its pyramid when the margin is below -this
     slip_speed_mps: float = Field(0.02, gt=0)  # m/s, a stance foot faster than this over the ground is slipping
     collision_tolerance_m: float = Field(0.01, ge=0)  # m, body-box penetration into a world box counted as collision
+    # -, stated band: simulated energy within this fraction of the plan priced at the flight
+    # controller's own speed profile (sim.energy_budget explains the split against the raw plan)
+    energy_band_frac: float = Field(0.15, gt=0)
     # m/s, replaces model.ground.sign_velocity_mps (the tanh regularisation of sgn in eq. 3)
     # for the tracking run; None keeps the model's.  With the model default 1e-4 m/s at the
     # default ROS2 step 2e-4 s, a stance-foot sweep moves the body the wrong way (the implicit

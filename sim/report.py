@@ -51,7 +51,7 @@ def _phase_bands(ax, t, phase):
             start = k
 
 
-def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, planned_energy_J: float) -> dict:
+def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, planned_energy_J: float, profile_energy_J: float = float("nan")) -> dict:
     out_dir = Path(out_dir)
     files = {}
     t = record.t_s
@@ -123,6 +123,8 @@ def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, plann
     ax.plot(t, record.energy_J, label="simulated (joint positive work + rotors)")
     if np.isfinite(planned_energy_J):
         ax.axhline(planned_energy_J, color="k", ls="--", label=f"planned {planned_energy_J:.0f} J")
+    if np.isfinite(profile_energy_J):
+        ax.axhline(profile_energy_J, color="tab:red", ls=":", label=f"plan at the flight controller's profile {profile_energy_J:.0f} J")
     _phase_bands(ax, t, record.phase)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("energy [J]")
@@ -133,3 +135,29 @@ def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, plann
     plt.close(fig)
     files["energy"] = str(p)
     return files
+
+
+def make_ablation_figure(runs: Sequence[tuple[str, dict]], path) -> str:
+    """Friction-pyramid margin and stance-foot slip of the gait's stance feet, one row per run.
+
+    ``runs``: (label, trajectory arrays as saved by ``TrajectoryRecord.save_npz``).
+    """
+    fig, axs = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    for (label, d), color in zip(runs, ("tab:green", "tab:red")):
+        t = np.asarray(d["t_s"])
+        gait = np.asarray(d["gait_stance"], bool) & np.asarray(d["stance"], bool)
+        margin = np.where(gait, d["cone_margin_N"], np.nan)
+        slip = np.where(gait, d["slip_mps"], np.nan)
+        has = gait.any(axis=1)
+        axs[0].plot(t[has], np.nanmin(margin[has], axis=1), ".", ms=2, color=color, label=label)
+        axs[1].plot(t[has], np.nanmax(np.nan_to_num(slip[has], nan=0.0), axis=1), ".", ms=2, color=color, label=label)
+    axs[0].axhline(0.0, color="k", lw=0.8)
+    axs[0].set_yscale("symlog", linthresh=0.01)
+    axs[0].set_ylabel("min pyramid margin [N]")
+    axs[0].legend(fontsize=8)
+    axs[1].set_ylabel("max stance-foot slip [m/s]")
+    axs[1].set_xlabel("time [s]")
+    axs[0].set_title("Reference-governor ablation: the gait's stance feet (100 Hz samples)")
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return str(path)

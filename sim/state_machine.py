@@ -130,6 +130,11 @@ class StateMachine:
         self.thrust_scale = 1.0
         self.touchdown_t = None
 
+    @property
+    def thrust_off_s(self) -> float:
+        """Seconds over which the thrust is ramped off after touchdown."""
+        return max(self.rom.cfg.transition.settle_s, 0.2)
+
     # -------------------------------------------------------------- geometry
     def com_offset_m(self, phase: Phase) -> float:
         """COM height above the base point."""
@@ -268,7 +273,7 @@ class StateMachine:
                 self.touchdown_t = t_s
         p_ref = np.array([self.land_xy[0], self.land_xy[1], self.land_ref_z])
         v_ref = np.array([0.0, 0.0, -c.descent_speed_mps if self.touchdown_t is None else 0.0])
-        settle = max(self.rom.cfg.transition.settle_s, 0.2)
+        settle = self.thrust_off_s
         if self.touchdown_t is not None:
             self.thrust_scale = max(0.0, 1.0 - (t_s - self.touchdown_t) / settle)
         T = self.fly.thrusts(x, FlightReference(p_ref, v_ref, np.zeros(3), self.yaw_ref), self.thrust_scale)

@@ -34,6 +34,7 @@ from mmplan.config_model import ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.errors import MmplanError, ModelError
 from mmplan.modes import Mode
+from mmplan.sim.energy_budget import budget_summary, energy_budget, explain
 from mmplan.sim.frames import R_WB, Surface, obb_aabb_penetration_m
 from mmplan.sim.rg import friction_cone_margin_N
 from mmplan.sim.rom import ReducedOrderModel
@@ -83,6 +84,8 @@ class SimulationReport:
     planned_energy_J: float
     energy_ratio: float  # simulated / planned
     energy_by_phase_J: dict
+    energy_budget: Optional[dict]  # per segment: planned, controller-profile and simulated (sim.energy_budget); None without a cost model
+    energy_explanation: str
     planned_breakdown_J: dict
     transitions_simulated: int
     transitions_planned: int
@@ -186,6 +189,9 @@ def track_path(
     }
     energy = 0.0
     energy_phase = {p.value: 0.0 for p in PHASES}
+    energy_segment = [0.0] * len(sm.segments)
+    time_segment = [0.0] * len(sm.segments)
+    airborne_segment = [0.0] * len(sm.segments)  # s in FLY and LAND (rotors on)
     phases_run: list[str] = []
     out = rom.outputs(x, u)
     feet_prev = out["foot_W"].copy()
@@ -210,6 +216,11 @@ def track_path(
             e_step = float(e[0] + e[2])
             energy += e_step
             energy_phase[so.phase.value] += e_step
+            if so.phase is not Phase.DONE:
+                energy_segment[so.segment] += e_step
+                time_segment[so.segment] += dt
+                if so.phase in (Phase.FLY, Phase.LAND):
+                    airborne_segment[so.segment] += dt
             out = rom.outputs(x, u)
             grf = out["grf_N"]
             stance = grf[:, 2] > thr
@@ -282,7 +293,10 @@ def track_path(
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - wall0
-    stats.update(wall_time_s=wall, sim_time_s=t, energy_J=energy, energy_by_phase_J=energy_phase, phases=phases_run, done=sm.done)
+    stats.update(
+        wall_time_s=wall, sim_time_s=t, energy_J=energy, energy_by_phase_J=energy_phase, phases=phases_run, done=sm.done,
+        energy_by_segment_J=energy_segment, time_by_segment_s=time_segment, airborne_by_segment_s=airborne_segment,
+    )
     record = TrajectoryRecord(
         t_s=np.array(cols["t"]),
         x=np.array(cols["x"]).reshape(-1, 12),
@@ -305,13 +319,13 @@ def track_path(
     return record, sm
 
 
-def _planned(plan_result) -> tuple[float, dict, int, Sequence[Any]]:
-    """Waypoints, planned energy (J), its breakdown and transitions from a PlanResult-like object or dict."""
+def _planned(plan_result) -> tuple[float, dict, int, Sequence[Any], dict]:
+    """Planned energy (J), its breakdown, transitions, waypoints and cost model from a PlanResult-like object or dict."""
     if isinstance(plan_result, dict):
         wps = plan_result["waypoints"]
         energy = float(plan_result.get("energy_J", float("nan")))
         br = plan_result.get("energy_breakdown", {}) or {}
-        return energy, dict(br), int(br.get("transitions", 0)), wps
+        return energy, dict(br), int(br.get("transitions", 0)), wps, dict(plan_result.get("cost_model") or {})
     wps = plan_result.waypoints
     energy = float(plan_result.energy_J)
     b = getattr(plan_result, "breakdown", None)
@@ -320,7 +334,7 @@ def _planned(plan_result) -> tuple[float, dict, int, Sequence[Any]]:
     if b is not None:
         br = {"walk_J": float(b.walk_J), "fly_J": float(b.fly_J), "climb_J": float(b.climb_J), "transition_J": float(b.transition_J)}
         trans = int(b.transitions)
-    return energy, br, trans, wps
+    return energy, br, trans, wps, dict(getattr(plan_result, "cost_model", {}) or {})
 
 
 def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True, rg_enabled: Optional[bool] = None, figures: bool = True) -> SimulationReport:
@@ -335,7 +349,7 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
     if rg_enabled is not None:
         sim_cfg = sim_cfg.model_copy(update={"rg": sim_cfg.rg.model_copy(update={"enabled": bool(rg_enabled)})})
     model_cfg: ModelConfig = getattr(experiment, "model", None) or ModelConfig()
-    planned_J, planned_br, planned_trans, waypoints = _planned(plan_result)
+    planned_J, planned_br, planned_trans, waypoints, cost_model = _planned(plan_result)
     if not waypoints:
         raise MmplanError("simulate: the plan has no waypoints (no path was found); nothing to track")
     out_dir = Path(out_dir)
@@ -359,10 +373,6 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
     transitions = sum(1 for p in st["phases"] if p in (Phase.TO_AIR.value, Phase.TO_GROUND.value))
     files = {"trajectory": str(out_dir / "trajectory.npz"), "summary": str(out_dir / "summary.json")}
     record.save_npz(out_dir / "trajectory.npz")
-    if figures:
-        from mmplan.sim.report import make_figures
-
-        files.update(make_figures(record, as_waypoints(waypoints), boxes_of_world(experiment.world), out_dir, planned_J))
     friction = {
         "mu": float(rom.cfg.ground.mu_c),
         "gait_stance_samples": st["gait_stance_samples"],
@@ -378,6 +388,20 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
         "walk_slip_samples": st["walk_slip_samples"],
         "rg_active_fraction": (st["rg_active_steps"] / st["walk_steps"]) if st["walk_steps"] else 0.0,
     }
+    budget = None
+    explanation = ""
+    if cost_model:
+        segs = energy_budget(
+            sm.segments, cost_model, sim_cfg, sm.com_offset_m(Phase.FLY), sm.thrust_off_s,
+            st["energy_by_segment_J"], st["time_by_segment_s"], st["airborne_by_segment_s"], 1.0 / sim_cfg.control_rate_Hz,
+        )
+        budget = budget_summary(segs, sim_cfg.energy_band_frac)
+        explanation = explain(budget, sim_cfg)
+    if figures:
+        from mmplan.sim.report import make_figures
+
+        profile_J = budget["profile_J"] if budget is not None else float("nan")
+        files.update(make_figures(record, as_waypoints(waypoints), boxes_of_world(experiment.world), out_dir, planned_J, profile_J))
     report = SimulationReport(
         experiment=str(getattr(experiment, "name", "")),
         reached=reached,
@@ -389,6 +413,8 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
         planned_energy_J=planned_J,
         energy_ratio=float(st["energy_J"] / planned_J) if planned_J and math.isfinite(planned_J) else float("nan"),
         energy_by_phase_J=st["energy_by_phase_J"],
+        energy_budget=budget,
+        energy_explanation=explanation,
         planned_breakdown_J=planned_br,
         transitions_simulated=transitions,
         transitions_planned=planned_trans,
@@ -396,7 +422,10 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
         rg_enabled=sim_cfg.rg.enabled,
         friction=friction,
         collision={"max_penetration_m": st["max_penetration_m"], "collision_steps": st["collision_steps"], "by_phase": st["collision_phases"], "tolerance_m": sim_cfg.collision_tolerance_m},
-        tolerances={"cone_N": sim_cfg.cone_tolerance_N, "contact_force_N": sim_cfg.contact_force_N, "slip_mps": sim_cfg.slip_speed_mps, "goal_m": 0.3},
+        tolerances={
+            "cone_N": sim_cfg.cone_tolerance_N, "contact_force_N": sim_cfg.contact_force_N, "slip_mps": sim_cfg.slip_speed_mps,
+            "goal_m": 0.3, "energy_band_frac": sim_cfg.energy_band_frac,
+        },
         files=files,
         message=message,
     )

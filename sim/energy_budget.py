@@ -1,0 +1,167 @@
+"""Where the simulated energy goes against the planner's estimate, segment by segment.
+
+The planner prices a flight as if the robot cruised every metre at v_f
+(``P_f·d/v_f + m·g·Δz⁺``) and a walk at the calibrated cost of walking
+(``C_w·d``).  The tracking controller cannot fly that way: it climbs
+``fly.takeoff_height_m`` vertically before the first fly edge, ramps its
+speed at ``fly.accel_mps2``, slows at corners, flies to a point
+``takeoff_height_m`` above the landing waypoint, descends at
+``fly.descent_speed_mps`` and ramps the thrust off after touchdown.  Every
+one of those seconds is spent at about hover power.
+
+``controller_flight_time_s`` runs the flight controller's own reference
+(``PolylineReference`` over ``fly_path_points``) to the end and adds the
+descent and the thrust ramp: the duration a perfectly tracking controller
+would need.  ``energy_budget`` then lists, for each segment of the plan, the
+planned energy, the *profile* energy (the plan with each flight's time
+replaced by the controller's), and the simulated energy and time, so that
+
+    simulated / planned = (profile / planned) · (simulated / profile)
+
+splits into the controller's flight profile (first factor, known before the
+run) and tracking and rotor-power effects (second factor: tracking lag,
+settling before the descent, thrust above hover while accelerating).
+
+Inputs are plain data: the plan's ``cost_model`` dict (``PlanResult.cost_model``
+or the ``cost_model`` key of plan.json) and the state machine's segments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Sequence
+
+import numpy as np
+
+from mmplan.config_sim import SimulationConfig
+from mmplan.errors import ConfigError
+from mmplan.modes import Mode
+from mmplan.sim.control_fly import PolylineReference, fly_path_points
+from mmplan.sim.state_machine import Segment
+
+COST_KEYS = ("walk_J_per_m", "hover_power_W", "flight_speed_mps", "weight_N", "transition_J")
+
+
+@dataclass(frozen=True)
+class SegmentEnergy:
+    mode: str
+    length_m: float
+    transitions: int  # walk<->fly changes charged to this segment (a flight owns its take-off and landing)
+    planned_J: float  # the planner's cost model
+    planned_s: float  # d/v (fly: d/v_f), without the transformations
+    profile_J: float  # planned, with a flight's time replaced by the controller's profile
+    profile_s: float  # fly: the controller's reference duration incl. descent and thrust ramp; walk: planned_s
+    simulated_J: float
+    simulated_s: float  # incl. the transformations of a flight
+    simulated_airborne_s: float  # fly: rotors on (FLY and LAND phases); walk: 0
+
+
+def _costs(cost_model: dict) -> dict:
+    missing = [k for k in COST_KEYS if k not in cost_model]
+    if missing:
+        raise ConfigError(f"plan cost_model: missing {', '.join(missing)} (needs {', '.join(COST_KEYS)})")
+    return {k: float(cost_model[k]) for k in COST_KEYS}
+
+
+def controller_flight_time_s(segment: Segment, com_offset_m: float, cfg: SimulationConfig, settle_s: float, dt_s: float) -> float:
+    """Seconds a perfectly tracking flight controller needs for ``segment`` (take-off to thrust off)."""
+    lands = segment.end_mode is Mode.WALK
+    fc = cfg.fly
+    start_com = np.asarray(segment.points[0], float) + np.array([0.0, 0.0, com_offset_m])
+    pts = fly_path_points(start_com, segment.points[1:], com_offset_m, fc.takeoff_height_m, fc.takeoff_height_m if lands else None)
+    ref = PolylineReference(pts, fc.speed_mps, fc.accel_mps2)
+    steps = 0
+    while not ref.done:
+        ref.advance(dt_s)
+        steps += 1
+    t = steps * dt_s
+    if lands:
+        t += fc.takeoff_height_m / fc.descent_speed_mps + settle_s
+    return t
+
+
+def _climb_m(points: Sequence[np.ndarray]) -> float:
+    z = np.array([p[2] for p in points], dtype=float)
+    return float(np.sum(np.maximum(np.diff(z), 0.0)))
+
+
+def energy_budget(
+    segments: Sequence[Segment],
+    cost_model: dict,
+    cfg: SimulationConfig,
+    com_offset_fly_m: float,
+    settle_s: float,
+    simulated_J: Sequence[float],
+    simulated_s: Sequence[float],
+    airborne_s: Sequence[float],
+    dt_s: float,
+) -> list[SegmentEnergy]:
+    """Per-segment planned, profile and simulated energy (see the module doc)."""
+    c = _costs(cost_model)
+    out = []
+    for k, seg in enumerate(segments):
+        pts = [np.asarray(p, float) for p in seg.points]
+        length = float(sum(np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:])))
+        e_sim = float(simulated_J[k]) if k < len(simulated_J) else 0.0
+        t_sim = float(simulated_s[k]) if k < len(simulated_s) else 0.0
+        t_air = float(airborne_s[k]) if k < len(airborne_s) else 0.0
+        if seg.mode is Mode.WALK:
+            t_plan = length / float(cost_model.get("walk_speed_mps", cfg.walk.speed_mps))
+            e_plan = c["walk_J_per_m"] * length
+            out.append(SegmentEnergy(seg.mode.value, length, 0, e_plan, t_plan, e_plan, t_plan, e_sim, t_sim, 0.0))
+            continue
+        n_tr = 1 + int(seg.end_mode is Mode.WALK)
+        t_plan = length / c["flight_speed_mps"]
+        fixed = c["weight_N"] * _climb_m(pts) + n_tr * c["transition_J"]
+        t_prof = controller_flight_time_s(seg, com_offset_fly_m, cfg, settle_s, dt_s)
+        out.append(
+            SegmentEnergy(
+                seg.mode.value, length, n_tr,
+                c["hover_power_W"] * t_plan + fixed, t_plan,
+                c["hover_power_W"] * t_prof + fixed, t_prof,
+                e_sim, t_sim, t_air,
+            )
+        )
+    return out
+
+
+def budget_summary(budget: Sequence[SegmentEnergy], band_frac: float) -> dict:
+    """Totals, ratios and the band check of the simulated energy against the profile estimate."""
+    planned = sum(s.planned_J for s in budget)
+    profile = sum(s.profile_J for s in budget)
+    simulated = sum(s.simulated_J for s in budget)
+    fly = [s for s in budget if s.mode == Mode.FLY.value]
+    walk = [s for s in budget if s.mode == Mode.WALK.value]
+    walk_m = sum(s.length_m for s in walk)
+    ratio = simulated / profile if profile > 0 else float("nan")
+    return {
+        "planned_J": planned,
+        "profile_J": profile,
+        "simulated_J": simulated,
+        "profile_over_planned": profile / planned if planned > 0 else float("nan"),
+        "simulated_over_profile": ratio,
+        "band_frac": band_frac,
+        "within_band": bool(abs(ratio - 1.0) <= band_frac),
+        "flight_s": {"planned": sum(s.planned_s for s in fly), "profile": sum(s.profile_s for s in fly), "simulated": sum(s.simulated_airborne_s for s in fly)},
+        "walk_J_per_m": {
+            "planned": (sum(s.planned_J for s in walk) / walk_m) if walk_m > 0 else float("nan"),
+            "simulated": (sum(s.simulated_J for s in walk) / walk_m) if walk_m > 0 else float("nan"),
+        },
+        "segments": [asdict(s) for s in budget],
+    }
+
+
+def explain(summary: dict, cfg: SimulationConfig) -> str:
+    """One paragraph: why the simulated energy differs from the plan."""
+    f, w, fc = summary["flight_s"], summary["walk_J_per_m"], cfg.fly
+    return (
+        f"The planner prices flight as cruise at v_f: {f['planned']:.1f} s of flight. The flight controller's own profile"
+        f" (vertical take-off {fc.takeoff_height_m:g} m, speed ramps at {fc.accel_mps2:g} m/s^2, corner slow-downs,"
+        f" approach {fc.takeoff_height_m:g} m above the landing point, descent at {fc.descent_speed_mps:g} m/s, thrust ramp-off)"
+        f" needs {f['profile']:.1f} s, all near hover power: profile/planned = {summary['profile_over_planned']:.3f}."
+        f" The simulated robot had its rotors on for {f['simulated']:.1f} s (tracking lag, settling before the descent, thrust"
+        f" above hover while accelerating; the transformations run without rotors): simulated/profile ="
+        f" {summary['simulated_over_profile']:.3f}, {'within' if summary['within_band'] else 'OUTSIDE'} the stated band of"
+        f" +-{100 * summary['band_frac']:.0f}%. Walking cost {w['simulated']:.2f} J/m simulated against {w['planned']:.2f} J/m"
+        f" planned (C_w is calibrated on the steady trot of sim.gait; the tracking gait's stance legs do less positive work)."
+    )
