@@ -35,12 +35,17 @@ def row(rep) -> dict:
         "energy [J]": f"{rep.energy_J:.0f}",
         "planned [J]": f"{rep.planned_energy_J:.0f}",
         "sim/plan": f"{rep.energy_ratio:.3f}",
+        "profile [J]": f"{rep.energy_budget['profile_J']:.0f}" if rep.energy_budget else "-",
+        "sim/profile": f"{rep.energy_budget['simulated_over_profile']:.3f}" if rep.energy_budget else "-",
         "gait-stance violations": f"{f['gait_violations']}/{f['gait_stance_samples']}",
         "min margin [N]": f"{f['gait_min_margin_N']:.4f}",
+        "slip samples": f['walk_slip_samples'],
         "all-contact violations": f"{f['all_violations']}/{f['all_stance_samples']}",
         "max slip [m/s]": f"{f['walk_max_slip_mps']:.3f}",
         "collision steps": c["collision_steps"],
         "max penetration [m]": f"{c['max_penetration_m']:.4f}",
+        "obstacle clearance [m]": f"{c['min_clearance_obstacle_m']:.3f}",
+        "platform clearance [m]": f"{c['min_clearance_walkable_m']:.3f}",
     }
 
 

@@ -167,7 +167,9 @@ def format_simulation(report) -> str:
         f"  friction pyramid (mu {f['mu']:.2f}, RG {'on' if report.rg_enabled else 'off'}, tolerance {report.tolerances['cone_N']} N):"
         f" {f['gait_violations']} violations in {f['gait_stance_samples']} stance-foot samples (min margin {f['gait_min_margin_N']:.3f} N);"
         f" any foot in contact while walking: {f['walk_violations']} of {f['walk_stance_samples']}; max slip {f['walk_max_slip_mps']:.3f} m/s",
-        f"  body-obstacle collision: {report.collision['collision_steps']} steps (max penetration {report.collision['max_penetration_m']:.4f} m)",
+        f"  body-obstacle collision: {report.collision['collision_steps']} steps (max penetration {report.collision['max_penetration_m']:.4f} m;"
+        f" closest approach {report.collision['min_clearance_obstacle_m']:.3f} m to an obstacle,"
+        f" {report.collision['min_clearance_walkable_m']:.3f} m to a walkable box's sides)",
     ]
     return "\n".join(lines)
 
@@ -227,7 +229,7 @@ def _ablation(experiment: Experiment, result, report, out: Path) -> None:
     tmp = out / "ablation.json.tmp"
     tmp.write_text(json.dumps(rows, indent=2, default=float) + "\n")
     tmp.replace(out / "ablation.json")
-    runs = [(f"RG {'on' if r.rg_enabled else 'off'}", dict(np.load(r.files["trajectory"]))) for r in (report, off)]
+    runs = [(f"RG {'on' if r.rg_enabled else 'off'}", dict(np.load(r.files["trajectory"]))) for r in (off, report)]
     fig = make_ablation_figure(runs, out / "ablation.png")
     for name, r in (("RG on ", rows.get("rg_on")), ("RG off", rows.get("rg_off"))):
         if r is not None:

@@ -140,10 +140,11 @@ def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, plann
 def make_ablation_figure(runs: Sequence[tuple[str, dict]], path) -> str:
     """Friction-pyramid margin and stance-foot slip of the gait's stance feet, one row per run.
 
-    ``runs``: (label, trajectory arrays as saved by ``TrajectoryRecord.save_npz``).
+    ``runs``: (label, trajectory arrays as saved by ``TrajectoryRecord.save_npz``), drawn in order
+    (red, then green on top): pass the ablated run first.
     """
     fig, axs = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
-    for (label, d), color in zip(runs, ("tab:green", "tab:red")):
+    for (label, d), color in zip(runs, ("tab:red", "tab:green")):
         t = np.asarray(d["t_s"])
         gait = np.asarray(d["gait_stance"], bool) & np.asarray(d["stance"], bool)
         margin = np.where(gait, d["cone_margin_N"], np.nan)

@@ -184,7 +184,8 @@ def track_path(
         "walk_stance_samples": 0, "walk_violations": 0, "walk_min_margin_N": math.inf,
         "all_stance_samples": 0, "all_violations": 0, "all_min_margin_N": math.inf,
         "walk_max_slip_mps": 0.0, "walk_slip_samples": 0, "rg_active_steps": 0, "walk_steps": 0,
-        "max_penetration_m": -math.inf, "collision_steps": 0, "control_steps": 0,
+        "max_penetration_m": -math.inf, "max_penetration_obstacle_m": -math.inf, "max_penetration_walkable_m": -math.inf,
+        "collision_steps": 0, "control_steps": 0,
         "gait_stance_samples": 0, "gait_violations": 0, "gait_min_margin_N": math.inf, "collision_phases": {},
     }
     energy = 0.0
@@ -263,6 +264,11 @@ def track_path(
                     h2 = h - np.array([0.0, 0.0, SUPPORT_BAND_M / 2.0])
                     pen_all[box_walk] = obb_aabb_penetration_m(c2, h2, R, box_c[box_walk], box_h[box_walk])
                 pen = float(np.max(pen_all))
+                # a negative penetration is the clearance (separating-axis gap)
+                if (~box_walk).any():
+                    stats["max_penetration_obstacle_m"] = max(stats["max_penetration_obstacle_m"], float(np.max(pen_all[~box_walk])))
+                if box_walk.any():
+                    stats["max_penetration_walkable_m"] = max(stats["max_penetration_walkable_m"], float(np.max(pen_all[box_walk])))
             else:
                 pen = -math.inf
             stats["max_penetration_m"] = max(stats["max_penetration_m"], pen)
@@ -421,7 +427,13 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
         phases=st["phases"],
         rg_enabled=sim_cfg.rg.enabled,
         friction=friction,
-        collision={"max_penetration_m": st["max_penetration_m"], "collision_steps": st["collision_steps"], "by_phase": st["collision_phases"], "tolerance_m": sim_cfg.collision_tolerance_m},
+        collision={
+            "max_penetration_m": st["max_penetration_m"], "collision_steps": st["collision_steps"], "by_phase": st["collision_phases"],
+            "tolerance_m": sim_cfg.collision_tolerance_m,
+            # split: obstacles (inflated by robot.safety_margin_m when planning) and walkable boxes (not inflated:
+            # the robot lands on them; their support band excluded)
+            "min_clearance_obstacle_m": -st["max_penetration_obstacle_m"], "min_clearance_walkable_m": -st["max_penetration_walkable_m"],
+        },
         tolerances={
             "cone_N": sim_cfg.cone_tolerance_N, "contact_force_N": sim_cfg.contact_force_N, "slip_mps": sim_cfg.slip_speed_mps,
             "goal_m": 0.3, "energy_band_frac": sim_cfg.energy_band_frac,

@@ -1,5 +1,6 @@
 """Every shipped config is exercised: experiments plan (tests/test_cli.py runs them end to end),
-sweep specs expand into fully validated experiments, and the main job runs on a small world."""
+sweep specs expand into fully validated experiments, the main job runs on a small world, and env A
+is tracked with the reference-governor ablation."""
 
 import json
 import subprocess
@@ -42,3 +43,25 @@ def test_main_job_plans_simulates_and_writes_the_page(tmp_path):
     assert summary["reached"] and summary["goal_error_m"] <= 0.3
     assert summary["collision"]["collision_steps"] == 0
     assert summary["transitions_simulated"] == plan["energy_breakdown"]["transitions"] >= 2
+
+
+def test_env_a_tracking_meets_the_acceptance_checks_with_the_rg_ablation(tmp_path):
+    """Issue 4 on the shipped env A, end to end (about 4 min): goal, modes, no collision, the RG
+    keeps every stance foot in its pyramid, the same run without it slips, energy in the band."""
+    out = tmp_path / "env_a"
+    proc = subprocess.run(
+        [sys.executable, "-m", "mmplan.cli", "simulate", str(CONFIGS / "env_a.yaml"), "--ablation", "--out", str(out)],
+        capture_output=True, text=True, timeout=1800,
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    plan = json.loads((out / "plan.json").read_text())
+    ablation = json.loads((out / "ablation.json").read_text())
+    assert summary["reached"] and summary["goal_error_m"] <= 0.3
+    assert summary["transitions_simulated"] == plan["energy_breakdown"]["transitions"] == 4
+    assert summary["collision"]["collision_steps"] == 0
+    on, off = ablation["rg_on"], ablation["rg_off"]
+    assert on["gait_violations"] == 0 and on["walk_violations"] == 0 and on["walk_slip_samples"] == 0
+    assert off["gait_violations"] > 0 and off["walk_max_slip_mps"] > 3 * summary["tolerances"]["slip_mps"]
+    assert summary["energy_budget"]["within_band"], summary["energy_explanation"]
+    assert (out / "ablation.png").stat().st_size > 10_000

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mmplan.config import experiment_from_dict
+from mmplan.costs.energy import EnergyModel
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 from mmplan.sim.frames import obb_aabb_penetration_m, rot_z
@@ -81,6 +82,7 @@ def small_run(tmp_path_factory):
     plan = {
         "energy_J": 2000.0,
         "energy_breakdown": {"transitions": 2},
+        "cost_model": EnergyModel.from_config(exp.costs).to_dict(),
         "waypoints": [
             {"position": [0.6, 2.0, 0.0], "yaw": 0.0, "mode": "walk"},
             {"position": [0.9, 2.0, 0.0], "yaw": 0.0, "mode": "walk"},
@@ -100,8 +102,14 @@ def test_small_mission_reaches_goal_through_every_phase(small_run):
     assert rep.phases == ["walk", "to_air", "fly", "land", "to_ground", "walk"]
     assert rep.transitions_simulated == 2 == rep.transitions_planned
     assert rep.collision["collision_steps"] == 0
-    # friction: with the RG every walking stance foot stays inside its pyramid within 0.05 N
-    assert rep.friction["gait_min_margin_N"] > -0.05
+    # friction: with the RG every walking stance foot stays inside its pyramid (tolerance cone_tolerance_N)
+    assert rep.friction["gait_violations"] == 0 and rep.friction["gait_stance_samples"] > 1000
+    assert rep.friction["walk_max_slip_mps"] < exp.simulation.slip_speed_mps
+    # energy: within the stated band of the plan priced at the flight controller's profile
+    budget = rep.energy_budget
+    assert budget["within_band"], rep.energy_explanation
+    assert budget["simulated_J"] == pytest.approx(rep.energy_J, rel=1e-9)
+    assert budget["flight_s"]["profile"] > budget["flight_s"]["planned"]
     # energy is dominated by flight: at least the hover power over the flight time
     assert rep.energy_by_phase_J["fly"] > 500.0
     assert surfaces_of_world(exp.world)[1][0] == pytest.approx(0.3)
