@@ -142,6 +142,9 @@ def budget_summary(budget: Sequence[SegmentEnergy], band_frac: float) -> dict:
         "simulated_over_profile": ratio,
         "band_frac": band_frac,
         "within_band": bool(abs(ratio - 1.0) <= band_frac),
+        # the same band as a range of simulated / planned (known before the run)
+        "band_simulated_over_planned": [(1.0 - band_frac) * profile / planned, (1.0 + band_frac) * profile / planned] if planned > 0 else [float("nan")] * 2,
+        "simulated_over_planned": simulated / planned if planned > 0 else float("nan"),
         "flight_s": {"planned": sum(s.planned_s for s in fly), "profile": sum(s.profile_s for s in fly), "simulated": sum(s.simulated_airborne_s for s in fly)},
         "walk_J_per_m": {
             "planned": (sum(s.planned_J for s in walk) / walk_m) if walk_m > 0 else float("nan"),

@@ -60,6 +60,8 @@ def test_band_and_ratios():
     inside = budget_summary(energy_budget(segs, cost_model, cfg, COM_M, 0.3, [1.1 * e for e in profile], [1.0] * 3, [1.0] * 3, DT), 0.15)
     assert inside["simulated_over_profile"] == pytest.approx(1.1) and inside["within_band"]
     assert inside["profile_over_planned"] > 1.0  # the controller's flight takes longer than d / v_f
+    lo, hi = inside["band_simulated_over_planned"]
+    assert lo < inside["simulated_over_planned"] < hi
     outside = budget_summary(energy_budget(segs, cost_model, cfg, COM_M, 0.3, [1.2 * e for e in profile], [1.0] * 3, [1.0] * 3, DT), 0.15)
     assert not outside["within_band"]
     assert segs[1].mode is Mode.FLY
