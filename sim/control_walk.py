@@ -268,6 +268,9 @@ class WalkController:
         yerr = wrap_angle(self.yaw_des - float(x[5]))
         if abs(yerr) > 0.15:
             self.yaw_des = float(x[5]) + float(np.sign(yerr)) * 0.15
+        yerr_w = wrap_angle(float(self.pose_w[2]) - float(x[5]))  # the applied heading, likewise
+        if abs(yerr_w) > 0.15:
+            self.pose_w[2] = float(x[5]) + float(np.sign(yerr_w)) * 0.15
         # gait: stance/swing per leg
         feet_now = self.rom.foot_from_joints(x, self.q_applied)
         for i, leg in enumerate(self.legs):
