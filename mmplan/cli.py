@@ -193,10 +193,10 @@ def _plan_and_simulate(args, experiment: Experiment):
 
 def cmd_simulate(args) -> int:
     experiment = _experiment(args)
-    if args.no_rg:
-        experiment = experiment.model_copy(
-            update={"simulation": experiment.simulation.model_copy(update={"rg": experiment.simulation.rg.model_copy(update={"enabled": False})})}
-        )
+    if args.no_rg or args.ablation:
+        # the ablation compares RG on with RG off, whatever the experiment's simulation.rg.enabled says
+        rg = experiment.simulation.rg.model_copy(update={"enabled": bool(args.ablation)})
+        experiment = experiment.model_copy(update={"simulation": experiment.simulation.model_copy(update={"rg": rg})})
     result, report, out = _plan_and_simulate(args, experiment)
     if report is None:
         return 1
@@ -221,24 +221,22 @@ def _ablation(experiment: Experiment, result, report, out: Path) -> None:
 
     print("ablation: the same plan with the reference governor off")
     off = simulate_experiment(experiment, result, out / "rg_off", progress=sys.stderr.isatty(), rg_enabled=False, figures=False)
-    rows = {}
-    for rep in (report, off):
-        rows["rg_on" if rep.rg_enabled else "rg_off"] = {
-            **{k: rep.friction[k] for k in ABLATION_KEYS}, "reached": rep.reached, "goal_error_m": rep.goal_error_m, "energy_J": rep.energy_J,
-        }
+    rows = {
+        key: {**{k: rep.friction[k] for k in ABLATION_KEYS}, "reached": rep.reached, "goal_error_m": rep.goal_error_m, "energy_J": rep.energy_J}
+        for key, rep in (("rg_on", report), ("rg_off", off))
+    }
     rows["tolerances"] = report.tolerances
     tmp = out / "ablation.json.tmp"
     tmp.write_text(json.dumps(rows, indent=2, default=float) + "\n")
     tmp.replace(out / "ablation.json")
-    runs = [(f"RG {'on' if r.rg_enabled else 'off'}", dict(np.load(r.files["trajectory"]))) for r in (off, report)]
+    runs = [(label, dict(np.load(r.files["trajectory"]))) for label, r in (("RG off", off), ("RG on", report))]
     fig = make_ablation_figure(runs, out / "ablation.png")
-    for name, r in (("RG on ", rows.get("rg_on")), ("RG off", rows.get("rg_off"))):
-        if r is not None:
-            print(
-                f"  {name}: {r['gait_violations']} pyramid violations in {r['gait_stance_samples']} stance-foot samples"
-                f" (min margin {r['gait_min_margin_N']:.3f} N), max slip {r['walk_max_slip_mps']:.3f} m/s,"
-                f" {r['walk_slip_samples']} samples slipping faster than {report.tolerances['slip_mps']} m/s"
-            )
+    for name, r in (("RG on ", rows["rg_on"]), ("RG off", rows["rg_off"])):
+        print(
+            f"  {name}: {r['gait_violations']} pyramid violations in {r['gait_stance_samples']} stance-foot samples"
+            f" (min margin {r['gait_min_margin_N']:.3f} N), max slip {r['walk_max_slip_mps']:.3f} m/s,"
+            f" {r['walk_slip_samples']} samples slipping faster than {report.tolerances['slip_mps']} m/s"
+        )
     print(f"wrote {out}/ablation.json, {Path(fig).name}, rg_off/")
 
 
