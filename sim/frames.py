@@ -11,6 +11,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 Surface = tuple[float, tuple[float, float, float, float]]  # (z_m, (xmin, ymin, xmax, ymax))
+_EYE3 = np.eye(3)
 
 
 def rot_x(a: float) -> np.ndarray:
@@ -72,14 +73,13 @@ def obb_aabb_penetration_m(center: np.ndarray, half: np.ndarray, R: np.ndarray, 
     """
     box_center = np.atleast_2d(box_center)
     box_half = np.atleast_2d(box_half)
-    axes = [np.eye(3)[i] for i in range(3)] + [R[:, i] for i in range(3)]
-    for i in range(3):
-        for j in range(3):
-            c = np.cross(np.eye(3)[i], R[:, j])
-            n = np.linalg.norm(c)
-            if n > 1e-9:
-                axes.append(c / n)
-    axes_arr = np.array(axes)  # (k, 3)
+    # the 9 edge-edge axes e_i x R[:, j], written out (a loop of np.cross cost 600 µs a call)
+    a, b, c = R[0], R[1], R[2]  # components of the three body axes R[:, j]
+    z = np.zeros(3)
+    cross = np.concatenate([np.stack([z, -c, b], axis=1), np.stack([c, z, -a], axis=1), np.stack([-b, a, z], axis=1)])
+    norms = np.sqrt(np.einsum("ij,ij->i", cross, cross))
+    keep = norms > 1e-9
+    axes_arr = np.concatenate([_EYE3, R.T, cross[keep] / norms[keep, None]])  # (k, 3)
     # projection radii
     r_obb = np.abs(axes_arr @ R) @ half  # (k,)
     r_aabb = np.abs(axes_arr) @ box_half.T  # (k, n)
