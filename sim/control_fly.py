@@ -138,8 +138,23 @@ class FlightController:
         self.I = np.diag(rom.inertia).astype(float)
         self.t_max = float(min(cfg.max_thrust_N, rom.cfg.rotor.max_thrust_N))
 
+    def param_vector(self) -> np.ndarray:
+        """The controller's gains and model data as the compiled law takes them (``sim.control_compiled.FLY``)."""
+        from mmplan.sim.control_compiled import FLY
+
+        c = self.cfg
+        F = np.zeros(FLY.size)
+        F[FLY.kp_pos], F[FLY.kd_pos], F[FLY.a_max] = c.kp_pos, c.kd_pos, self.g * np.tan(c.max_tilt_rad)
+        F[FLY.kp_att], F[FLY.kd_att], F[FLY.kp_yaw], F[FLY.kd_yaw] = c.kp_att, c.kd_att, c.kp_yaw, c.kd_yaw
+        F[FLY.t_max], F[FLY.mass], F[FLY.g] = self.t_max, self.mass, self.g
+        F[FLY.inertia] = self.I
+        F[FLY.a_inv] = self.A_inv.reshape(-1, order="F")
+        F[FLY.q_uav] = self.q_uav
+        return F
+
     def thrusts(self, x: np.ndarray, ref: FlightReference, thrust_scale: float = 1.0) -> np.ndarray:
-        """Rotor thrusts (4,) in N for state x tracking ``ref``."""
+        """Rotor thrusts (4,) in N for state x tracking ``ref`` (the reference path; the tracking
+        loop runs the same law compiled, ``sim.control_compiled.fly_thrusts_sx``)."""
         c = self.cfg
         x = np.asarray(x, float)
         p, th, v, thd = x[0:3], x[3:6], x[6:9], x[9:12]

@@ -50,13 +50,14 @@ capacity by pushing down and launches the body.  Hence the planar sweep rate.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.frames import Surface, rot_z, surface_height_m, wrap_angle
-from mmplan.sim.rg import ReferenceGovernor, RGGains
+from mmplan.sim.rg import ReferenceGovernor, RGGains, pyramid_faces
+from mmplan.sim.rom import Buffered
 
 N_LEGS = 4
 PAIR_A = (0, 3)  # FL, HR
@@ -85,12 +86,23 @@ class WalkCommand:
     reached: bool  # the target is within tolerance
 
 
+@dataclass(frozen=True)
+class Period:
+    """One control period as the compiled lookahead ran it (``sim.control_compiled``)."""
+
+    u: np.ndarray  # (28,) ROM input
+    x_next: np.ndarray  # (12,) state at the period's end
+    energy_J: np.ndarray  # (3,) [joint positive work, joint net work, rotor energy]
+    sample: np.ndarray  # (SAMPLE.size,) outputs at the period's end
+
+
 @dataclass
 class WalkStepInfo:
     rg_active: bool = False  # the RG changed the reference this step
     rg_min_h: float = np.inf  # N, min demanded-force pyramid margin of the applied reference
     rg_min_h_nominal: float = np.inf  # N, same for the nominal reference x_r
     stance: np.ndarray = field(default_factory=lambda: np.ones(N_LEGS, dtype=bool))
+    period: Optional[Period] = None  # compiled controller: the period with the applied reference, already run
 
 
 def unicycle_command(
@@ -129,8 +141,12 @@ def cycloid(s: float) -> tuple[float, float]:
 class WalkController:
     """Trot + unicycle controller producing the joint references q_k, q̇_k for the ROM."""
 
-    def __init__(self, rom, cfg: SimulationConfig, surfaces: Sequence[Surface], dt_s: float):
+    def __init__(self, rom, cfg: SimulationConfig, surfaces: Sequence[Surface], dt_s: float, compiled: bool = True):
+        """``compiled``: the lookahead (and the period itself) in generated C, the RG's Jacobian by
+        automatic differentiation; False: the reference Python path (numpy inverse kinematics,
+        ``rom.advance`` per evaluation, forward-difference Jacobian), kept as a cross-check."""
         self.rom = rom
+        self.compiled = bool(compiled)
         self.cfg = cfg
         self.wc = cfg.walk
         self.surfaces = tuple(surfaces)
@@ -141,6 +157,11 @@ class WalkController:
         self.mu = float(cfg.rg.mu if cfg.rg.mu is not None else ground.mu_c)
         self.mu_rg = self.mu * float(cfg.rg.mu_safety)
         self.n_sub = max(1, int(round(self.dt / rom.dt)))
+        if self.compiled:
+            from mmplan.sim.control_compiled import control_functions
+
+            fns = control_functions(rom.n_surf, rom.cfg.integrator, self.n_sub)
+            self._walk_fn, self._walk_jac_fn = Buffered(fns["ctl_walk"]), Buffered(fns["ctl_walk_j"])
         self.evaluate_nominal = False  # also predict the nominal reference's margins when the RG is off (diagnostics)
         self.mass = float(rom.mass_kg)
         self.g = float(rom.gravity_mps2)
@@ -272,7 +293,6 @@ class WalkController:
         if abs(yerr_w) > 0.15:
             self.pose_w[2] = float(x[5]) + float(np.sign(yerr_w)) * 0.15
         # gait: stance/swing per leg
-        feet_now = self.rom.foot_from_joints(x, self.q_applied)
         for i, leg in enumerate(self.legs):
             if not self.gait_on:
                 continue
@@ -310,34 +330,26 @@ class WalkController:
                 p[2] += self.wc.step_height_m * 0.5 * (1.0 - np.cos(2 * np.pi * min(max(s, 0.0), 1.0)))
                 swing_W[i] = p
         z_des = float(self.p_des[2])
-
-        def joints(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            """All legs' (q_k, q̇_k) for the applied planar pose (x, y, yaw)."""
-            p_w = np.array([pose[0], pose[1], z_des])
-            R_w = rot_z(float(pose[2]))
-            feet_ref_B = np.empty((N_LEGS, 3))
-            for i, leg in enumerate(self.legs):
-                # stance and swing feet both relative to the applied pose: references stay
-                # continuous at lift-off and touchdown (a step in l kicks through the damper)
-                target = swing_W[i] if i in swing_W else leg.anchor_W - np.array([0.0, 0.0, self.pen_leg[i]])
-                feet_ref_B[i] = R_w.T @ (target - p_w)
-            q = self._unwrap(self.rom.joints_from_foot_body(feet_ref_B), self.q_applied)
-            return q, (q - self.q_applied) / dt
+        # every foot's reference in the world: stance feet at their anchors (lowered by the load
+        # ramp), swing feet on their cycloids; both relative to the applied pose, so the references
+        # stay continuous at lift-off and touchdown (a step in l kicks through the damper)
+        targets_W = np.array([swing_W[i] if i in swing_W else leg.anchor_W - np.array([0.0, 0.0, self.pen_leg[i]]) for i, leg in enumerate(self.legs)])
+        loaded = stance & (np.asarray(grf_N, float)[:, 2] >= self.cfg.contact_force_N)
+        period_at, h_pose, jac_pose = self._lookahead(x, targets_W, z_des, np.repeat(loaded, 5))
 
         # The reference governor acts on the stance legs' planar sweep rate x_w = (v_x, v_y, ω_z)
         # in the world: the applied pose advances by dt·x_w, the joint references q_k follow by
         # inverse kinematics.  x_r is the unicycle's (velocity, yaw rate).
         x_r = np.array([self.v_des_W[0], self.v_des_W[1], w_cmd])
         info = WalkStepInfo(stance=stance.copy())
-        loaded = stance & (np.asarray(grf_N, float)[:, 2] >= self.cfg.contact_force_N)
         base = self.pose_w.copy()
 
         def pose_of(v: np.ndarray) -> np.ndarray:
             return base + dt * v
 
         if loaded.any() and (self.rg is not None or self.evaluate_nominal):
-            h_pose = self._predicted_margin_fn(x, loaded, joints)
             h = lambda v: h_pose(pose_of(v))  # noqa: E731
+            jac = (lambda v: dt * jac_pose(pose_of(v))) if jac_pose is not None else None  # noqa: E731
             info.rg_min_h_nominal = float(np.min(h(x_r)))
             if self.rg is not None and info.rg_min_h_nominal >= 0.0:
                 # applying x_r now keeps every stance foot inside its pyramid over the next
@@ -345,7 +357,7 @@ class WalkController:
                 self.v_w = x_r.copy()
                 info.rg_min_h = info.rg_min_h_nominal
             elif self.rg is not None:
-                out = self.rg.step(self.v_w, x_r, h, dt, jac=None)
+                out = self.rg.step(self.v_w, x_r, h, dt, jac=jac)
                 # hard bound: the applied sweep stays within V_W_MAX of the nominal one (P-metric)
                 dv_w = out.x_w - x_r
                 nrm = float(np.linalg.norm(dv_w * self.rg_scale))
@@ -361,9 +373,58 @@ class WalkController:
         # the nominal pose follows the applied one (the unicycle closes the loop on waypoints)
         self.p_des[:2] = self.pose_w[:2]
         self.yaw_des = float(self.pose_w[2])
-        q_new, qd = joints(self.pose_w)
+        info.period = period_at(self.pose_w)
+        u = info.period.u if info.period is not None else self._joints_python(self.pose_w, targets_W, z_des)
+        q_new, qd = u[0:12].copy(), u[12:24].copy()
         self.q_applied = q_new
         return q_new, qd, info
+
+    def _joints_python(self, pose: np.ndarray, targets_W: np.ndarray, z_des: float) -> np.ndarray:
+        """Reference path: u (28,) of all legs for the applied planar pose (x, y, yaw), numpy IK."""
+        p_w = np.array([pose[0], pose[1], z_des])
+        R_w = rot_z(float(pose[2]))
+        feet_ref_B = (targets_W - p_w) @ R_w  # row i: R_w^T (target_i - p_w)
+        q = self._unwrap(self.rom.joints_from_foot_body(feet_ref_B), self.q_applied)
+        return np.concatenate([q, (q - self.q_applied) / self.dt, np.zeros(4)])
+
+    def _lookahead(
+        self, x: np.ndarray, targets_W: np.ndarray, z_des: float, rows: np.ndarray
+    ) -> tuple[Callable[[np.ndarray], Optional[Period]], Callable[[np.ndarray], np.ndarray], Optional[Callable[[np.ndarray], np.ndarray]]]:
+        """(period(pose), h(pose), dh/dpose or None) for this step.
+
+        h_r(q_d, q̇_d, x_w): the friction pyramid (``pyramid_faces``, μ_rg) of each loaded
+        stance foot's contact force one control period ahead, predicted by the ROM itself
+        with the candidate reference applied; ``rows`` selects the loaded feet's faces (an
+        unloading foot's rows have no useful gradient).  Compiled: one generated-C call per
+        candidate pose (cached, so the applied pose's period is the lookahead already run) and
+        the Jacobian by AD; reference path: numpy IK and ``rom.advance``, Jacobian None (the
+        RG then takes forward differences) and no period.
+        """
+        mu, rom = self.mu_rg, self.rom
+        if not self.compiled:
+
+            def h_py(pose: np.ndarray) -> np.ndarray:
+                u = self._joints_python(pose, targets_W, z_des)
+                f = rom.outputs(rom.advance(x, u, self.n_sub), u)["grf_N"]
+                return np.stack(pyramid_faces(f[:, 0], f[:, 1], f[:, 2], mu), axis=1).reshape(-1)[rows]
+
+            return (lambda pose: None), h_py, None
+
+        w = np.concatenate([targets_W.reshape(-1), [z_des], self.q_applied, [self.dt, mu]])
+        runs: dict[bytes, tuple[np.ndarray, Period]] = {}
+
+        def run(pose: np.ndarray) -> tuple[np.ndarray, Period]:
+            key = pose.tobytes()
+            r = runs.get(key)
+            if r is None:
+                h, u, xn, e, smp = self._walk_fn(x, pose, w, rom.params)
+                r = runs[key] = (h.reshape(-1).copy(), Period(u.reshape(-1).copy(), xn.reshape(-1).copy(), e.reshape(-1).copy(), smp.reshape(-1).copy()))
+            return r
+
+        def jac(pose: np.ndarray) -> np.ndarray:
+            return self._walk_jac_fn(x, pose, w, rom.params)[1][rows].copy()
+
+        return (lambda pose: run(pose)[1]), (lambda pose: run(pose)[0][rows]), jac
 
     @staticmethod
     def _unwrap(q: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -373,22 +434,3 @@ class WalkController:
                 c = 3 * k + j
                 q[c] = ref[c] + wrap_angle(q[c] - ref[c])
         return q
-
-    # ------------------------------------------------------------------ RG constraint
-    def _predicted_margin_fn(self, x: np.ndarray, stance: np.ndarray, joints):
-        # only feet that carry load now: an unloading foot's rows have no useful gradient
-        """h_r(q_d, q̇_d, x_w): friction-pyramid margins (N) of the stance feet's contact forces
-        one control period ahead, from the ROM itself with the candidate reference applied."""
-        mu = self.mu_rg
-        n_sub = self.n_sub
-        rom = self.rom
-
-        def h(pose: np.ndarray) -> np.ndarray:
-            q, qd = joints(pose)
-            u = np.concatenate([q, qd, np.zeros(4)])
-            x_next = rom.advance(x, u, n_sub)
-            f = rom.outputs(x_next, u)["grf_N"][stance]
-            fz = f[:, 2]
-            return np.stack([mu * fz - f[:, 0], mu * fz + f[:, 0], mu * fz - f[:, 1], mu * fz + f[:, 1], fz], axis=1).reshape(-1)
-
-        return h

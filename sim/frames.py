@@ -35,6 +35,20 @@ def R_WB(theta: Sequence[float]) -> np.ndarray:
     return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
 
 
+def R_WB_batch(theta: np.ndarray) -> np.ndarray:
+    """``R_WB`` of K angle triples (K, 3) -> (K, 3, 3)."""
+    r, p, y = theta[:, 0], theta[:, 1], theta[:, 2]
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.stack(
+        [
+            np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], axis=-1),
+            np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], axis=-1),
+            np.stack([-sp, cp * sr, cp * cr], axis=-1),
+        ],
+        axis=1,
+    )
+
+
 def wrap_angle(a: float) -> float:
     """Angle wrapped to [-π, π)."""
     return float((a + np.pi) % (2.0 * np.pi) - np.pi)
@@ -71,18 +85,26 @@ def obb_aabb_penetration_m(center: np.ndarray, half: np.ndarray, R: np.ndarray, 
     over the 15 SAT axes -- positive means the boxes intersect by that much,
     zero or negative means they are apart (or only touch).
     """
+    return obb_aabb_penetration_batch_m(np.asarray(center, float)[None], np.asarray(half, float)[None], np.asarray(R, float)[None], box_center, box_half)[0]
+
+
+def obb_aabb_penetration_batch_m(center: np.ndarray, half: np.ndarray, R: np.ndarray, box_center: np.ndarray, box_half: np.ndarray) -> np.ndarray:
+    """``obb_aabb_penetration_m`` for K poses at once: center, half (K, 3), R (K, 3, 3) -> (K, n)."""
     box_center = np.atleast_2d(box_center)
     box_half = np.atleast_2d(box_half)
-    # the 9 edge-edge axes e_i x R[:, j], written out (a loop of np.cross cost 600 µs a call)
-    a, b, c = R[0], R[1], R[2]  # components of the three body axes R[:, j]
-    z = np.zeros(3)
-    cross = np.concatenate([np.stack([z, -c, b], axis=1), np.stack([c, z, -a], axis=1), np.stack([-b, a, z], axis=1)])
-    norms = np.sqrt(np.einsum("ij,ij->i", cross, cross))
-    keep = norms > 1e-9
-    axes_arr = np.concatenate([_EYE3, R.T, cross[keep] / norms[keep, None]])  # (k, 3)
+    K = center.shape[0]
+    # the 9 edge-edge axes e_i x R[:, j], written out (a loop of np.cross cost 300 µs a pose)
+    a, b, c = R[:, 0, :], R[:, 1, :], R[:, 2, :]  # (K, 3): components of the three body axes R[:, j]
+    z = np.zeros_like(a)
+    cross = np.concatenate([np.stack([z, -c, b], axis=-1), np.stack([c, z, -a], axis=-1), np.stack([-b, a, z], axis=-1)], axis=1)
+    norms = np.sqrt(np.einsum("kij,kij->ki", cross, cross))  # (K, 9)
+    keep = norms > 1e-9  # a body axis parallel to a world axis gives no separating axis
+    cross = cross / np.where(keep, norms, 1.0)[..., None]
+    axes = np.concatenate([np.broadcast_to(_EYE3, (K, 3, 3)), np.swapaxes(R, 1, 2), cross], axis=1)  # (K, 15, 3)
     # projection radii
-    r_obb = np.abs(axes_arr @ R) @ half  # (k,)
-    r_aabb = np.abs(axes_arr) @ box_half.T  # (k, n)
-    dist = np.abs(axes_arr @ (box_center - center).T)  # (k, n)
-    overlap = r_obb[:, None] + r_aabb - dist
-    return overlap.min(axis=0)
+    r_obb = np.einsum("kaj,kj->ka", np.abs(axes @ R), half)  # (K, 15)
+    r_aabb = np.abs(axes) @ box_half.T  # (K, 15, n)
+    dist = np.abs(axes @ np.swapaxes(box_center[None] - center[:, None, :], 1, 2))  # (K, 15, n)
+    overlap = r_obb[..., None] + r_aabb - dist
+    overlap[:, 6:, :] = np.where(keep[..., None], overlap[:, 6:, :], np.inf)
+    return overlap.min(axis=1)

@@ -273,22 +273,30 @@ class ReferenceGovernor:
         return x
 
 
+def pyramid_faces(fx, fy, fz, mu):
+    """The five faces of one foot's friction pyramid, each >= 0 inside, in N:
+    (μf_z - f_x, μf_z + f_x, μf_z - f_y, μf_z + f_y, f_z).
+
+    Plain arithmetic, so numpy arrays and CasADi expressions alike: the walking controller's
+    compiled lookahead (``sim.control_compiled``), the RG tests and the tracking check all use it.
+    """
+    return (mu * fz - fx, mu * fz + fx, mu * fz - fy, mu * fz + fy, fz)
+
+
 def friction_pyramid_margins(grf_N: np.ndarray, in_contact: np.ndarray, mu: float) -> np.ndarray:
-    """h of the paper for a set of feet: per stance foot [μf_z - f_x, μf_z + f_x, μf_z - f_y, μf_z + f_y, f_z] in N.
+    """h of the paper for a set of feet: per stance foot the five ``pyramid_faces`` in N.
 
     ``grf_N`` (k, 3) are contact forces in the surface frame (z up).  Swing feet
     (``in_contact`` False) contribute no constraint: their rows are dropped, so
     the result has 5·(number of stance feet) entries.
     """
     grf_N = np.asarray(grf_N, dtype=float).reshape(-1, 3)
-    stance = np.asarray(in_contact, dtype=bool).reshape(-1)
-    f = grf_N[stance]
-    fz = f[:, 2]
-    return np.stack([mu * fz - f[:, 0], mu * fz + f[:, 0], mu * fz - f[:, 1], mu * fz + f[:, 1], fz], axis=1).reshape(-1)
+    f = grf_N[np.asarray(in_contact, dtype=bool).reshape(-1)]
+    return np.stack(pyramid_faces(f[:, 0], f[:, 1], f[:, 2], mu), axis=1).reshape(-1)
 
 
 def friction_cone_margin_N(grf_N: np.ndarray, mu: float) -> np.ndarray:
-    """Per-foot worst pyramid margin min(μf_z - |f_x|, μf_z - |f_y|, f_z) in N (k,)."""
-    grf_N = np.asarray(grf_N, dtype=float).reshape(-1, 3)
-    fz = grf_N[:, 2]
-    return np.minimum(np.minimum(mu * fz - np.abs(grf_N[:, 0]), mu * fz - np.abs(grf_N[:, 1])), fz)
+    """Per-foot worst pyramid face min(μf_z - |f_x|, μf_z - |f_y|, f_z) in N, shape grf_N.shape[:-1]."""
+    grf_N = np.asarray(grf_N, dtype=float)
+    faces = pyramid_faces(grf_N[..., 0], grf_N[..., 1], grf_N[..., 2], mu)
+    return np.minimum.reduce(faces)

@@ -143,6 +143,7 @@ NU = 28
 _I = {"m": 0, "inertia": 1, "g": 4, "hips": 5, "d_t": 17, "skids": 18, "k_p": 30, "k_d": 31, "mu_s": 32,
       "mu_c": 33, "v_s": 34, "mu_v": 35, "v_reg": 36, "max_pen": 37, "k_tau": 38, "t_max": 39, "spin": 40,
       "dt": 44, "cos_lim": 45, "fom": 46, "rho": 47, "area": 48, "lmin": 49, "lmax": 50}
+P_INDEX = _I  # named entries of the parameter vector, for the compiled controllers
 N_BASE_PARAMS = 51  # length of the parameter vector before the surfaces
 SURFACE_BUCKETS = (2, 8, 32, 64)  # compiled variants by surface count (the ground plus a platform share one)
 ADV_CHUNKS = (200, 100, 50, 20, 10, 8, 5, 4, 2, 1)
@@ -525,7 +526,7 @@ def cache_dir() -> Path:
     return Path(tempfile.gettempdir()) / "mmplan-cache"
 
 
-def _source_key(n_surf: int, integrator: str) -> str:
+def source_key(n_surf: int, integrator: str) -> str:
     import casadi as ca
 
     import inspect
@@ -537,30 +538,32 @@ def _source_key(n_surf: int, integrator: str) -> str:
         h.update(inspect.getsource(fn).encode())
     h.update(repr((_I, N_BASE_PARAMS, gait.N_GAIT_PARAMS, ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ, LEG_SIDE, gait.TROT_OFFSETS, _BIG)).encode())
     h.update(repr(_FUNCTION_NAMES).encode())
-    h.update(f"{ca.__version__}|{n_surf}|{integrator}|{sys.platform}|{' '.join(_cflags())}".encode())
+    h.update(f"{ca.__version__}|{n_surf}|{integrator}|{sys.platform}|{' '.join(cflags())}".encode())
     return h.hexdigest()[:16]
 
 
 _FUNCTION_NAMES = ["rom_f", "rom_mh", "rom_out", "rom_W", "rom_step", "rom_seq", "rom_trot_u"] + [f"rom_trot_seq{n}" for n in TROT_CTRL_STEPS] + [f"rom_adv{n}" for n in ADV_CHUNKS]
 
 
-def _cflags() -> list[str]:
+def cflags() -> list[str]:
     """Compiler flags (``$MMPLAN_ROM_CFLAGS``, default ``-O2``; no -ffast-math: NaN checks must work)."""
     return os.environ.get("MMPLAN_ROM_CFLAGS", "-O2").split()
 
 
-def _compile(fns: dict, so_path: Path) -> bool:
+def compile_functions(fns: dict, names: Sequence[str], so_path: Path) -> bool:
+    """Generate C for ``fns[name]`` of every name, compile it into ``so_path`` (atomically) and
+    remove stale builds sharing its prefix; False (with a warning) when gcc is unavailable."""
     import casadi as ca
 
     so_path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=so_path.parent) as tmp:
         name = "rom_gen"
         cg = ca.CodeGenerator(name + ".c", {"with_header": False})
-        for key in _FUNCTION_NAMES:
+        for key in names:
             cg.add(fns[key])
         cg.generate(tmp + os.sep)
         tmp_so = Path(tmp) / (name + ".so")
-        cmd = ["gcc", *_cflags(), "-fPIC", "-shared", str(Path(tmp) / (name + ".c")), "-o", str(tmp_so), "-lm"]
+        cmd = ["gcc", *cflags(), "-fPIC", "-shared", str(Path(tmp) / (name + ".c")), "-o", str(tmp_so), "-lm"]
         try:
             subprocess.run(cmd, check=True, capture_output=True, timeout=600)
         except (OSError, subprocess.SubprocessError) as exc:
@@ -593,10 +596,10 @@ def model_functions(n_surf: int, integrator: str) -> dict:
         if use_vm:
             fns = _build_symbolic(n_surf, integrator)
         else:
-            so_path = cache_dir() / f"rom_{integrator}_s{n_surf}_{_source_key(n_surf, integrator)}.so"
+            so_path = cache_dir() / f"rom_{integrator}_s{n_surf}_{source_key(n_surf, integrator)}.so"
             if not so_path.exists():
                 sym = _build_symbolic(n_surf, integrator)
-                if not _compile(sym, so_path):
+                if not compile_functions(sym, _FUNCTION_NAMES, so_path):
                     fns = sym
             if fns is None:
                 fns = {k: ca.external(k, str(so_path)) for k in _FUNCTION_NAMES}
@@ -609,7 +612,7 @@ def symbolic_functions(n_surf: int = 2, integrator: str = "ros2") -> dict:
     return _build_symbolic(n_surf, integrator)
 
 
-class _Buffered:
+class Buffered:
     """A CasADi function called through ``buffer()`` with preallocated numpy arrays.
 
     Buffers must be flat (1-D) contiguous arrays; results are returned as
@@ -693,22 +696,22 @@ class ReducedOrderModel:
         self.hips_body = np.asarray(model_cfg.hips_m, dtype=float)
         self.pitch_limit_rad = float(model_cfg.pitch_limit_rad)
         self._fns: Optional[dict] = None
-        self._buffered: dict[str, _Buffered] = {}
+        self._buffered: dict[str, Buffered] = {}
         self.last_energy_J = np.zeros(3)
         self._chunk_plans: dict[int, tuple[int, ...]] = {}
         self._cos_limit = math.cos(self.pitch_limit_rad)
 
     # -- compiled functions (lazy) ------------------------------------------
-    def _fn(self, name: str) -> _Buffered:
+    def _fn(self, name: str) -> Buffered:
         b = self._buffered.get(name)
         if b is None:
             if self._fns is None:
                 self._fns = model_functions(self.n_surf, self.cfg.integrator)
-            b = self._buffered[name] = _Buffered(self._fns[name])
+            b = self._buffered[name] = Buffered(self._fns[name])
         return b
 
     # -- checks ---------------------------------------------------------------
-    def _check_state(self, x: np.ndarray, t_s: Optional[float] = None) -> None:
+    def check_state(self, x: np.ndarray, t_s: Optional[float] = None) -> None:
         pitch = x.item(4)
         if math.isfinite(x.sum().item()) and -self.pitch_limit_rad < pitch < self.pitch_limit_rad:
             return
@@ -764,7 +767,7 @@ class ReducedOrderModel:
         n = int(n_steps)
         if n < 0 or n != n_steps:
             raise ModelError(f"n_steps must be a non-negative integer, got {n_steps!r}")
-        self._check_state(x)
+        self.check_state(x)
         energy = np.zeros(3)
         for chunk in self._chunks(n):
             fn = self._fn(f"rom_adv{chunk}")
@@ -775,7 +778,7 @@ class ReducedOrderModel:
                 res = fn(x, u, None)
             x = res[0].reshape(-1).copy()
             energy += res[1].reshape(-1)
-        self._check_state(x)
+        self.check_state(x)
         self.last_energy_J = energy
         return x, energy
 
@@ -796,7 +799,7 @@ class ReducedOrderModel:
         s = int(steps_per_input)
         if s < 1:
             raise ModelError(f"steps_per_input must be >= 1, got {steps_per_input}")
-        self._check_state(x, t0_s)
+        self.check_state(x, t0_s)
         K = U.shape[0]
         n_total = K * s
         fn = self._fn("rom_seq")
@@ -818,7 +821,7 @@ class ReducedOrderModel:
             bad = ~np.all(np.isfinite(Xs[:, :n_valid]), axis=0) | (np.abs(Xs[4, :n_valid]) >= self.pitch_limit_rad)
             if np.any(bad):
                 k = int(np.argmax(bad))
-                self._check_state(Xs[:, k].copy(), t0_s + (done + k + 1) * dt)
+                self.check_state(Xs[:, k].copy(), t0_s + (done + k + 1) * dt)
             x = x_last
             done += n_valid
         return Rollout(t_s=t0_s + np.arange(K + 1) * s * dt, x=xs, energy_J=energy)
@@ -844,7 +847,7 @@ class ReducedOrderModel:
         from mmplan.sim.gait import pack_gait
 
         x = self._as(x0, NX, "x0").copy()
-        self._check_state(x, t0_s)
+        self.check_state(x, t0_s)
         gp = pack_gait(gait, self.static_sink_m())
         n_ctrl = int(round(gait.control_period_s / self.dt))
         if n_ctrl not in TROT_CTRL_STEPS or abs(n_ctrl * self.dt - gait.control_period_s) > 1e-9:
@@ -865,7 +868,7 @@ class ReducedOrderModel:
             bad = ~np.all(np.isfinite(Zs[:NX, :n]), axis=0) | (np.abs(Zs[4, :n]) >= self.pitch_limit_rad)
             if np.any(bad):
                 k = int(np.argmax(bad))
-                self._check_state(Zs[:NX, k].copy(), float(Zs[NX, k]))
+                self.check_state(Zs[:NX, k].copy(), float(Zs[NX, k]))
             xs[done + 1 : done + 1 + n] = Zs[:NX, :n].T
             ts[done + 1 : done + 1 + n] = Zs[NX, :n]
             energy[done : done + n] = E[:, :n].T

@@ -26,8 +26,9 @@ from mmplan.config_sim import SimulationConfig
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 from mmplan.sim.control_fly import FlightController, FlightReference, PolylineReference, fly_path_points, yaw_toward
-from mmplan.sim.control_walk import WalkController, unicycle_command
+from mmplan.sim.control_walk import Period, WalkController, unicycle_command
 from mmplan.sim.frames import Surface, wrap_angle
+from mmplan.sim.rom import Buffered
 from mmplan.sim.transform import Routine, aerial_to_legged, fly_configuration, legged_to_aerial
 
 
@@ -100,21 +101,50 @@ class StepOutput:
     rg_min_h: float = np.inf
     rg_min_h_nominal: float = np.inf
     stance: Optional[np.ndarray] = None  # walking stance flags (None outside walking)
+    period: Optional[Period] = None  # compiled walking: the period with this u, already run
+
+
+@dataclass(frozen=True)
+class Block:
+    """K consecutive control periods of one phase, as run (compiled controllers)."""
+
+    phase: Phase
+    segment: int
+    u: np.ndarray  # (K, 28) ROM inputs
+    x_next: np.ndarray  # (K, 12) state at the end of each period
+    energy_J: np.ndarray  # (K, 3) [joint positive work, joint net work, rotor energy] per period
+    sample: np.ndarray  # (K, SAMPLE.size) outputs at the end of each period
+    target: np.ndarray  # (K,) index of the target point within the segment
+    rg_active: np.ndarray  # (K,) bool
+    stance: np.ndarray  # (K, 4) bool, the walking controller's stance flags (False outside walking)
+
+    @property
+    def n(self) -> int:
+        return self.u.shape[0]
 
 
 class StateMachine:
-    def __init__(self, rom, cfg: SimulationConfig, surfaces: Sequence[Surface], waypoints: Sequence[Any], dt_s: float):
+    def __init__(self, rom, cfg: SimulationConfig, surfaces: Sequence[Surface], waypoints: Sequence[Any], dt_s: float, compiled: bool = True):
+        """``compiled``: controllers and the ROM run as generated C, in blocks of periods where the
+        phase allows (``advance``); False: the reference Python path, one ``step`` per period."""
         self.rom = rom
+        self.compiled = bool(compiled)
         self.cfg = cfg
         self.dt = float(dt_s)
         self.wps = as_waypoints(waypoints)
         if self.wps[0].mode is not Mode.WALK:
             raise ConfigError("start.mode = fly: the simulation starts standing on the ground (walk)")
         self.segments = segments_of(self.wps)
-        self.walk = WalkController(rom, cfg, surfaces, dt_s)
+        self.walk = WalkController(rom, cfg, surfaces, dt_s, compiled=self.compiled)
         self.h_stand = self.walk.h_stand
         self.q_fly = fly_configuration(rom, cfg.transform.fly_phi_rad, cfg.transform.fly_psi_rad)
         self.fly = FlightController(rom, cfg.fly, self.q_fly)
+        if self.compiled:
+            from mmplan.sim.control_compiled import control_functions
+
+            fns = control_functions(rom.n_surf, rom.cfg.integrator, self.walk.n_sub)
+            self._fn = {k: Buffered(fns[k]) for k in ("ctl_period", "ctl_fly", "ctl_fly_block", "ctl_open_block")}
+            self._fly_params = self.fly.param_vector()
         self.gear_m = float(-min(s[2] for s in rom.cfg.skids_m))  # COM above the skid contacts
         self.seg = 0
         self.target = 1
@@ -189,6 +219,99 @@ class StateMachine:
             return StepOutput(np.concatenate([q, qd, np.zeros(4)]), Phase.TO_GROUND, self.seg, self.target)
         return StepOutput(np.concatenate([self.q, np.zeros(12), np.zeros(4)]), Phase.DONE, self.seg, self.target)
 
+    # -------------------------------------------------------------- compiled blocks
+    def advance(self, times_s: Sequence[float], x: np.ndarray, outputs: dict) -> Block:
+        """Compiled: run from state ``x`` for up to ``len(times_s)`` control periods starting at
+        those times, as far as the current phase's logic allows without Python in the loop:
+        the transformations (fixed-time routines) and the flight (a precomputed reference) in
+        one block call, walking and landing one period at a time.  Same decisions as ``step``."""
+        from mmplan.sim.control_compiled import BLOCK
+
+        times_s = list(times_s)[:BLOCK]
+        if self.phase in (Phase.TO_AIR, Phase.TO_GROUND):
+            return self._block_routine(times_s, x)
+        if self.phase is Phase.FLY:
+            return self._block_fly(times_s, x, self.segments[self.seg])
+        so = self.step(times_s[0], x, outputs)
+        p = so.period if so.period is not None else self._period(x, so.u)
+        stance = so.stance if so.stance is not None else np.zeros(4, dtype=bool)
+        return Block(so.phase, so.segment, so.u[None], p.x_next[None], p.energy_J[None], p.sample[None],
+                     np.array([so.target]), np.array([so.rg_active]), stance[None].copy())
+
+    def _period(self, x: np.ndarray, u: np.ndarray) -> Period:
+        xn, e, smp = self._fn["ctl_period"](x, u, self.rom.params)
+        return Period(u.copy(), xn.reshape(-1).copy(), e.reshape(-1).copy(), smp.reshape(-1).copy())
+
+    def _run_block(self, name: str, x: np.ndarray, columns: np.ndarray, *const) -> tuple[np.ndarray, np.ndarray]:
+        """One call of a compiled block over ``columns`` (K <= BLOCK rows; padded by repeating the last)."""
+        from mmplan.sim.control_compiled import BLOCK
+
+        k = columns.shape[0]
+        pad = np.concatenate([columns, np.repeat(columns[-1:], BLOCK - k, axis=0)]) if k < BLOCK else columns
+        X, Y = self._fn[name](x, pad.T, *const, self.rom.params)
+        return X[:, :k].T.copy(), Y[:, :k].T.copy()
+
+    def _block_routine(self, times_s: list, x: np.ndarray) -> Block:
+        us, done_at = [], None
+        for k, t in enumerate(times_s):
+            q, qd, _ = self.routine.at(t - self.t_phase)
+            us.append(np.concatenate([q, qd, np.zeros(4)]))
+            if self.routine.done(t - self.t_phase):
+                done_at = k
+                break
+        U = np.array(us)
+        X, Y = self._run_block("ctl_open_block", x, U)
+        phase, seg, target = self.phase, self.seg, self.target
+        self.q = U[-1, 0:12].copy()
+        if done_at is not None:
+            x_at = X[done_at - 1] if done_at > 0 else x
+            if phase is Phase.TO_AIR:
+                self._enter_fly(times_s[done_at], x_at)
+            else:
+                self.seg += 1
+                self._enter_walk(times_s[done_at], x_at)
+        n = U.shape[0]
+        return Block(phase, seg, U, X, Y[:, 0:3], Y[:, 3:], np.full(n, target), np.zeros(n, dtype=bool), np.zeros((n, 4), dtype=bool))
+
+    def _block_fly(self, times_s: list, x: np.ndarray, seg: Segment) -> Block:
+        from mmplan.sim.control_compiled import FLY, SAMPLE
+
+        n = len(times_s)
+        R = np.zeros((n, FLY.ref_size))
+        p_ref, ref_done, targets, yaws, vs = np.zeros((n, 3)), np.zeros(n, dtype=bool), np.zeros(n, dtype=int), np.zeros(n), np.zeros((n, 3))
+        yaw_ref, v_prev = self.yaw_ref, self.v_prev
+        for k in range(n):
+            p, v, tangent = self.ref.advance(self.dt)
+            a = (v - v_prev) / self.dt
+            v_prev = v
+            if np.hypot(tangent[0], tangent[1]) > 0.3:
+                yaw_ref = yaw_toward(yaw_ref, float(np.arctan2(tangent[1], tangent[0])), 0.5, self.dt)
+            R[k, FLY.ref_p], R[k, FLY.ref_v], R[k, FLY.ref_a], R[k, FLY.ref_yaw], R[k, FLY.ref_scale] = p, v, a, yaw_ref, 1.0
+            kk = int(np.searchsorted(self.ref.cum, self.ref.s, side="right"))
+            targets[k] = min(max(kk - 1, 1), len(seg.points) - 1)
+            p_ref[k], ref_done[k], yaws[k], vs[k] = p, self.ref.done, yaw_ref, v
+        X, Y = self._run_block("ctl_fly_block", x, R, self._fly_params)
+        # the switch to landing (or the end) is decided on the state at each period's start
+        x_start = np.vstack([x[None], X[:-1]])
+        arrived = ref_done & (np.linalg.norm(x_start[:, 0:3] - p_ref, axis=1) < self.cfg.fly.landing_tolerance_m) & (np.linalg.norm(x_start[:, 6:9], axis=1) < 0.15)
+        switch = seg.end_mode is Mode.WALK or self.seg == len(self.segments) - 1
+        k_end = int(np.argmax(arrived)) if (switch and arrived.any()) else n - 1
+        m = k_end + 1
+        self.yaw_ref, self.v_prev, self.target = float(yaws[k_end]), vs[k_end].copy(), int(targets[k_end])
+        if switch and arrived.any():
+            if seg.end_mode is Mode.WALK:
+                self.phase = Phase.LAND
+                self.t_phase = times_s[k_end]
+                self.touchdown_t = None
+                self.thrust_scale = 1.0
+                self.land_ref_z = float(x_start[k_end, 2])
+            else:
+                self.phase = Phase.DONE
+        U = np.zeros((m, 28))
+        U[:, 0:12] = self.q_fly
+        U[:, 24:28] = Y[:m, 3:][:, SAMPLE.thrust_N]
+        return Block(Phase.FLY, self.seg, U, X[:m], Y[:m, 0:3], Y[:m, 3:], targets[:m], np.zeros(m, dtype=bool), np.zeros((m, 4), dtype=bool))
+
     def _step_walk(self, t_s, x, outputs, seg: Segment) -> StepOutput:
         wc = self.cfg.walk
         last_seg = self.seg == len(self.segments) - 1
@@ -216,7 +339,7 @@ class StateMachine:
         self.q = q
         return StepOutput(
             np.concatenate([q, qd, np.zeros(4)]), Phase.WALK, self.seg, self.target,
-            info.rg_active, info.rg_min_h, info.rg_min_h_nominal, info.stance,
+            info.rg_active, info.rg_min_h, info.rg_min_h_nominal, info.stance, info.period,
         )
 
     def _begin_to_air(self, t_s, x) -> StepOutput:
@@ -276,13 +399,24 @@ class StateMachine:
         settle = self.thrust_off_s
         if self.touchdown_t is not None:
             self.thrust_scale = max(0.0, 1.0 - (t_s - self.touchdown_t) / settle)
-        T = self.fly.thrusts(x, FlightReference(p_ref, v_ref, np.zeros(3), self.yaw_ref), self.thrust_scale)
+        period = None
+        if self.compiled:
+            from mmplan.sim.control_compiled import FLY
+
+            r = np.zeros(FLY.ref_size)
+            r[FLY.ref_p], r[FLY.ref_v], r[FLY.ref_yaw], r[FLY.ref_scale] = p_ref, v_ref, self.yaw_ref, self.thrust_scale
+            uf, xn, e, smp = self._fn["ctl_fly"](x, r, self._fly_params, self.rom.params)
+            period = Period(uf.reshape(-1).copy(), xn.reshape(-1).copy(), e.reshape(-1).copy(), smp.reshape(-1).copy())
+            T = period.u[24:28].copy()
+        else:
+            T = self.fly.thrusts(x, FlightReference(p_ref, v_ref, np.zeros(3), self.yaw_ref), self.thrust_scale)
         if self.touchdown_t is not None and self.thrust_scale <= 0.0:
             T = np.zeros(4)
+            period = None
             self.phase = Phase.TO_GROUND
             self.t_phase = t_s
             self.routine = aerial_to_legged(self.rom, self.q_fly, self.h_stand)
-        return StepOutput(np.concatenate([self.q_fly, np.zeros(12), T]), Phase.LAND, self.seg, self.target)
+        return StepOutput(np.concatenate([self.q_fly, np.zeros(12), T]), Phase.LAND, self.seg, self.target, period=period)
 
     @property
     def done(self) -> bool:

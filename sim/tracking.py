@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -35,10 +36,10 @@ from mmplan.config_sim import SimulationConfig
 from mmplan.errors import MmplanError, ModelError
 from mmplan.modes import Mode
 from mmplan.sim.energy_budget import budget_summary, energy_budget, explain
-from mmplan.sim.frames import R_WB, Surface, obb_aabb_penetration_m
+from mmplan.sim.frames import R_WB_batch, Surface, obb_aabb_penetration_batch_m
 from mmplan.sim.rg import friction_cone_margin_N
 from mmplan.sim.rom import ReducedOrderModel
-from mmplan.sim.state_machine import PHASES, Phase, StateMachine, as_waypoints
+from mmplan.sim.state_machine import PHASES, Block, Phase, SimWaypoint, StateMachine, as_waypoints
 
 
 SUPPORT_BAND_M = 0.03  # m, bottom band of the body box allowed to compress into a walkable top it stands on
@@ -64,7 +65,7 @@ class TrajectoryRecord:
     rg_active: np.ndarray  # (K,) bool
     penetration_m: np.ndarray  # (K,) deepest body-box penetration into a world box
     gait_stance: np.ndarray  # (K, 4) the walking controller's stance flags (False outside walking)
-    stats: dict = field(default_factory=dict)  # every-control-step checks (see track_path)
+    stats: Optional["TrackingStats"] = None  # every-control-step checks (see track_path)
 
     def save_npz(self, path: Path) -> None:
         arrays = {k: v for k, v in asdict(self).items() if isinstance(v, np.ndarray)}
@@ -129,14 +130,6 @@ def boxes_of_world(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     )
 
 
-def body_box(x: np.ndarray, base_W: np.ndarray, size_m: Sequence[float], com_offset_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(center, half sizes, R) of the mode's collision box (length along heading) at the simulated pose."""
-    size = np.asarray(size_m, float)
-    R = R_WB(x[3:6])
-    center = np.asarray(x[0:3], float) + R @ np.array([0.0, 0.0, size[2] / 2.0 - com_offset_m])
-    return center, size / 2.0, R
-
-
 def build_rom(model_cfg: ModelConfig, sim_cfg: SimulationConfig, surfaces: Sequence[Surface]) -> ReducedOrderModel:
     if sim_cfg.friction_sign_velocity_mps is not None:
         ground = model_cfg.ground.model_copy(update={"sign_velocity_mps": sim_cfg.friction_sign_velocity_mps})
@@ -144,25 +137,128 @@ def build_rom(model_cfg: ModelConfig, sim_cfg: SimulationConfig, surfaces: Seque
     return ReducedOrderModel(model_cfg, surfaces=surfaces)
 
 
+@dataclass
+class TrackingStats:
+    """Every-control-step checks of a run (counts are stance-foot samples or control steps)."""
+
+    walk_stance_samples: int = 0  # feet with f_z above contact_force_N while walking
+    walk_violations: int = 0
+    walk_min_margin_N: float = math.inf
+    all_stance_samples: int = 0  # the same in every phase
+    all_violations: int = 0
+    all_min_margin_N: float = math.inf
+    gait_stance_samples: int = 0  # walking, and in stance by the gait (touchdown / lift-off excluded)
+    gait_violations: int = 0
+    gait_min_margin_N: float = math.inf
+    walk_max_slip_mps: float = 0.0
+    walk_slip_samples: int = 0  # stance-foot samples slipping faster than slip_speed_mps
+    rg_active_steps: int = 0
+    walk_steps: int = 0
+    max_penetration_m: float = -math.inf
+    max_penetration_obstacle_m: float = -math.inf
+    max_penetration_walkable_m: float = -math.inf
+    collision_steps: int = 0
+    collision_phases: dict = field(default_factory=dict)  # phase name -> collision steps
+    control_steps: int = 0
+    wall_time_s: float = 0.0
+    sim_time_s: float = 0.0
+    energy_J: float = 0.0
+    energy_by_phase_J: dict = field(default_factory=lambda: {p.value: 0.0 for p in PHASES})
+    phases: list = field(default_factory=list)  # phase sequence as run
+    done: bool = False
+    energy_by_segment_J: list = field(default_factory=list)
+    time_by_segment_s: list = field(default_factory=list)
+    airborne_by_segment_s: list = field(default_factory=list)  # s in FLY and LAND (rotors on)
+
+
+@dataclass
+class _Columns:
+    """The recorded samples, appended block by block."""
+
+    t: list = field(default_factory=list)
+    x: list = field(default_factory=list)
+    phase: list = field(default_factory=list)
+    mode: list = field(default_factory=list)
+    base: list = field(default_factory=list)
+    grf: list = field(default_factory=list)
+    stance: list = field(default_factory=list)
+    cone: list = field(default_factory=list)
+    slip: list = field(default_factory=list)
+    thrust: list = field(default_factory=list)
+    pj: list = field(default_factory=list)
+    pt: list = field(default_factory=list)
+    energy: list = field(default_factory=list)
+    rg: list = field(default_factory=list)
+    pen: list = field(default_factory=list)
+    gait_stance: list = field(default_factory=list)
+
+    def cat(self, name: str, tail: tuple = (), dtype=float) -> np.ndarray:
+        parts = getattr(self, name)
+        return np.concatenate(parts).astype(dtype) if parts else np.zeros((0, *tail), dtype=dtype)
+
+
+class _Progress:
+    """tqdm bar on a terminal; otherwise a line on stderr every ``every_s`` of wall time."""
+
+    def __init__(self, total_s: float, every_s: float = 5.0):
+        self.total_s, self.every_s = total_s, every_s
+        self.bar = None
+        self.wall0 = self.last = time.perf_counter()
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=round(total_s, 1), unit="s", desc="simulated", leave=False)
+
+    def update(self, t_s: float) -> None:
+        if self.bar is not None:
+            self.bar.n = round(min(t_s, self.total_s), 1)
+            self.bar.refresh()
+            return
+        now = time.perf_counter()
+        if now - self.last >= self.every_s:
+            self.last = now
+            print(f"simulated {t_s:.1f} s of at most {self.total_s:.1f} s ({now - self.wall0:.0f} s wall)", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _time_grid(t_s: float, dt_s: float, t_budget_s: float, n_max: int) -> list[float]:
+    """Start times of the next control periods (at most ``n_max``, all before the budget), by
+    repeated addition -- the clock of a loop doing ``t += dt``."""
+    out = [t_s]
+    while len(out) < n_max and out[-1] + dt_s < t_budget_s:
+        out.append(out[-1] + dt_s)
+    return out
+
+
 def track_path(
     rom: ReducedOrderModel,
     sim_cfg: SimulationConfig,
-    waypoints: Sequence[Any],
-    boxes: tuple = (np.zeros((0, 3)), np.zeros((0, 3))),
+    waypoints: Sequence[SimWaypoint],
+    boxes: tuple = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool)),
     robot_boxes: Optional[dict] = None,
     progress: bool = False,
     max_time_s: Optional[float] = None,
+    compiled: bool = True,
 ) -> tuple[TrajectoryRecord, StateMachine]:
     """Run the closed loop from standing at the first waypoint until the goal (or the time budget).
 
     ``robot_boxes`` maps Mode -> (length, width, height) of the collision box
     (default: walk 0.60 x 0.40 x 0.45, fly 0.90 x 0.90 x 0.30, as RobotConfig).
+    ``compiled``: controllers and model as generated C, in blocks of control periods where the
+    phase allows (``StateMachine.advance``); False: the reference Python loop, one period at a
+    time (``StateMachine.step`` and ``rom.advance``), kept as a cross-check.  The checks are
+    computed on the same per-period samples either way, in blocks.
     """
+    from mmplan.sim.control_compiled import BLOCK, sample_of, unpack_sample
+
     dt = 1.0 / sim_cfg.control_rate_Hz
     n_sub = max(1, int(round(dt / rom.dt)))
     dt = n_sub * rom.dt
     wps = as_waypoints(waypoints)
-    sm = StateMachine(rom, sim_cfg, rom.surfaces, wps, dt)
+    sm = StateMachine(rom, sim_cfg, rom.surfaces, wps, dt, compiled=compiled)
     robot_boxes = robot_boxes or {Mode.WALK: (0.60, 0.40, 0.45), Mode.FLY: (0.90, 0.90, 0.30)}
     t_budget = sim_cfg.max_time_s if max_time_s is None else max_time_s
     t_budget = min(t_budget, sim_cfg.time_scale_max * sm.nominal_duration_s() + 60.0)
@@ -173,156 +269,196 @@ def track_path(
     x[2] = start[2] + sm.h_stand
     x[5] = wps[0].yaw
     sm.start(0.0, x, u[:12])
-    mu = float(rom.cfg.ground.mu_c)
-    thr = sim_cfg.contact_force_N
     rec_every = max(1, int(round(sim_cfg.control_rate_Hz / sim_cfg.record_rate_Hz)))
-    box_c, box_h = boxes[0], boxes[1]
-    box_walk = np.asarray(boxes[2], bool) if len(boxes) > 2 else np.zeros(len(box_c), dtype=bool)
-
-    cols: dict[str, list] = {k: [] for k in ("t", "x", "phase", "mode", "base", "grf", "stance", "cone", "slip", "thrust", "pj", "pt", "E", "rg", "pen", "gst")}
-    stats = {
-        "walk_stance_samples": 0, "walk_violations": 0, "walk_min_margin_N": math.inf,
-        "all_stance_samples": 0, "all_violations": 0, "all_min_margin_N": math.inf,
-        "walk_max_slip_mps": 0.0, "walk_slip_samples": 0, "rg_active_steps": 0, "walk_steps": 0,
-        "max_penetration_m": -math.inf, "max_penetration_obstacle_m": -math.inf, "max_penetration_walkable_m": -math.inf,
-        "collision_steps": 0, "control_steps": 0,
-        "gait_stance_samples": 0, "gait_violations": 0, "gait_min_margin_N": math.inf, "collision_phases": {},
-    }
-    energy = 0.0
-    energy_phase = {p.value: 0.0 for p in PHASES}
-    energy_segment = [0.0] * len(sm.segments)
-    time_segment = [0.0] * len(sm.segments)
-    airborne_segment = [0.0] * len(sm.segments)  # s in FLY and LAND (rotors on)
-    phases_run: list[str] = []
+    checker = _Checker(rom, sim_cfg, sm, boxes, robot_boxes, dt, rec_every, rom.outputs(x, u))
     out = rom.outputs(x, u)
-    feet_prev = out["foot_W"].copy()
-    stance_prev = out["grf_N"][:, 2] > thr
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=round(t_budget, 1), unit="s", desc="simulated", leave=False)
+    bar = _Progress(t_budget) if progress else None
     t = 0.0
-    k = 0
+    pending: list[tuple[Block, np.ndarray]] = []
+    n_pending = 0
     wall0 = time.perf_counter()
     try:
         while t < t_budget and not sm.done:
-            so = sm.step(t, x, out)
-            if not phases_run or phases_run[-1] != so.phase.value:
-                phases_run.append(so.phase.value)
-            u = so.u
-            x, e = rom.advance_with_energy(x, u, n_sub)
-            t += dt
-            k += 1
-            e_step = float(e[0] + e[2])
-            energy += e_step
-            energy_phase[so.phase.value] += e_step
-            if so.phase is not Phase.DONE:
-                energy_segment[so.segment] += e_step
-                time_segment[so.segment] += dt
-                if so.phase in (Phase.FLY, Phase.LAND):
-                    airborne_segment[so.segment] += dt
-            out = rom.outputs(x, u)
-            grf = out["grf_N"]
-            stance = grf[:, 2] > thr
-            margin = friction_cone_margin_N(grf, mu)
-            slip = np.linalg.norm((out["foot_W"][:, :2] - feet_prev[:, :2]) / dt, axis=1)
-            both = stance & stance_prev
-            feet_prev = out["foot_W"].copy()
-            stance_prev = stance
-            stats["control_steps"] += 1
-            if stance.any():
-                m = margin[stance]
-                stats["all_stance_samples"] += int(stance.sum())
-                stats["all_violations"] += int(np.sum(m < -sim_cfg.cone_tolerance_N))
-                stats["all_min_margin_N"] = min(stats["all_min_margin_N"], float(m.min()))
-                if so.phase is Phase.WALK and so.stance is not None and (stance & so.stance).any():
-                    g = margin[stance & so.stance]
-                    stats["gait_stance_samples"] += int(g.size)
-                    stats["gait_violations"] += int(np.sum(g < -sim_cfg.cone_tolerance_N))
-                    stats["gait_min_margin_N"] = min(stats["gait_min_margin_N"], float(g.min()))
-                if so.phase is Phase.WALK:
-                    stats["walk_stance_samples"] += int(stance.sum())
-                    stats["walk_violations"] += int(np.sum(m < -sim_cfg.cone_tolerance_N))
-                    stats["walk_min_margin_N"] = min(stats["walk_min_margin_N"], float(m.min()))
-            if so.phase is Phase.WALK:
-                stats["walk_steps"] += 1
-                stats["rg_active_steps"] += int(so.rg_active)
-                if both.any():
-                    stats["walk_max_slip_mps"] = max(stats["walk_max_slip_mps"], float(slip[both].max()))
-                    stats["walk_slip_samples"] += int(np.sum(slip[both] > sim_cfg.slip_speed_mps))
-            mode = so.phase.mode if so.phase not in (Phase.TO_AIR, Phase.TO_GROUND) else Mode.FLY
-            off = sm.com_offset_m(so.phase)
-            base = sm.base_point(x, so.phase)
-            if len(box_c):
-                c, h, R = body_box(x, base, robot_boxes[mode], off)
-                pen_all = obb_aabb_penetration_m(c, h, R, box_c, box_h)
-                if box_walk.any():
-                    # a walkable top is a support surface: the feet / skids at the bottom of the box
-                    # compress into it (ground spring); only the box raised by SUPPORT_BAND_M counts
-                    c2 = c + np.array([0.0, 0.0, SUPPORT_BAND_M / 2.0])
-                    h2 = h - np.array([0.0, 0.0, SUPPORT_BAND_M / 2.0])
-                    pen_all[box_walk] = obb_aabb_penetration_m(c2, h2, R, box_c[box_walk], box_h[box_walk])
-                pen = float(np.max(pen_all))
-                # a negative penetration is the clearance (separating-axis gap)
-                if (~box_walk).any():
-                    stats["max_penetration_obstacle_m"] = max(stats["max_penetration_obstacle_m"], float(np.max(pen_all[~box_walk])))
-                if box_walk.any():
-                    stats["max_penetration_walkable_m"] = max(stats["max_penetration_walkable_m"], float(np.max(pen_all[box_walk])))
+            times = _time_grid(t, dt, t_budget, BLOCK if compiled else 1)
+            if compiled:
+                blk = sm.advance(times, x, out)
             else:
-                pen = -math.inf
-            stats["max_penetration_m"] = max(stats["max_penetration_m"], pen)
-            if pen > sim_cfg.collision_tolerance_m:
-                stats["collision_steps"] += 1
-                stats["collision_phases"][so.phase.value] = stats["collision_phases"].get(so.phase.value, 0) + 1
-            if k % rec_every == 0 or sm.done:
-                cols["t"].append(t)
-                cols["x"].append(x.copy())
-                cols["phase"].append(PHASES.index(so.phase))
-                cols["mode"].append(so.phase.mode.index)
-                cols["base"].append(base)
-                cols["grf"].append(grf.copy())
-                cols["stance"].append(stance.copy())
-                cols["cone"].append(np.where(stance, margin, np.nan))
-                cols["slip"].append(np.where(both, slip, np.nan))
-                cols["thrust"].append(out["thrust_N"].copy())
-                cols["pj"].append(out["joint_power_W"])
-                cols["pt"].append(out["thrust_power_W"])
-                cols["E"].append(energy)
-                cols["rg"].append(so.rg_active)
-                cols["pen"].append(pen)
-                cols["gst"].append(so.stance.copy() if so.stance is not None else np.zeros(4, dtype=bool))
+                so = sm.step(t, x, out)
+                x_next, e = rom.advance_with_energy(x, so.u, n_sub)
+                stance = so.stance if so.stance is not None else np.zeros(4, dtype=bool)
+                blk = Block(so.phase, so.segment, so.u[None], x_next[None], e[None], sample_of(rom.outputs(x_next, so.u))[None],
+                            np.array([so.target]), np.array([so.rg_active]), stance[None].copy())
+            if not np.all(np.isfinite(blk.x_next)) or np.any(np.abs(blk.x_next[:, 4]) >= rom.pitch_limit_rad):
+                k = int(np.argmax(~np.all(np.isfinite(blk.x_next), axis=1) | (np.abs(blk.x_next[:, 4]) >= rom.pitch_limit_rad)))
+                rom.check_state(blk.x_next[k], times[k] + dt)
+            pending.append((blk, np.asarray(times[: blk.n]) + dt))
+            n_pending += blk.n
+            x = blk.x_next[-1].copy()
+            t = times[blk.n - 1] + dt
+            out = unpack_sample(blk.sample[-1])
+            if n_pending >= BLOCK or sm.done or not t < t_budget:
+                checker.add(pending, sm.done)
+                pending, n_pending = [], 0
                 if bar is not None:
-                    bar.n = round(min(t, t_budget), 1)
-                    bar.refresh()
+                    bar.update(t)
     finally:
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - wall0
-    stats.update(
-        wall_time_s=wall, sim_time_s=t, energy_J=energy, energy_by_phase_J=energy_phase, phases=phases_run, done=sm.done,
-        energy_by_segment_J=energy_segment, time_by_segment_s=time_segment, airborne_by_segment_s=airborne_segment,
-    )
+    if pending:
+        checker.add(pending, sm.done)
+    stats = checker.stats
+    stats.wall_time_s = time.perf_counter() - wall0
+    stats.sim_time_s, stats.done = t, sm.done
+    c = checker.cols
     record = TrajectoryRecord(
-        t_s=np.array(cols["t"]),
-        x=np.array(cols["x"]).reshape(-1, 12),
-        phase=np.array(cols["phase"], dtype=np.int64),
-        mode=np.array(cols["mode"], dtype=np.int64),
-        base_W=np.array(cols["base"]).reshape(-1, 3),
-        grf_N=np.array(cols["grf"]).reshape(-1, 4, 3),
-        stance=np.array(cols["stance"], dtype=bool).reshape(-1, 4),
-        cone_margin_N=np.array(cols["cone"]).reshape(-1, 4),
-        slip_mps=np.array(cols["slip"]).reshape(-1, 4),
-        thrust_N=np.array(cols["thrust"]).reshape(-1, 4),
-        joint_power_W=np.array(cols["pj"]),
-        thrust_power_W=np.array(cols["pt"]),
-        energy_J=np.array(cols["E"]),
-        rg_active=np.array(cols["rg"], dtype=bool),
-        penetration_m=np.array(cols["pen"]),
-        gait_stance=np.array(cols["gst"], dtype=bool).reshape(-1, 4),
+        t_s=c.cat("t"),
+        x=c.cat("x", (12,)),
+        phase=c.cat("phase", dtype=np.int64),
+        mode=c.cat("mode", dtype=np.int64),
+        base_W=c.cat("base", (3,)),
+        grf_N=c.cat("grf", (4, 3)),
+        stance=c.cat("stance", (4,), bool),
+        cone_margin_N=c.cat("cone", (4,)),
+        slip_mps=c.cat("slip", (4,)),
+        thrust_N=c.cat("thrust", (4,)),
+        joint_power_W=c.cat("pj"),
+        thrust_power_W=c.cat("pt"),
+        energy_J=c.cat("energy"),
+        rg_active=c.cat("rg", dtype=bool),
+        penetration_m=c.cat("pen"),
+        gait_stance=c.cat("gait_stance", (4,), bool),
         stats=stats,
     )
     return record, sm
+
+
+class _Checker:
+    """Accumulates the every-period checks and the record from blocks of periods (vectorised)."""
+
+    def __init__(self, rom, sim_cfg: SimulationConfig, sm: StateMachine, boxes: tuple, robot_boxes: dict, dt: float, rec_every: int, out0: dict):
+        self.cfg, self.sm, self.dt, self.rec_every = sim_cfg, sm, dt, rec_every
+        self.mu = float(rom.cfg.ground.mu_c)
+        self.box_c, self.box_h = np.asarray(boxes[0], float).reshape(-1, 3), np.asarray(boxes[1], float).reshape(-1, 3)
+        self.box_walk = np.asarray(boxes[2], bool) if len(boxes) > 2 else np.zeros(len(self.box_c), dtype=bool)
+        self.robot_boxes = robot_boxes
+        self.stats = TrackingStats(
+            energy_by_segment_J=[0.0] * len(sm.segments), time_by_segment_s=[0.0] * len(sm.segments),
+            airborne_by_segment_s=[0.0] * len(sm.segments),
+        )
+        self.cols = _Columns()
+        self.feet_prev = out0["foot_W"].copy()
+        self.stance_prev = out0["grf_N"][:, 2] > sim_cfg.contact_force_N
+        self.k = 0  # control periods so far
+
+    def add(self, pending: list, done: bool) -> None:
+        cfg, st, tol = self.cfg, self.stats, self.cfg.cone_tolerance_N
+        from mmplan.sim.control_compiled import unpack_sample
+
+        blocks = [b for b, _ in pending]
+        K = sum(b.n for b in blocks)
+        t = np.concatenate([ts for _, ts in pending])
+        x = np.concatenate([b.x_next for b in blocks])
+        smp = unpack_sample(np.concatenate([b.sample for b in blocks]))
+        e = np.concatenate([b.energy_J for b in blocks])
+        phase_idx = np.concatenate([np.full(b.n, PHASES.index(b.phase)) for b in blocks])
+        gait_stance = np.concatenate([b.stance for b in blocks])
+        rg = np.concatenate([b.rg_active for b in blocks])
+        walking = phase_idx == PHASES.index(Phase.WALK)
+        for b in blocks:
+            if not st.phases or st.phases[-1] != b.phase.value:
+                st.phases.append(b.phase.value)
+        # energy
+        e_step = e[:, 0] + e[:, 2]
+        cum = np.cumsum(np.concatenate([[st.energy_J], e_step]))[1:]
+        st.energy_J = float(cum[-1])
+        i0 = 0
+        for b in blocks:
+            eb = float(np.sum(e_step[i0 : i0 + b.n]))
+            st.energy_by_phase_J[b.phase.value] += eb
+            if b.phase is not Phase.DONE:
+                st.energy_by_segment_J[b.segment] += eb
+                st.time_by_segment_s[b.segment] += b.n * self.dt
+                if b.phase in (Phase.FLY, Phase.LAND):
+                    st.airborne_by_segment_s[b.segment] += b.n * self.dt
+            i0 += b.n
+        # friction and slip
+        grf, feet = smp["grf_N"], smp["foot_W"]
+        stance = grf[:, :, 2] > cfg.contact_force_N
+        margin = friction_cone_margin_N(grf, self.mu)
+        feet_prev = np.concatenate([self.feet_prev[None], feet[:-1]])
+        stance_prev = np.concatenate([self.stance_prev[None], stance[:-1]])
+        slip = np.linalg.norm((feet[:, :, :2] - feet_prev[:, :, :2]) / self.dt, axis=2)
+        both = stance & stance_prev
+        self.feet_prev, self.stance_prev = feet[-1].copy(), stance[-1].copy()
+        st.control_steps += K
+
+        def count(mask: np.ndarray, n_attr: str, v_attr: str, m_attr: str) -> None:
+            if mask.any():
+                m = margin[mask]
+                setattr(st, n_attr, getattr(st, n_attr) + int(m.size))
+                setattr(st, v_attr, getattr(st, v_attr) + int(np.sum(m < -tol)))
+                setattr(st, m_attr, min(getattr(st, m_attr), float(m.min())))
+
+        count(stance, "all_stance_samples", "all_violations", "all_min_margin_N")
+        count(stance & gait_stance & walking[:, None], "gait_stance_samples", "gait_violations", "gait_min_margin_N")
+        count(stance & walking[:, None], "walk_stance_samples", "walk_violations", "walk_min_margin_N")
+        st.walk_steps += int(walking.sum())
+        st.rg_active_steps += int(np.sum(rg & walking))
+        wb = both & walking[:, None]
+        if wb.any():
+            st.walk_max_slip_mps = max(st.walk_max_slip_mps, float(slip[wb].max()))
+            st.walk_slip_samples += int(np.sum(slip[wb] > cfg.slip_speed_mps))
+        # body box against the world boxes
+        phases = [PHASES[i] for i in range(len(PHASES))]
+        off = np.array([self.sm.com_offset_m(p) for p in phases])[phase_idx]
+        base = x[:, 0:3] - np.column_stack([np.zeros(K), np.zeros(K), off])
+        pen = np.full(K, -math.inf)
+        if len(self.box_c):
+            fly_box = np.array([p.mode is Mode.FLY or p in (Phase.TO_AIR, Phase.TO_GROUND) for p in phases])[phase_idx]
+            size = np.where(fly_box[:, None], np.asarray(self.robot_boxes[Mode.FLY], float), np.asarray(self.robot_boxes[Mode.WALK], float))
+            R = R_WB_batch(x[:, 3:6])
+            center = x[:, 0:3] + np.einsum("kij,kj->ki", R, np.column_stack([np.zeros(K), np.zeros(K), size[:, 2] / 2.0 - off]))
+            half = size / 2.0
+            pen_all = obb_aabb_penetration_batch_m(center, half, R, self.box_c, self.box_h)
+            w = self.box_walk
+            if w.any():
+                # a walkable top is a support surface: the feet / skids at the bottom of the box
+                # compress into it (ground spring); only the box raised by SUPPORT_BAND_M counts
+                lift = np.array([0.0, 0.0, SUPPORT_BAND_M / 2.0])
+                pen_all[:, w] = obb_aabb_penetration_batch_m(center + lift, half - lift, R, self.box_c[w], self.box_h[w])
+                st.max_penetration_walkable_m = max(st.max_penetration_walkable_m, float(np.max(pen_all[:, w])))
+            if (~w).any():
+                st.max_penetration_obstacle_m = max(st.max_penetration_obstacle_m, float(np.max(pen_all[:, ~w])))
+            pen = pen_all.max(axis=1)  # a negative penetration is the clearance (separating-axis gap)
+        st.max_penetration_m = max(st.max_penetration_m, float(np.max(pen)))
+        hit = pen > cfg.collision_tolerance_m
+        st.collision_steps += int(hit.sum())
+        for i in np.nonzero(hit)[0]:
+            name = PHASES[phase_idx[i]].value
+            st.collision_phases[name] = st.collision_phases.get(name, 0) + 1
+        # record every rec_every-th period (and the last one of a finished run)
+        ks = self.k + 1 + np.arange(K)
+        self.k += K
+        keep = ks % self.rec_every == 0
+        if done:
+            keep[-1] = True
+        c = self.cols
+        c.t.append(t[keep])
+        c.x.append(x[keep])
+        c.phase.append(phase_idx[keep])
+        c.mode.append(np.array([p.mode.index for p in phases])[phase_idx[keep]])
+        c.base.append(base[keep])
+        c.grf.append(grf[keep])
+        c.stance.append(stance[keep])
+        c.cone.append(np.where(stance, margin, np.nan)[keep])
+        c.slip.append(np.where(both, slip, np.nan)[keep])
+        c.thrust.append(smp["thrust_N"][keep])
+        c.pj.append(smp["joint_power_W"][keep])
+        c.pt.append(smp["thrust_power_W"][keep])
+        c.energy.append(cum[keep])
+        c.rg.append(rg[keep])
+        c.pen.append(pen[keep])
+        c.gait_stance.append(gait_stance[keep])
 
 
 def _planned(plan_result) -> tuple[float, dict, int, Sequence[Any], dict]:
@@ -368,38 +504,38 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
         robot_boxes = {Mode.WALK: tuple(robot.walk.size), Mode.FLY: tuple(robot.fly.size)}
     try:
         record, sm = track_path(rom, sim_cfg, waypoints, boxes_of_world(experiment.world), robot_boxes, progress)
-        message = "ok" if record.stats["done"] else f"time budget ({record.stats['sim_time_s']:.1f} s simulated) ran out before the goal"
+        message = "ok" if record.stats.done else f"time budget ({record.stats.sim_time_s:.1f} s simulated) ran out before the goal"
     except ModelError as exc:
         raise ModelError(f"simulate {getattr(experiment, 'name', '')}: {exc}") from None
     st = record.stats
     goal = sm.goal_base_point()
     final_base = record.base_W[-1] if len(record.base_W) else np.full(3, np.nan)
     goal_err = float(np.linalg.norm(final_base - goal))
-    reached = bool(st["done"] and goal_err <= 0.3)
-    transitions = sum(1 for p in st["phases"] if p in (Phase.TO_AIR.value, Phase.TO_GROUND.value))
+    reached = bool(st.done and goal_err <= 0.3)
+    transitions = sum(1 for p in st.phases if p in (Phase.TO_AIR.value, Phase.TO_GROUND.value))
     files = {"trajectory": str(out_dir / "trajectory.npz"), "summary": str(out_dir / "summary.json")}
     record.save_npz(out_dir / "trajectory.npz")
     friction = {
         "mu": float(rom.cfg.ground.mu_c),
-        "gait_stance_samples": st["gait_stance_samples"],
-        "gait_violations": st["gait_violations"],
-        "gait_min_margin_N": st["gait_min_margin_N"],
-        "walk_stance_samples": st["walk_stance_samples"],
-        "walk_violations": st["walk_violations"],
-        "walk_min_margin_N": st["walk_min_margin_N"],
-        "all_stance_samples": st["all_stance_samples"],
-        "all_violations": st["all_violations"],
-        "all_min_margin_N": st["all_min_margin_N"],
-        "walk_max_slip_mps": st["walk_max_slip_mps"],
-        "walk_slip_samples": st["walk_slip_samples"],
-        "rg_active_fraction": (st["rg_active_steps"] / st["walk_steps"]) if st["walk_steps"] else 0.0,
+        "gait_stance_samples": st.gait_stance_samples,
+        "gait_violations": st.gait_violations,
+        "gait_min_margin_N": st.gait_min_margin_N,
+        "walk_stance_samples": st.walk_stance_samples,
+        "walk_violations": st.walk_violations,
+        "walk_min_margin_N": st.walk_min_margin_N,
+        "all_stance_samples": st.all_stance_samples,
+        "all_violations": st.all_violations,
+        "all_min_margin_N": st.all_min_margin_N,
+        "walk_max_slip_mps": st.walk_max_slip_mps,
+        "walk_slip_samples": st.walk_slip_samples,
+        "rg_active_fraction": (st.rg_active_steps / st.walk_steps) if st.walk_steps else 0.0,
     }
     budget = None
     explanation = ""
     if cost_model:
         segs = energy_budget(
             sm.segments, cost_model, sim_cfg, sm.com_offset_m(Phase.FLY), sm.thrust_off_s,
-            st["energy_by_segment_J"], st["time_by_segment_s"], st["airborne_by_segment_s"], 1.0 / sim_cfg.control_rate_Hz,
+            st.energy_by_segment_J, st.time_by_segment_s, st.airborne_by_segment_s, 1.0 / sim_cfg.control_rate_Hz,
         )
         budget = budget_summary(segs, sim_cfg.energy_band_frac)
         explanation = explain(budget, sim_cfg)
@@ -412,27 +548,27 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
         experiment=str(getattr(experiment, "name", "")),
         reached=reached,
         goal_error_m=goal_err,
-        sim_time_s=float(st["sim_time_s"]),
-        wall_time_s=float(st["wall_time_s"]),
-        real_time_factor=float(st["sim_time_s"] / st["wall_time_s"]) if st["wall_time_s"] > 0 else float("nan"),
-        energy_J=float(st["energy_J"]),
+        sim_time_s=float(st.sim_time_s),
+        wall_time_s=float(st.wall_time_s),
+        real_time_factor=float(st.sim_time_s / st.wall_time_s) if st.wall_time_s > 0 else float("nan"),
+        energy_J=float(st.energy_J),
         planned_energy_J=planned_J,
-        energy_ratio=float(st["energy_J"] / planned_J) if planned_J and math.isfinite(planned_J) else float("nan"),
-        energy_by_phase_J=st["energy_by_phase_J"],
+        energy_ratio=float(st.energy_J / planned_J) if planned_J and math.isfinite(planned_J) else float("nan"),
+        energy_by_phase_J=st.energy_by_phase_J,
         energy_budget=budget,
         energy_explanation=explanation,
         planned_breakdown_J=planned_br,
         transitions_simulated=transitions,
         transitions_planned=planned_trans,
-        phases=st["phases"],
+        phases=st.phases,
         rg_enabled=sim_cfg.rg.enabled,
         friction=friction,
         collision={
-            "max_penetration_m": st["max_penetration_m"], "collision_steps": st["collision_steps"], "by_phase": st["collision_phases"],
+            "max_penetration_m": st.max_penetration_m, "collision_steps": st.collision_steps, "by_phase": st.collision_phases,
             "tolerance_m": sim_cfg.collision_tolerance_m,
             # split: obstacles (inflated by robot.safety_margin_m when planning) and walkable boxes (not inflated:
             # the robot lands on them; their support band excluded)
-            "min_clearance_obstacle_m": -st["max_penetration_obstacle_m"], "min_clearance_walkable_m": -st["max_penetration_walkable_m"],
+            "min_clearance_obstacle_m": -st.max_penetration_obstacle_m, "min_clearance_walkable_m": -st.max_penetration_walkable_m,
         },
         tolerances={
             "cone_N": sim_cfg.cone_tolerance_N, "contact_force_N": sim_cfg.contact_force_N, "slip_mps": sim_cfg.slip_speed_mps,

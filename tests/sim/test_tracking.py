@@ -126,3 +126,34 @@ def test_small_mission_writes_trajectory_summary_and_figures(small_run):
     assert summary["reached"] is True and summary["planned_energy_J"] == 2000.0
     for name in ("trajectory_3d", "states", "friction", "energy"):
         assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def test_compiled_loop_matches_the_reference_python_loop():
+    """The compiled control loop (generated C, blocks of periods) against the reference Python loop
+    (one period at a time, numpy controllers, forward-difference RG Jacobian) on a short
+    walk, take-off and flight: same phases, same states within 1 mm / 1 mrad, same checks."""
+    from mmplan.config_model import ModelConfig
+    from mmplan.config_sim import SimulationConfig
+    from mmplan.sim.tracking import build_rom, track_path
+
+    cfg = SimulationConfig()
+    wps = [
+        {"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
+        {"position": [0.3, 0.1, 0.0], "yaw": 0.0, "mode": "walk"},
+        {"position": [1.0, 0.1, 0.5], "yaw": 0.0, "mode": "fly"},
+        {"position": [1.6, 0.1, 0.0], "yaw": 0.0, "mode": "walk"},
+    ]
+    surfaces = ((0.0, (-5.0, -5.0, 5.0, 5.0)),)
+    runs = {}
+    for compiled in (True, False):
+        rom = build_rom(ModelConfig(), cfg, surfaces)
+        runs[compiled], _ = track_path(rom, cfg, wps, max_time_s=8.0, compiled=compiled)
+    c, r = runs[True], runs[False]
+    assert c.stats.phases == r.stats.phases == ["walk", "to_air", "fly"]
+    assert c.t_s.shape == r.t_s.shape and np.allclose(c.t_s, r.t_s)
+    assert np.max(np.abs(c.x[:, 0:3] - r.x[:, 0:3])) < 1e-3 and np.max(np.abs(c.x[:, 3:6] - r.x[:, 3:6])) < 1e-3
+    assert c.stats.energy_J == pytest.approx(r.stats.energy_J, rel=1e-3)
+    for name in ("walk_stance_samples", "gait_stance_samples", "gait_violations", "all_stance_samples", "walk_slip_samples", "control_steps"):
+        assert getattr(c.stats, name) == getattr(r.stats, name), name
+    assert c.stats.walk_max_slip_mps == pytest.approx(r.stats.walk_max_slip_mps, rel=0.01, abs=1e-4)
+    assert c.stats.gait_min_margin_N == pytest.approx(r.stats.gait_min_margin_N, rel=0.01, abs=1e-3)
