@@ -220,6 +220,11 @@ class StateMachine:
         return StepOutput(np.concatenate([self.q, np.zeros(12), np.zeros(4)]), Phase.DONE, self.seg, self.target)
 
     # -------------------------------------------------------------- compiled blocks
+    @property
+    def runs_blocks(self) -> bool:
+        """The current phase runs in blocks of periods (``advance`` uses more than one start time)."""
+        return self.phase in (Phase.TO_AIR, Phase.TO_GROUND, Phase.FLY)
+
     def advance(self, times_s: Sequence[float], x: np.ndarray, outputs: dict) -> Block:
         """Compiled: run from state ``x`` for up to ``len(times_s)`` control periods starting at
         those times, as far as the current phase's logic allows without Python in the loop:
