@@ -105,6 +105,11 @@ def test_rg_governs_the_yaw_rate_of_a_turn(rom):
     v_on, worst_on, slip_on, x_on = _velocity_step(rom, True, v_step=0.0, w_step=0.6)
     v_off, worst_off, slip_off, x_off = _velocity_step(rom, False, v_step=0.0, w_step=0.6)
     cfg = SimulationConfig()
-    assert v_on == 0 and worst_on > 0.0 and slip_on < cfg.slip_speed_mps
-    assert v_off > 0 and slip_off > 3 * cfg.slip_speed_mps
-    assert x_on[5] > 0.02  # it still turns
+    # governed: inside the pyramid with at least half the RG's safety band ((1 - mu_safety)·μ·f_z
+    # of a foot carrying a quarter of the weight), and no slip
+    band_N = (1.0 - cfg.rg.mu_safety) * rom.cfg.ground.mu_c * rom.mass_kg * rom.gravity_mps2 / 4.0
+    assert v_on == 0 and worst_on > 0.5 * band_N and slip_on < cfg.slip_speed_mps
+    # ungoverned: the same step leaves the pyramid and slides the feet
+    assert v_off > 0 and worst_off < -cfg.cone_tolerance_N and slip_off > 3 * cfg.slip_speed_mps
+    # the RG ramps the turn, it does not cancel it: both end at the commanded 0.6 rad/s x 0.1 s
+    assert x_on[5] == pytest.approx(0.06, abs=2e-3) and abs(x_on[5] - x_off[5]) < 1e-3

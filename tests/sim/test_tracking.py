@@ -110,8 +110,18 @@ def test_small_mission_reaches_goal_through_every_phase(small_run):
     assert budget["within_band"], rep.energy_explanation
     assert budget["simulated_J"] == pytest.approx(rep.energy_J, rel=1e-9)
     assert budget["flight_s"]["profile"] > budget["flight_s"]["planned"]
-    # energy is dominated by flight: at least the hover power over the flight time
-    assert rep.energy_by_phase_J["fly"] > 500.0
+    # flight costs hover power over the time flown: the speed ramps and the tilt add a few per cent
+    # (+1.7 % here), hence 5 %; landing ramps the thrust off, so it costs at most hover power
+    from mmplan.sim.rom import ReducedOrderModel
+
+    model = ReducedOrderModel(exp.model)
+    hover_W = 4 * float(model.rotor_power_W(model.hover_thrust_N()))
+    traj = np.load(out / "trajectory.npz")
+    names = list(traj["phase_names"])
+    seconds = {p: float(np.sum(traj["phase"] == names.index(p))) / exp.simulation.record_rate_Hz for p in ("fly", "land")}
+    assert seconds["fly"] > 3.0
+    assert rep.energy_by_phase_J["fly"] == pytest.approx(hover_W * seconds["fly"], rel=0.05)
+    assert 0.0 < rep.energy_by_phase_J["land"] <= 1.05 * hover_W * seconds["land"]
     assert surfaces_of_world(exp.world)[1][0] == pytest.approx(0.3)
 
 
