@@ -139,6 +139,20 @@ class Experiment(_Model):
     simulation: SimulationConfig = SimulationConfig()
     name: str = "experiment"
 
+    def check_costs_match_model(self) -> None:
+        """The planner's costs and the simulated model must describe one robot (mass, gravity, v_f).
+
+        Checked where both are used -- the simulation -- not on load, so that ``costs calibrate``
+        can load an experiment whose model changed and derive its new costs."""
+        pairs = (("mass_kg", self.model.mass_kg), ("gravity_mps2", self.model.gravity_mps2), ("flight_speed_mps", self.model.flight_speed_mps))
+        for name, model_value in pairs:
+            cost_value = getattr(self.costs, name)
+            if abs(cost_value - model_value) > 1e-9 * max(abs(model_value), 1.0):
+                raise ConfigError(
+                    f"costs.{name} = {cost_value} but model.{name} = {model_value}: the plan would be priced for another robot "
+                    "than the one simulated; set both, or recalibrate the costs (mmplan costs calibrate)"
+                )
+
 
 COST_TABLE = resources.files("mmplan") / "data" / "cost_table.yaml"
 

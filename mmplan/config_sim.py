@@ -33,7 +33,7 @@ class ReferenceGovernorConfig(_Model):
 class WalkConfig(_Model):
     """Trot gait and the unicycle-style waypoint controller."""
 
-    speed_mps: float = Field(0.3, gt=0)  # m/s, commanded forward speed (the planner's walk speed)
+    # the commanded forward speed is model.gait.speed_mps: the trot whose cost the planner uses
     accel_mps2: float = Field(0.3, gt=0)  # m/s^2, ramp of the commanded speed
     yaw_rate_max_radps: float = Field(0.6, gt=0)  # rad/s, commanded turn rate limit
     heading_kp: float = Field(1.5, ge=0)  # 1/s, yaw-rate command per rad of heading error
@@ -48,7 +48,7 @@ class WalkConfig(_Model):
 class FlightConfig(_Model):
     """Quadrotor controller on the four knee thrusters."""
 
-    speed_mps: float = Field(1.0, gt=0)  # m/s, cruise speed along a flight segment (the planner's v_f)
+    # the cruise speed along a flight segment is model.flight_speed_mps (the planner's v_f)
     accel_mps2: float = Field(0.8, gt=0)  # m/s^2, ramp of the along-path speed
     waypoint_tolerance_m: float = Field(0.2, gt=0)  # m, an intermediate fly waypoint counts as reached
     landing_tolerance_m: float = Field(0.1, gt=0)  # m, horizontal error allowed before the final descent
@@ -59,7 +59,7 @@ class FlightConfig(_Model):
     kp_yaw: float = Field(8.0, ge=0)  # 1/s^2, yaw gain
     kd_yaw: float = Field(5.0, ge=0)  # 1/s, yaw rate gain
     max_tilt_rad: float = Field(0.35, gt=0, lt=1.2)  # rad, commanded roll/pitch limit
-    max_thrust_N: float = Field(40.0, gt=0)  # N, per thruster
+    # the thrust limit is the rotor's, model.rotor.max_thrust_N
     descent_speed_mps: float = Field(0.3, gt=0)  # m/s, final vertical descent to touchdown
     takeoff_height_m: float = Field(0.3, ge=0)  # m, vertical climb before heading along the first flight edge
 
@@ -79,7 +79,9 @@ class SimulationConfig(_Model):
     """Closed-loop tracking of a plan on the reduced-order model."""
 
     control_rate_Hz: float = Field(500.0, gt=0)  # Hz, controller and RG update rate (ROM steps at its own dt)
-    goal_tolerance_m: float = Field(0.15, gt=0)  # m, the run ends once the base point is this close to the goal
+    # m, the goal counts as reached when the final base point is this close to it; the walking
+    # controller aims at 0.6 of it, so that the stop (deceleration, settling) lands inside
+    goal_tolerance_m: float = Field(0.15, gt=0)
     max_time_s: float = Field(600.0, gt=0)  # s, simulated-time budget
     time_scale_max: float = Field(4.0, gt=0)  # max_time_s is also capped at this times the plan's nominal duration + 60 s
     record_rate_Hz: float = Field(100.0, gt=0)  # Hz, samples written to the trajectory file

@@ -136,7 +136,7 @@ class FlightController:
         self.mass = float(rom.mass_kg)
         self.g = float(rom.gravity_mps2)
         self.I = np.diag(rom.inertia).astype(float)
-        self.t_max = float(min(cfg.max_thrust_N, rom.cfg.rotor.max_thrust_N))
+        self.t_max = float(rom.cfg.rotor.max_thrust_N)
 
     def param_vector(self) -> np.ndarray:
         """The controller's gains and model data as the compiled law takes them (``sim.control_compiled.FLY``)."""

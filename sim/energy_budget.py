@@ -63,13 +63,13 @@ def _costs(cost_model: dict) -> dict:
     return {k: float(cost_model[k]) for k in COST_KEYS}
 
 
-def controller_flight_time_s(segment: Segment, com_offset_m: float, cfg: SimulationConfig, settle_s: float, dt_s: float) -> float:
-    """Seconds a perfectly tracking flight controller needs for ``segment`` (take-off to thrust off)."""
+def controller_flight_time_s(segment: Segment, com_offset_m: float, cfg: SimulationConfig, speed_mps: float, settle_s: float, dt_s: float) -> float:
+    """Seconds a perfectly tracking flight controller cruising at ``speed_mps`` needs for ``segment`` (take-off to thrust off)."""
     lands = segment.end_mode is Mode.WALK
     fc = cfg.fly
     start_com = np.asarray(segment.points[0], float) + np.array([0.0, 0.0, com_offset_m])
     pts = fly_path_points(start_com, segment.points[1:], com_offset_m, fc.takeoff_height_m, fc.takeoff_height_m if lands else None)
-    ref = PolylineReference(pts, fc.speed_mps, fc.accel_mps2)
+    ref = PolylineReference(pts, speed_mps, fc.accel_mps2)
     steps = 0
     while not ref.done:
         ref.advance(dt_s)
@@ -89,6 +89,8 @@ def energy_budget(
     segments: Sequence[Segment],
     cost_model: dict,
     cfg: SimulationConfig,
+    walk_speed_mps: float,
+    flight_speed_mps: float,
     com_offset_fly_m: float,
     settle_s: float,
     simulated_J: Sequence[float],
@@ -96,7 +98,10 @@ def energy_budget(
     airborne_s: Sequence[float],
     dt_s: float,
 ) -> list[SegmentEnergy]:
-    """Per-segment planned, profile and simulated energy (see the module doc)."""
+    """Per-segment planned, profile and simulated energy (see the module doc).
+
+    ``walk_speed_mps`` / ``flight_speed_mps``: the controllers' commanded speeds (``model.gait.speed_mps``,
+    ``model.flight_speed_mps``)."""
     c = _costs(cost_model)
     out = []
     for k, seg in enumerate(segments):
@@ -106,14 +111,14 @@ def energy_budget(
         t_sim = float(simulated_s[k]) if k < len(simulated_s) else 0.0
         t_air = float(airborne_s[k]) if k < len(airborne_s) else 0.0
         if seg.mode is Mode.WALK:
-            t_plan = length / float(cost_model.get("walk_speed_mps", cfg.walk.speed_mps))
+            t_plan = length / float(cost_model.get("walk_speed_mps", walk_speed_mps))
             e_plan = c["walk_J_per_m"] * length
             out.append(SegmentEnergy(seg.mode.value, length, 0, e_plan, t_plan, e_plan, t_plan, e_sim, t_sim, 0.0))
             continue
         n_tr = 1 + int(seg.end_mode is Mode.WALK)
         t_plan = length / c["flight_speed_mps"]
         fixed = c["weight_N"] * _climb_m(pts) + n_tr * c["transition_J"]
-        t_prof = controller_flight_time_s(seg, com_offset_fly_m, cfg, settle_s, dt_s)
+        t_prof = controller_flight_time_s(seg, com_offset_fly_m, cfg, flight_speed_mps, settle_s, dt_s)
         out.append(
             SegmentEnergy(
                 seg.mode.value, length, n_tr,

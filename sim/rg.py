@@ -83,9 +83,10 @@ JacobianFn = Callable[[np.ndarray], np.ndarray]
 class RGGains:
     """Rates of eq. 6 (1/s) and the discrete-time safeguard settings."""
 
-    alpha_r: float = 20.0  # 1/s, direct convergence to x_r
-    alpha_t: float = 20.0  # 1/s, sliding along the boundary (nullspace of violated rows)
-    alpha_n: float = 40.0  # 1/s, return onto the boundary along the constraint normals
+    # the rates have no defaults here: simulation.rg (mmplan.config_sim) owns them
+    alpha_r: float  # 1/s, direct convergence to x_r
+    alpha_t: float  # 1/s, sliding along the boundary (nullspace of violated rows)
+    alpha_n: float  # 1/s, return onto the boundary along the constraint normals
     max_halvings: int = 12  # step halvings before x_w is held
     fd_step: float = 1e-6  # forward-difference step for the Jacobian (units of x)
     feasibility_tol: float = 1e-9  # units of h: h >= -tol counts as satisfied (absorbs round-off on h = 0)
@@ -210,7 +211,7 @@ class ReferenceGovernor:
     ``p_diag`` is the diagonal of P in V = (x_r - x_w)ᵀ P (x_r - x_w) (default all ones).
     """
 
-    def __init__(self, gains: RGGains = RGGains(), p_diag: Optional[np.ndarray] = None):
+    def __init__(self, gains: RGGains, p_diag: Optional[np.ndarray] = None):
         self.gains = gains
         self.p_diag = None if p_diag is None else np.asarray(p_diag, dtype=float)
         if self.p_diag is not None and not np.all(self.p_diag > 0):

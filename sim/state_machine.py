@@ -177,7 +177,7 @@ class StateMachine:
         t = 0.0
         for s in self.segments:
             length = sum(float(np.linalg.norm(b - a)) for a, b in zip(s.points[:-1], s.points[1:]))
-            t += length / (self.cfg.walk.speed_mps if s.mode is Mode.WALK else self.cfg.fly.speed_mps)
+            t += length / (self.rom.cfg.gait.speed_mps if s.mode is Mode.WALK else self.rom.cfg.flight_speed_mps)
             if s.mode is Mode.FLY:
                 tr = self.rom.cfg.transition
                 t += 2 * (tr.crouch_s + tr.reorient_s + tr.extend_s + 2 * tr.settle_s)
@@ -327,7 +327,7 @@ class StateMachine:
         tol = (self.cfg.goal_tolerance_m * 0.6 if last_seg else wc.waypoint_tolerance_m) if final else wc.waypoint_tolerance_m
         tgt = seg.points[self.target]
         cmd = unicycle_command(
-            x[0:2], float(x[5]), tgt[0:2], wc.speed_mps, wc.yaw_rate_max_radps, wc.heading_kp,
+            x[0:2], float(x[5]), tgt[0:2], self.rom.cfg.gait.speed_mps, wc.yaw_rate_max_radps, wc.heading_kp,
             wc.turn_in_place_rad, tol, stop_at_target=final, decel_mps2=wc.accel_mps2,
         )
         if cmd.reached and not final:
@@ -363,7 +363,7 @@ class StateMachine:
             x[0:3], seg.points[1:], self.gear_m, self.cfg.fly.takeoff_height_m,
             self.cfg.fly.takeoff_height_m if lands else None,
         )
-        self.ref = PolylineReference(pts, self.cfg.fly.speed_mps, self.cfg.fly.accel_mps2)
+        self.ref = PolylineReference(pts, self.rom.cfg.flight_speed_mps, self.cfg.fly.accel_mps2)
         self.yaw_ref = float(x[5])
         self.v_prev = np.zeros(3)
         self.land_xy = seg.points[-1][0:2].copy()

@@ -31,10 +31,12 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
+from mmplan.config import Experiment
 from mmplan.config_model import ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.errors import MmplanError, ModelError
 from mmplan.modes import Mode
+from mmplan.result import PlanResult
 from mmplan.sim.energy_budget import budget_summary, energy_budget, explain
 from mmplan.sim.frames import R_WB_batch, Surface, obb_aabb_penetration_batch_m
 from mmplan.sim.rg import friction_cone_margin_N
@@ -461,57 +463,63 @@ class _Checker:
         c.gait_stance.append(gait_stance[keep])
 
 
-def _planned(plan_result) -> tuple[float, dict, int, Sequence[Any], dict]:
-    """Planned energy (J), its breakdown, transitions, waypoints and cost model from a PlanResult-like object or dict."""
-    if isinstance(plan_result, dict):
-        wps = plan_result["waypoints"]
-        energy = float(plan_result.get("energy_J", float("nan")))
-        br = plan_result.get("energy_breakdown", {}) or {}
-        return energy, dict(br), int(br.get("transitions", 0)), wps, dict(plan_result.get("cost_model") or {})
-    wps = plan_result.waypoints
-    energy = float(plan_result.energy_J)
-    b = getattr(plan_result, "breakdown", None)
-    br = {}
-    trans = 0
-    if b is not None:
-        br = {"walk_J": float(b.walk_J), "fly_J": float(b.fly_J), "climb_J": float(b.climb_J), "transition_J": float(b.transition_J)}
-        trans = int(b.transitions)
-    return energy, br, trans, wps, dict(getattr(plan_result, "cost_model", {}) or {})
+@dataclass(frozen=True)
+class PlannedPath:
+    """What the simulation needs of a plan: waypoints, the planner's energy and how it was priced."""
+
+    waypoints: tuple[SimWaypoint, ...]
+    energy_J: float
+    breakdown_J: dict  # walk_J, fly_J, climb_J, transition_J
+    transitions: int
+    cost_model: dict  # EnergyModel.to_dict() of the planner's costs
+
+    @classmethod
+    def of(cls, result: PlanResult) -> "PlannedPath":
+        b = result.breakdown
+        return cls(
+            tuple(SimWaypoint(np.asarray(w.position, float).reshape(3), float(w.yaw), Mode(w.mode)) for w in result.waypoints),
+            float(result.energy_J),
+            {"walk_J": float(b.walk_J), "fly_J": float(b.fly_J), "climb_J": float(b.climb_J), "transition_J": float(b.transition_J)},
+            int(b.transitions),
+            dict(result.cost_model),
+        )
 
 
-def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True, rg_enabled: Optional[bool] = None, figures: bool = True) -> SimulationReport:
+def simulate_experiment(
+    experiment: Experiment, plan: PlanResult | PlannedPath, out_dir, progress: bool = True, rg_enabled: Optional[bool] = None, figures: bool = True
+) -> SimulationReport:
     """Track the plan on the ROM; write ``trajectory.npz``, ``summary.json`` and figures into ``out_dir``.
 
-    ``experiment``: an :class:`mmplan.config.Experiment` (its ``world``,
-    ``model``, ``simulation`` and ``robot`` sections are used);
-    ``plan_result``: a PlanResult (or its JSON dict) with waypoints and ``energy_J``.
+    ``experiment``: its ``world``, ``model``, ``simulation`` and ``robot`` sections are used, and
+    its costs must describe the simulated robot (``Experiment.check_costs_match_model``);
+    ``plan``: the planner's result, or a :class:`PlannedPath`.
     ``rg_enabled`` overrides ``simulation.rg.enabled`` (for the ablation).
+    ``progress``: a bar on a terminal, else a line on stderr every few seconds.
     """
-    sim_cfg: SimulationConfig = getattr(experiment, "simulation", None) or SimulationConfig()
+    experiment.check_costs_match_model()
+    path = plan if isinstance(plan, PlannedPath) else PlannedPath.of(plan)
+    sim_cfg = experiment.simulation
     if rg_enabled is not None:
         sim_cfg = sim_cfg.model_copy(update={"rg": sim_cfg.rg.model_copy(update={"enabled": bool(rg_enabled)})})
-    model_cfg: ModelConfig = getattr(experiment, "model", None) or ModelConfig()
-    planned_J, planned_br, planned_trans, waypoints, cost_model = _planned(plan_result)
+    model_cfg = experiment.model
+    planned_J, planned_br, planned_trans, waypoints, cost_model = path.energy_J, path.breakdown_J, path.transitions, path.waypoints, path.cost_model
     if not waypoints:
         raise MmplanError("simulate: the plan has no waypoints (no path was found); nothing to track")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     surfaces = surfaces_of_world(experiment.world)
     rom = build_rom(model_cfg, sim_cfg, surfaces)
-    robot = getattr(experiment, "robot", None)
-    robot_boxes = None
-    if robot is not None:
-        robot_boxes = {Mode.WALK: tuple(robot.walk.size), Mode.FLY: tuple(robot.fly.size)}
+    robot_boxes = {Mode.WALK: tuple(experiment.robot.walk.size), Mode.FLY: tuple(experiment.robot.fly.size)}
     try:
         record, sm = track_path(rom, sim_cfg, waypoints, boxes_of_world(experiment.world), robot_boxes, progress)
         message = "ok" if record.stats.done else f"time budget ({record.stats.sim_time_s:.1f} s simulated) ran out before the goal"
     except ModelError as exc:
-        raise ModelError(f"simulate {getattr(experiment, 'name', '')}: {exc}") from None
+        raise ModelError(f"simulate {experiment.name}: {exc}") from None
     st = record.stats
     goal = sm.goal_base_point()
     final_base = record.base_W[-1] if len(record.base_W) else np.full(3, np.nan)
     goal_err = float(np.linalg.norm(final_base - goal))
-    reached = bool(st.done and goal_err <= 0.3)
+    reached = bool(st.done and goal_err <= sim_cfg.goal_tolerance_m)
     transitions = sum(1 for p in st.phases if p in (Phase.TO_AIR.value, Phase.TO_GROUND.value))
     files = {"trajectory": str(out_dir / "trajectory.npz"), "summary": str(out_dir / "summary.json")}
     record.save_npz(out_dir / "trajectory.npz")
@@ -534,7 +542,7 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
     explanation = ""
     if cost_model:
         segs = energy_budget(
-            sm.segments, cost_model, sim_cfg, sm.com_offset_m(Phase.FLY), sm.thrust_off_s,
+            sm.segments, cost_model, sim_cfg, rom.cfg.gait.speed_mps, rom.cfg.flight_speed_mps, sm.com_offset_m(Phase.FLY), sm.thrust_off_s,
             st.energy_by_segment_J, st.time_by_segment_s, st.airborne_by_segment_s, 1.0 / sim_cfg.control_rate_Hz,
         )
         budget = budget_summary(segs, sim_cfg.energy_band_frac)
@@ -545,7 +553,7 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
         profile_J = budget["profile_J"] if budget is not None else float("nan")
         files.update(make_figures(record, as_waypoints(waypoints), boxes_of_world(experiment.world), out_dir, planned_J, profile_J))
     report = SimulationReport(
-        experiment=str(getattr(experiment, "name", "")),
+        experiment=experiment.name,
         reached=reached,
         goal_error_m=goal_err,
         sim_time_s=float(st.sim_time_s),
@@ -572,7 +580,7 @@ def simulate_experiment(experiment, plan_result, out_dir, progress: bool = True,
         },
         tolerances={
             "cone_N": sim_cfg.cone_tolerance_N, "contact_force_N": sim_cfg.contact_force_N, "slip_mps": sim_cfg.slip_speed_mps,
-            "goal_m": 0.3, "energy_band_frac": sim_cfg.energy_band_frac,
+            "goal_m": sim_cfg.goal_tolerance_m, "energy_band_frac": sim_cfg.energy_band_frac,
         },
         files=files,
         message=message,

@@ -146,4 +146,4 @@ def test_pyramid_margins_and_cone_margin():
 
 def test_bad_gains_raise_config_error_naming_field():
     with pytest.raises(ConfigError, match="alpha_t"):
-        RGGains(alpha_t=-1.0)
+        RGGains(alpha_r=1.0, alpha_t=-1.0, alpha_n=1.0)

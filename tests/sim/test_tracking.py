@@ -11,7 +11,7 @@ from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 from mmplan.sim.frames import obb_aabb_penetration_m, rot_z
 from mmplan.sim.state_machine import as_waypoints, segments_of
-from mmplan.sim.tracking import simulate_experiment, surfaces_of_world
+from mmplan.sim.tracking import PlannedPath, simulate_experiment, surfaces_of_world
 from mmplan.sim.transform import aerial_to_legged, fly_configuration, legged_to_aerial
 
 
@@ -79,18 +79,16 @@ def small_run(tmp_path_factory):
         },
         "small",
     )
-    plan = {
-        "energy_J": 2000.0,
-        "energy_breakdown": {"transitions": 2},
-        "cost_model": EnergyModel.from_config(exp.costs).to_dict(),
-        "waypoints": [
+    waypoints = as_waypoints(
+        [
             {"position": [0.6, 2.0, 0.0], "yaw": 0.0, "mode": "walk"},
             {"position": [0.9, 2.0, 0.0], "yaw": 0.0, "mode": "walk"},
             {"position": [1.6, 2.0, 0.8], "yaw": 0.0, "mode": "fly"},
             {"position": [3.1, 2.0, 0.3], "yaw": 0.0, "mode": "walk"},
             {"position": [3.5, 2.0, 0.3], "yaw": 0.0, "mode": "walk"},
-        ],
-    }
+        ]
+    )
+    plan = PlannedPath(tuple(waypoints), 2000.0, {}, 2, EnergyModel.from_config(exp.costs).to_dict())
     out = tmp_path_factory.mktemp("sim")
     return exp, simulate_experiment(exp, plan, out, progress=False), out
 
@@ -167,3 +165,12 @@ def test_compiled_loop_matches_the_reference_python_loop():
         assert getattr(c.stats, name) == getattr(r.stats, name), name
     assert c.stats.walk_max_slip_mps == pytest.approx(r.stats.walk_max_slip_mps, rel=0.01, abs=1e-4)
     assert c.stats.gait_min_margin_N == pytest.approx(r.stats.gait_min_margin_N, rel=0.01, abs=1e-3)
+
+
+def test_costs_for_another_robot_are_refused_before_anything_is_written(small_run, tmp_path):
+    exp, _, _ = small_run
+    heavier = exp.model_copy(update={"model": exp.model.model_copy(update={"mass_kg": 5.0})})
+    plan = PlannedPath(tuple(as_waypoints([{"position": [0.6, 2.0, 0.0], "mode": "walk"}, {"position": [0.9, 2.0, 0.0], "mode": "walk"}])), 1.0, {}, 0, {})
+    with pytest.raises(ConfigError, match=r"costs.mass_kg = 4.4 but model.mass_kg = 5.0"):
+        simulate_experiment(heavier, plan, tmp_path / "out", progress=False)
+    assert not (tmp_path / "out").exists()
