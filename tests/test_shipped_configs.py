@@ -23,6 +23,7 @@ def test_sweep_specs_expand_into_valid_experiments(spec_path):
         assert cell.experiment["planner"]["seed"] == cell.params["planner.seed"]
 
 
+@pytest.mark.slow
 def test_main_job_plans_simulates_and_writes_the_page(tmp_path):
     small = tmp_path / "hop.yaml"
     small.write_text(
@@ -45,6 +46,7 @@ def test_main_job_plans_simulates_and_writes_the_page(tmp_path):
     assert summary["transitions_simulated"] == plan["energy_breakdown"]["transitions"] >= 2
 
 
+@pytest.mark.slow
 def test_env_a_tracking_meets_the_acceptance_checks_with_the_rg_ablation(tmp_path):
     """Issue 4 on the shipped env A, end to end (about 4 min): goal, modes, no collision, the RG
     keeps every stance foot in its pyramid, the same run without it slips, energy in the band."""
