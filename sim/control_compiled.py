@@ -39,7 +39,7 @@ from typing import Optional
 import numpy as np
 
 from mmplan.sim import rg as rg_module
-from mmplan.sim.rom import NU, NX, P_INDEX, cache_dir, compile_functions, model_functions, source_key, symbolic_functions
+from mmplan.sim.rom import N_BASE_PARAMS, NU, NX, P_INDEX, cache_dir, compile_functions, model_functions, source_key, symbolic_functions
 
 BLOCK = 250  # control periods per block call (0.5 s at 500 Hz)
 
@@ -97,6 +97,58 @@ class _FlightSlices:
 
 
 FLY = _FlightSlices
+
+
+class _WalkStateSlices:
+    """Named slices of the walking controller's state vector (``WalkController.pack_state``)."""
+
+    stance: slice = slice(0, 4)  # 1.0 for a stance leg
+    anchor: slice = slice(4, 16)  # stance foot points, world, foot by foot
+    liftoff: slice = slice(16, 28)  # where each swing started
+    touchdown: slice = slice(28, 40)  # swing targets
+    swing_t0: slice = slice(40, 44)  # s, start of each swing
+    pen: slice = slice(44, 48)  # m, per-leg spring compression of the load ramp
+    q: slice = slice(48, 60)  # applied joint references
+    p_des: slice = slice(60, 63)  # desired body position
+    pose: slice = slice(63, 66)  # applied planar pose (x, y, yaw)
+    v_w: slice = slice(66, 69)  # applied (RG) sweep rate
+    yaw_des: int = 69
+    v_des: slice = slice(70, 72)  # desired planar velocity, world
+    v_cmd: int = 72  # ramped forward speed command
+    size: int = 73
+
+
+class _WalkParamSlices:
+    """Named entries of the walking block's constant parameters (``WalkController.block_params``)."""
+
+    gait_t0: int = 0
+    period: int = 1
+    t_swing: int = 2
+    t_stance: int = 3
+    ramp_s: int = 4  # load ramp duration
+    mg_over_kp: int = 5  # m, compression of one foot carrying the whole weight
+    dt: int = 6
+    accel: int = 7  # m/s^2, speed ramp (and the deceleration to a final target)
+    h_stand: int = 8
+    step_h: int = 9
+    raibert: int = 10
+    mu_rg: int = 11
+    contact_N: int = 12
+    rg_on: int = 13
+    target: slice = slice(14, 16)  # xy of the target waypoint
+    final: int = 16  # 1.0: stop at this target
+    tol: int = 17
+    speed: int = 18
+    w_max: int = 19
+    heading_kp: int = 20
+    turn_in_place: int = 21
+    size: int = 22
+
+
+WALK = _WalkStateSlices
+WP = _WalkParamSlices
+WALK_BLOCK = 50  # walking periods per block call (0.1 s): an RG step ends a block early, so keep it short
+N_Z_WALK = NX + WALK.size + 4  # carried by the walking block: x, controller state, f_z of each foot
 N_WALK_IN = 12 + 1 + 12 + 1 + 1  # foot targets (world, foot by foot), z_des, q_prev, dt, mu
 
 
@@ -153,6 +205,131 @@ def fly_thrusts_sx(ca, x, ref, F):
     return ca.fmin(ca.fmax(T, 0), F[FLY.t_max])
 
 
+def _surface_z_sx(ca, P, n_surf, px, py, z_hint):
+    """``WalkController.surface_z``: the highest surface under (x, y) at most 5 cm above the hint,
+    else the highest under it at all, else 0."""
+    base = N_BASE_PARAMS
+    low = -1e8
+    capped, anywhere = low, low
+    for k in range(n_surf):
+        z, x0, y0, x1, y1 = (P[base + 5 * k + j] for j in range(5))
+        inside = ca.logic_and(ca.logic_and(px >= x0, px <= x1), ca.logic_and(py >= y0, py <= y1))
+        anywhere = ca.fmax(anywhere, ca.if_else(inside, z, low))
+        capped = ca.fmax(capped, ca.if_else(ca.logic_and(inside, z <= z_hint + 0.05), z, low))
+    return ca.if_else(capped > low, capped, ca.if_else(anywhere > low, anywhere, 0))
+
+
+def walk_period_sx(ca, t, Z, Wp, P, n_surf, period):
+    """One period of ``StateMachine._step_walk`` + ``WalkController.step`` with the gait running,
+    no stop requested, the target not yet reached and (RG on) the nominal reference feasible --
+    the cases Python is not needed for.  Returns (Z_next, energy, sample, flag): ``flag`` = 1
+    where one of those assumptions fails, and that period must be run by Python instead."""
+    from mmplan.sim.control_walk import DUTY, LOAD_RAMP, PAIR_A, TOUCHDOWN_CLEARANCE_M
+
+    x, S, fz_prev = Z[0:NX], Z[NX : NX + WALK.size], Z[NX + WALK.size :]
+    g = lambda k: Wp[k]  # noqa: E731
+    dt = g(WP.dt)
+    # unicycle command (sim.control_walk.unicycle_command)
+    d = Wp[WP.target] - x[0:2]
+    dist = ca.sqrt(d[0] ** 2 + d[1] ** 2)
+    reached = dist <= g(WP.tol)
+    err = _wrap_sx(ca, ca.atan2(d[1], d[0]) - x[5])
+    w_cmd = ca.fmin(ca.fmax(g(WP.heading_kp) * err, -g(WP.w_max)), g(WP.w_max))
+    v = g(WP.speed) * ca.fmax(0, ca.cos(err))
+    v = ca.if_else(g(WP.final) > 0.5, ca.fmin(v, ca.sqrt(2.0 * g(WP.accel) * ca.fmax(dist - 0.5 * g(WP.tol), 0))), v)
+    v = ca.if_else(ca.fabs(err) > g(WP.turn_in_place), 0, v)
+    # speed ramp, desired pose, anti-windup
+    dv = g(WP.accel) * dt
+    v_cmd = ca.fmin(ca.fmax(v, S[WALK.v_cmd] - dv), S[WALK.v_cmd] + dv)
+    yaw_des = S[WALK.yaw_des] + w_cmd * dt
+    v_des = v_cmd * ca.vertcat(ca.cos(yaw_des), ca.sin(yaw_des))
+    p_xy = S[WALK.p_des][0:2] + v_des * dt
+    e_xy = p_xy - x[0:2]
+    n = ca.sqrt(e_xy[0] ** 2 + e_xy[1] ** 2)
+    p_xy = ca.if_else(n > 0.05, x[0:2] + e_xy * (0.05 / n), p_xy)
+    p_z = S[WALK.p_des][2]
+    yerr = _wrap_sx(ca, yaw_des - x[5])
+    yaw_des = ca.if_else(ca.fabs(yerr) > 0.15, x[5] + ca.sign(yerr) * 0.15, yaw_des)
+    pose = S[WALK.pose]
+    yerr_w = _wrap_sx(ca, pose[2] - x[5])
+    pose = ca.vertcat(pose[0], pose[1], ca.if_else(ca.fabs(yerr_w) > 0.15, x[5] + ca.sign(yerr_w) * 0.15, pose[2]))
+    hips = [P[P_INDEX["hips"] + 3 * i : P_INDEX["hips"] + 3 * i + 3] for i in range(4)]
+    T, t_swing, t_stance = g(WP.period), g(WP.t_swing), g(WP.t_stance)
+
+    def phase(tt, i):
+        a = (tt - g(WP.gait_t0)) / T
+        ph = a - ca.floor(a)
+        if i in PAIR_A:
+            return ph
+        b = ph - 0.5
+        return b - ca.floor(b)
+
+    def touchdown(i, t_rem, z_ref):
+        yaw_td = pose[2] + w_cmd * t_rem
+        c, s_ = ca.cos(yaw_td), ca.sin(yaw_td)
+        hx, hy = hips[i][0], hips[i][1]
+        p_td = pose[0:2] + v_des * t_rem
+        p_td = p_td + ca.vertcat(c * hx - s_ * hy, s_ * hx + c * hy)
+        p_td = p_td + 0.5 * t_stance * v_des + g(WP.raibert) * (x[6:8] - v_des)
+        return ca.vertcat(p_td, _surface_z_sx(ca, P, n_surf, p_td[0], p_td[1], z_ref - g(WP.h_stand)))
+
+    stance, anchor, liftoff, td_W, swing_t0, pen = [], [], [], [], [], []
+    t1 = t + dt
+    for i in range(4):
+        st = S[WALK.stance][i] > 0.5
+        an, lo, td = S[WALK.anchor][3 * i : 3 * i + 3], S[WALK.liftoff][3 * i : 3 * i + 3], S[WALK.touchdown][3 * i : 3 * i + 3]
+        t0, pe = S[WALK.swing_t0][i], S[WALK.pen][i]
+        want = phase(t1, i) < DUTY
+        lift = ca.logic_and(st, ca.logic_not(want))
+        land = ca.logic_and(ca.logic_and(ca.logic_not(st), want), (t1 - t0) >= 0.5 * t_swing)
+        lo = ca.if_else(lift, an - ca.vertcat(0, 0, pe), lo)
+        t0 = ca.if_else(lift, t, t0)
+        td = ca.if_else(lift, touchdown(i, t_swing, p_z), td)
+        an = ca.if_else(land, td, an)
+        pe = ca.if_else(land, -TOUCHDOWN_CLEARANCE_M, pe)
+        stance.append(ca.if_else(lift, 0, ca.if_else(land, 1, S[WALK.stance][i])))
+        anchor.append(an), liftoff.append(lo), td_W.append(td), swing_t0.append(t0), pen.append(pe)
+    # load ramp (WalkController._update_load)
+    ramp_s = g(WP.ramp_s)
+    loaded_ramp = [ca.logic_and(stance[i] > 0.5, (DUTY - phase(t1, i)) * T > ramp_s) for i in range(4)]
+    n_loaded = ca.fmax(sum(ca.if_else(lr, 1, 0) for lr in loaded_ramp), 1)
+    rate = g(WP.mg_over_kp) / 2 / ramp_s * dt
+    pen = [pen[i] + ca.fmin(ca.fmax(ca.if_else(loaded_ramp[i], g(WP.mg_over_kp) / n_loaded, 0) - pen[i], -rate), rate) for i in range(4)]
+    p_z = _surface_z_sx(ca, P, n_surf, x[0], x[1], p_z - g(WP.h_stand)) + g(WP.h_stand)
+    # swing feet on their cycloids, stance feet at their anchors (lowered by the load ramp)
+    targets = []
+    for i in range(4):
+        s_ = ca.fmin((phase(t1, i) - DUTY) / (1.0 - DUTY), 1.0)
+        swing = stance[i] < 0.5
+        td_W[i] = ca.if_else(ca.logic_and(swing, s_ < 0.7), touchdown(i, ca.fmax(t_swing * (1 - s_), 0.0), p_z), td_W[i])
+        sc = ca.fmin(ca.fmax(s_, 0.0), 1.0)
+        frac = sc - ca.sin(2 * math.pi * sc) / (2 * math.pi)
+        lo, td = liftoff[i], td_W[i] + ca.vertcat(0, 0, TOUCHDOWN_CLEARANCE_M)
+        p_sw = lo + (td - lo) * frac
+        p_sw = ca.vertcat(p_sw[0], p_sw[1], p_sw[2] + g(WP.step_h) * 0.5 * (1.0 - ca.cos(2 * math.pi * sc)))
+        targets.append(ca.if_else(swing, p_sw, anchor[i] - ca.vertcat(0, 0, pen[i])))
+    # the RG passes the nominal sweep when it is predicted feasible (else: flag, Python runs the RG)
+    x_r = ca.vertcat(v_des, w_cmd)
+    loaded = [ca.logic_and(stance[i] > 0.5, fz_prev[i] >= g(WP.contact_N)) for i in range(4)]
+    any_loaded = ca.logic_or(ca.logic_or(loaded[0], loaded[1]), ca.logic_or(loaded[2], loaded[3]))
+    rg_on = g(WP.rg_on) > 0.5
+    v_w = ca.if_else(ca.logic_and(rg_on, ca.logic_not(any_loaded)), S[WALK.v_w], x_r)
+    pose_w = pose + dt * v_w
+    wvec = ca.vertcat(*targets, p_z, S[WALK.q], dt, g(WP.mu_rg))
+    h, u, x_next, energy, sample = period(x, pose_w, wvec, P)
+    h_min = 1e9
+    for i in range(4):
+        h_min = ca.fmin(h_min, ca.if_else(loaded[i], ca.mmin(h[5 * i : 5 * i + 5]), 1e9))
+    infeasible = ca.logic_and(ca.logic_and(rg_on, any_loaded), h_min < 0)
+    flag = ca.if_else(ca.logic_or(reached, infeasible), 1, 0)
+    S_next = ca.vertcat(
+        ca.vertcat(*stance), *anchor, *liftoff, *td_W, *swing_t0, *pen, u[0:12],
+        ca.vertcat(pose_w[0], pose_w[1], p_z), pose_w, v_w, pose_w[2], v_des, v_cmd,
+    )
+    fz = ca.reshape(sample[SAMPLE.grf_N], 3, 4)[2, :].T
+    return ca.vertcat(x_next, S_next, fz), energy, sample, flag
+
+
 def _build(n_surf: int, integrator: str, n_sub: int) -> dict:
     import casadi as ca
 
@@ -185,6 +362,14 @@ def _build(n_surf: int, integrator: str, n_sub: int) -> dict:
     h = ca.vertcat(*[ca.vertcat(*rg_module.pyramid_faces(f[0, i], f[1, i], f[2, i], mu)) for i in range(4)])
     fns["ctl_walk"] = ca.Function("ctl_walk", [x, pose, Wi, P], [h, u_w, xn, en, smp])
     fns["ctl_walk_j"] = ca.Function("ctl_walk_j", [x, pose, Wi, P], [h, ca.jacobian(h, pose)])
+    Z = ca.MX.sym("z", N_Z_WALK)
+    tk = ca.MX.sym("t")
+    Wp = ca.MX.sym("wp", WP.size)
+    Zn, en, smp, flag = walk_period_sx(ca, tk, Z, Wp, P, n_surf, fns["ctl_walk"])
+    walk_acc = ca.Function("ctl_walk_k", [Z, tk, Wp, P], [Zn, ca.vertcat(en, smp, flag)]).mapaccum("ctl_walk_acc", WALK_BLOCK)
+    Ts = ca.MX.sym("T", 1, WALK_BLOCK)
+    Zb, Yb = walk_acc(Z, Ts, ca.repmat(Wp, 1, WALK_BLOCK), ca.repmat(P, 1, WALK_BLOCK))
+    fns["ctl_walk_block"] = ca.Function("ctl_walk_block", [Z, Ts, Wp, P], [Zb, Yb])
 
     # flight: one period, and a block along a reference schedule
     F = ca.MX.sym("f", FLY.size)
@@ -208,17 +393,20 @@ def _build(n_surf: int, integrator: str, n_sub: int) -> dict:
     return fns
 
 
-NAMES = ("ctl_period", "ctl_walk", "ctl_walk_j", "ctl_fly", "ctl_fly_block", "ctl_open_block")
+NAMES = ("ctl_period", "ctl_walk", "ctl_walk_j", "ctl_walk_block", "ctl_fly", "ctl_fly_block", "ctl_open_block")
 _LOCK = threading.Lock()
 _LIBS: dict[tuple, dict] = {}
 
 
 def _key(n_surf: int, integrator: str, n_sub: int) -> str:
     h = hashlib.sha256()
-    for fn in (_wrap_sx, walk_joints_sx, fly_thrusts_sx, _build, rg_module.pyramid_faces):
+    from mmplan.sim import control_walk
+
+    for fn in (_wrap_sx, walk_joints_sx, fly_thrusts_sx, _surface_z_sx, walk_period_sx, _build, rg_module.pyramid_faces):
         h.update(inspect.getsource(fn).encode())
-    layouts = [sorted((k, repr(v)) for k, v in vars(c).items() if not k.startswith("__")) for c in (SAMPLE, FLY, U)]
-    h.update(repr((layouts, N_WALK_IN, BLOCK, NAMES, n_sub)).encode())
+    layouts = [sorted((k, repr(v)) for k, v in vars(c).items() if not k.startswith("__")) for c in (SAMPLE, FLY, U, WALK, WP)]
+    walk_constants = (control_walk.DUTY, control_walk.LOAD_RAMP, control_walk.PAIR_A, control_walk.TOUCHDOWN_CLEARANCE_M)
+    h.update(repr((layouts, walk_constants, N_WALK_IN, BLOCK, WALK_BLOCK, NAMES, n_sub)).encode())
     h.update(source_key(n_surf, integrator).encode())
     return h.hexdigest()[:16]
 

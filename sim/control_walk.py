@@ -232,6 +232,53 @@ class WalkController:
     def standing(self) -> bool:
         return all(leg.stance for leg in self.legs) and (self.stop_requested or not self.gait_on)
 
+    # ------------------------------------------------------------------ compiled blocks
+    def block_ready(self) -> bool:
+        """The compiled walking block can run this controller (gait on, no stop, no diagnostics)."""
+        return self.compiled and self.gait_on and not self.stop_requested and not self.evaluate_nominal
+
+    def pack_state(self) -> np.ndarray:
+        """The controller's state as the compiled walking block carries it (``sim.control_compiled.WALK``)."""
+        from mmplan.sim.control_compiled import WALK
+
+        S = np.zeros(WALK.size)
+        S[WALK.stance] = [float(leg.stance) for leg in self.legs]
+        S[WALK.anchor] = np.concatenate([leg.anchor_W for leg in self.legs])
+        S[WALK.liftoff] = np.concatenate([leg.liftoff_W for leg in self.legs])
+        S[WALK.touchdown] = np.concatenate([leg.touchdown_W for leg in self.legs])
+        S[WALK.swing_t0] = [leg.swing_t0_s for leg in self.legs]
+        S[WALK.pen], S[WALK.q], S[WALK.p_des] = self.pen_leg, self.q_applied, self.p_des
+        S[WALK.pose], S[WALK.v_w], S[WALK.yaw_des] = self.pose_w, self.v_w, self.yaw_des
+        S[WALK.v_des], S[WALK.v_cmd] = self.v_des_W, self.v_cmd
+        return S
+
+    def unpack_state(self, S: np.ndarray) -> None:
+        from mmplan.sim.control_compiled import WALK
+
+        for i, leg in enumerate(self.legs):
+            leg.stance = bool(S[WALK.stance][i] > 0.5)
+            leg.anchor_W = S[WALK.anchor][3 * i : 3 * i + 3].copy()
+            leg.liftoff_W = S[WALK.liftoff][3 * i : 3 * i + 3].copy()
+            leg.touchdown_W = S[WALK.touchdown][3 * i : 3 * i + 3].copy()
+            leg.swing_t0_s = float(S[WALK.swing_t0][i])
+        self.pen_leg, self.q_applied, self.p_des = S[WALK.pen].copy(), S[WALK.q].copy(), S[WALK.p_des].copy()
+        self.pose_w, self.v_w, self.yaw_des = S[WALK.pose].copy(), S[WALK.v_w].copy(), float(S[WALK.yaw_des])
+        self.v_des_W, self.v_cmd = S[WALK.v_des].copy(), float(S[WALK.v_cmd])
+
+    def block_params(self, target_xy: np.ndarray, final: bool, tolerance_m: float) -> np.ndarray:
+        """Constants of the compiled walking block for walking to ``target_xy`` (``WP``)."""
+        from mmplan.sim.control_compiled import WP
+
+        wc = self.wc
+        W = np.zeros(WP.size)
+        W[WP.gait_t0], W[WP.period], W[WP.t_swing], W[WP.t_stance] = self.gait_t0, self.period, self.t_swing, self.t_stance
+        W[WP.ramp_s], W[WP.mg_over_kp], W[WP.dt], W[WP.accel] = LOAD_RAMP * self.period, self._pen_nominal(1), self.dt, wc.accel_mps2
+        W[WP.h_stand], W[WP.step_h], W[WP.raibert], W[WP.mu_rg] = self.h_stand, wc.step_height_m, wc.raibert_k, self.mu_rg
+        W[WP.contact_N], W[WP.rg_on] = self.cfg.contact_force_N, float(self.rg is not None)
+        W[WP.target], W[WP.final], W[WP.tol] = target_xy, float(final), tolerance_m
+        W[WP.speed], W[WP.w_max], W[WP.heading_kp], W[WP.turn_in_place] = self.rom.cfg.gait.speed_mps, wc.yaw_rate_max_radps, wc.heading_kp, wc.turn_in_place_rad
+        return W
+
     # ------------------------------------------------------------------ gait clock
     def _phase(self, t_s: float, i: int) -> float:
         ph = ((t_s - self.gait_t0) / self.period) % 1.0

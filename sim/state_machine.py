@@ -143,7 +143,7 @@ class StateMachine:
             from mmplan.sim.control_compiled import control_functions
 
             fns = control_functions(rom.n_surf, rom.cfg.integrator, self.walk.n_sub)
-            self._fn = {k: Buffered(fns[k]) for k in ("ctl_period", "ctl_fly", "ctl_fly_block", "ctl_open_block")}
+            self._fn = {k: Buffered(fns[k]) for k in ("ctl_period", "ctl_fly", "ctl_fly_block", "ctl_open_block", "ctl_walk_block")}
             self._fly_params = self.fly.param_vector()
         self.gear_m = float(-min(s[2] for s in rom.cfg.skids_m))  # COM above the skid contacts
         self.seg = 0
@@ -159,6 +159,7 @@ class StateMachine:
         self.land_z = 0.0
         self.thrust_scale = 1.0
         self.touchdown_t = None
+        self._walk_python_left = 0  # walking periods left to run in Python after one that needed it
 
     @property
     def thrust_off_s(self) -> float:
@@ -221,9 +222,17 @@ class StateMachine:
 
     # -------------------------------------------------------------- compiled blocks
     @property
-    def runs_blocks(self) -> bool:
-        """The current phase runs in blocks of periods (``advance`` uses more than one start time)."""
-        return self.phase in (Phase.TO_AIR, Phase.TO_GROUND, Phase.FLY)
+    def block_length(self) -> int:
+        """How many start times ``advance`` may use now (1: the period runs on its own)."""
+        from mmplan.sim.control_compiled import BLOCK, WALK_BLOCK
+
+        if not self.compiled:
+            return 1
+        if self.phase in (Phase.TO_AIR, Phase.TO_GROUND, Phase.FLY):
+            return BLOCK
+        if self.phase is Phase.WALK and self._walk_python_left == 0 and self.walk.block_ready():
+            return WALK_BLOCK
+        return 1
 
     def advance(self, times_s: Sequence[float], x: np.ndarray, outputs: dict) -> Block:
         """Compiled: run from state ``x`` for up to ``len(times_s)`` control periods starting at
@@ -237,11 +246,59 @@ class StateMachine:
             return self._block_routine(times_s, x)
         if self.phase is Phase.FLY:
             return self._block_fly(times_s, x, self.segments[self.seg])
+        if self.phase is Phase.WALK:
+            blk = self._block_walk(times_s, x, outputs)
+            if blk is not None:
+                return blk
         so = self.step(times_s[0], x, outputs)
         p = so.period if so.period is not None else self._period(x, so.u)
         stance = so.stance if so.stance is not None else np.zeros(4, dtype=bool)
         return Block(so.phase, so.segment, so.u[None], p.x_next[None], p.energy_J[None], p.sample[None],
                      np.array([so.target]), np.array([so.rg_active]), stance[None].copy())
+
+    def _walk_target(self, seg: Segment) -> tuple[bool, float]:
+        """(final, tolerance) of the current walk target (as ``_step_walk``)."""
+        last_seg = self.seg == len(self.segments) - 1
+        final = self.target == len(seg.points) - 1
+        wc = self.cfg.walk
+        return final, (self.cfg.goal_tolerance_m * 0.6 if last_seg else wc.waypoint_tolerance_m) if final else wc.waypoint_tolerance_m
+
+    def _block_walk(self, times_s: list, x: np.ndarray, outputs: dict) -> Optional[Block]:
+        """Walking periods in one compiled call, up to the first one that needs Python (a target
+        reached, the RG acting): None if that is the first one (``step`` runs it), and then for a
+        few periods after it, so that an RG episode does not pay for blocks it cannot use."""
+        from mmplan.sim.control_compiled import N_Z_WALK, SAMPLE, WALK, WALK_BLOCK
+
+        seg = self.segments[min(self.seg, len(self.segments) - 1)]
+        if self._walk_python_left > 0:
+            self._walk_python_left -= 1
+            return None
+        if seg.mode is not Mode.WALK or not self.walk.block_ready():
+            return None
+        n = min(len(times_s), WALK_BLOCK)
+        final, tol = self._walk_target(seg)
+        Wp = self.walk.block_params(seg.points[self.target][0:2], final, tol)
+        Z0 = np.concatenate([x, self.walk.pack_state(), outputs["grf_N"][:, 2]])
+        ts = np.full(WALK_BLOCK, times_s[n - 1])
+        ts[:n] = times_s[:n]
+        Zs, Y = self._fn["ctl_walk_block"](Z0, ts, Wp, self.rom.params)
+        Zs, Y = Zs[:, :n].T.copy(), Y[:, :n].T.copy()
+        flags = Y[:, 3 + SAMPLE.size] > 0.5
+        m = int(np.argmax(flags)) if flags.any() else n
+        if m == 0:
+            self._walk_python_left = 10
+            return None
+        S_last = Zs[m - 1, 12 : 12 + WALK.size]
+        self.walk.unpack_state(S_last)
+        self.q = self.walk.q_applied.copy()
+        assert Zs.shape[1] == N_Z_WALK
+        S = Zs[:m, 12 : 12 + WALK.size]
+        U = np.zeros((m, 28))
+        U[:, 0:12] = S[:, WALK.q]
+        q_prev = np.vstack([Z0[12:][WALK.q][None], S[:-1, WALK.q]])
+        U[:, 12:24] = (S[:, WALK.q] - q_prev) / self.dt
+        return Block(Phase.WALK, self.seg, U, Zs[:m, 0:12], Y[:m, 0:3], Y[:m, 3 : 3 + SAMPLE.size], np.full(m, self.target),
+                     np.zeros(m, dtype=bool), S[:, WALK.stance] > 0.5)
 
     def _period(self, x: np.ndarray, u: np.ndarray) -> Period:
         xn, e, smp = self._fn["ctl_period"](x, u, self.rom.params)

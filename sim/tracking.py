@@ -281,7 +281,7 @@ def track_path(
     wall0 = time.perf_counter()
     try:
         while t < t_budget and not sm.done:
-            times = _time_grid(t, dt, t_budget, BLOCK if compiled and sm.runs_blocks else 1)
+            times = _time_grid(t, dt, t_budget, sm.block_length)
             if compiled:
                 blk = sm.advance(times, x, out)
             else:
