@@ -1,9 +1,12 @@
 """Real-time factor of the reduced-order model: simulated seconds per wall-clock second.
 
 Runs a 10 s closed-loop trot (sim/gait.py, controller at 1 kHz, compiled end to
-end) and, for the control-loop use case, the same number of ``rom.advance``
-calls a Python controller would make (one per 1 ms control period, the input
-held).  The compiled library is built (or loaded from the cache) before timing.
+end); for the control-loop use case, the same number of ``rom.advance`` calls
+a Python controller would make (one per 1 ms control period, the input held);
+and the tracking loop's walking (sim/control_walk.py with the RG, 500 Hz) on a
+straight walk with a turn, through the compiled blocks and through the
+reference Python loop, with the ratio of their CPU times.  The compiled
+libraries are built (or loaded from the cache) before timing.
 
     python benchmarks/rom_realtime.py [--integrator ros2|lie] [--dt 2e-4] [--repeat 3]
 """
@@ -16,7 +19,9 @@ import time
 import numpy as np
 
 from mmplan.config_model import ModelConfig
+from mmplan.config_sim import SimulationConfig
 from mmplan.sim.rom import ReducedOrderModel
+from mmplan.sim.tracking import build_rom, track_path
 
 
 def main(argv=None) -> int:
@@ -63,6 +68,25 @@ def main(argv=None) -> int:
     print(
         f"advance() per {cfg.gait.control_period_s * 1e3:.0f} ms period ({n} steps): {best_adv / periods * 1e6:.1f} us a call "
         f"-> real-time factor {args.seconds / best_adv:.1f} (model only, no controller)"
+    )
+
+    # the tracking loop's walking controller: compiled blocks against the reference Python loop
+    sim = SimulationConfig()
+    walk = build_rom(cfg, sim, ((0.0, (-5.0, -5.0, 5.0, 5.0)),))
+    wps = [{"position": p, "yaw": 0.0, "mode": "walk"} for p in ([0.0, 0.0, 0.0], [1.5, 0.0, 0.0], [1.5, 1.5, 0.0])]
+    track_path(walk, sim, wps, max_time_s=0.1)  # build or load the control library
+    cpu = {}
+    for compiled in (True, False):
+        best_c = float("inf")
+        for _ in range(args.repeat if compiled else 1):
+            c0 = time.process_time()
+            rec, _ = track_path(walk, sim, wps, max_time_s=args.seconds, compiled=compiled)
+            best_c = min(best_c, time.process_time() - c0)
+        cpu[compiled] = (best_c, rec.stats.sim_time_s, rec.stats.control_steps)
+    (c_s, sim_s, steps), (r_s, _, _) = cpu[True], cpu[False]
+    print(
+        f"tracking walk {sim_s:.1f} s at {sim.control_rate_Hz:.0f} Hz with the RG, CPU time: compiled {c_s / steps * 1e6:.0f} us a period "
+        f"(real-time factor {sim_s / c_s:.1f}), reference Python loop {r_s / steps * 1e6:.0f} us (real-time factor {sim_s / r_s:.1f}): {r_s / c_s:.1f}x"
     )
     return 0
 

@@ -39,7 +39,7 @@ from typing import Optional
 import numpy as np
 
 from mmplan.sim import rg as rg_module
-from mmplan.sim.rom import N_BASE_PARAMS, NU, NX, P_INDEX, cache_dir, compile_functions, model_functions, source_key, symbolic_functions
+from mmplan.sim.rom import N_BASE_PARAMS, NU, NX, P_INDEX, CompileUnit, cache_dir, cflags, compile_units, pending_unit, source_key, symbolic_functions
 
 BLOCK = 250  # control periods per block call (0.5 s at 500 Hz)
 
@@ -393,6 +393,7 @@ def _build(n_surf: int, integrator: str, n_sub: int) -> dict:
     return fns
 
 
+JAC_CFLAGS = ("-O0",)  # the RG's Jacobian: -O2 takes minutes to compile 2.5 MB of C for a rarely called function
 NAMES = ("ctl_period", "ctl_walk", "ctl_walk_j", "ctl_walk_block", "ctl_fly", "ctl_fly_block", "ctl_open_block")
 _LOCK = threading.Lock()
 _LIBS: dict[tuple, dict] = {}
@@ -406,13 +407,18 @@ def _key(n_surf: int, integrator: str, n_sub: int) -> str:
         h.update(inspect.getsource(fn).encode())
     layouts = [sorted((k, repr(v)) for k, v in vars(c).items() if not k.startswith("__")) for c in (SAMPLE, FLY, U, WALK, WP)]
     walk_constants = (control_walk.DUTY, control_walk.LOAD_RAMP, control_walk.PAIR_A, control_walk.TOUCHDOWN_CLEARANCE_M)
-    h.update(repr((layouts, walk_constants, N_WALK_IN, BLOCK, WALK_BLOCK, NAMES, n_sub)).encode())
+    h.update(repr((layouts, walk_constants, N_WALK_IN, BLOCK, WALK_BLOCK, NAMES, n_sub, cflags(), JAC_CFLAGS)).encode())
     h.update(source_key(n_surf, integrator).encode())
     return h.hexdigest()[:16]
 
 
 def control_functions(n_surf: int, integrator: str, n_sub: int) -> dict:
-    """The compiled (cached) control functions for ``n_sub`` integration steps per control period."""
+    """The compiled (cached) control functions for ``n_sub`` integration steps per control period.
+
+    First build: the RG's Jacobian (``ctl_walk_j``, 2.5 MB of C: the forward derivative of a whole
+    period) compiles unoptimised (``JAC_CFLAGS``: 1.3 ms a call, and it is called only while the RG
+    acts, about a hundred times in env A) in its own gcc, the other functions at the model's flags
+    in another, and the model library too if it is missing -- all at once."""
     import casadi as ca
 
     use_vm = os.environ.get("MMPLAN_ROM_NO_COMPILE") == "1"
@@ -420,19 +426,22 @@ def control_functions(n_surf: int, integrator: str, n_sub: int) -> dict:
     with _LOCK:
         if key in _LIBS:
             return _LIBS[key]
-        fns: Optional[dict] = None
         if use_vm:
-            fns = _build(n_surf, integrator, n_sub)
-        else:
-            so_path = cache_dir() / f"ctl_{integrator}_s{n_surf}_n{n_sub}_{_key(n_surf, integrator, n_sub)}.so"
-            if not so_path.exists():
-                sym = _build(n_surf, integrator, n_sub)
-                if not compile_functions(sym, NAMES, so_path):
-                    fns = sym
-            if fns is None:
-                fns = {k: ca.external(k, str(so_path)) for k in NAMES}
-        _LIBS[key] = fns
-        return fns
+            _LIBS[key] = _build(n_surf, integrator, n_sub)
+            return _LIBS[key]
+        tag = f"{integrator}_s{n_surf}_n{n_sub}_{_key(n_surf, integrator, n_sub)}"
+        main = tuple(k for k in NAMES if k != "ctl_walk_j")
+        paths = {main: cache_dir() / f"ctl_{tag}.so", ("ctl_walk_j",): cache_dir() / f"ctljac_{tag}.so"}
+        if not all(p.exists() for p in paths.values()):
+            sym = _build(n_surf, integrator, n_sub)
+            units = [CompileUnit(sym, main, paths[main], tuple(cflags())), CompileUnit(sym, ("ctl_walk_j",), paths[("ctl_walk_j",)], JAC_CFLAGS)]
+            rom_unit = pending_unit(n_surf, integrator)
+            built = compile_units(units + ([rom_unit] if rom_unit is not None else []))
+            if not all(built[:2]):
+                _LIBS[key] = sym
+                return sym
+        _LIBS[key] = {k: ca.external(k, str(p)) for names, p in paths.items() for k in names}
+        return _LIBS[key]
 
 
 def unpack_sample(y: np.ndarray) -> dict:

@@ -118,6 +118,7 @@ and pitch.  Non-finite states raise too.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
@@ -550,34 +551,75 @@ def cflags() -> list[str]:
     return os.environ.get("MMPLAN_ROM_CFLAGS", "-O2").split()
 
 
-def compile_functions(fns: dict, names: Sequence[str], so_path: Path) -> bool:
-    """Generate C for ``fns[name]`` of every name, compile it into ``so_path`` (atomically) and
-    remove stale builds sharing its prefix; False (with a warning) when gcc is unavailable."""
+@dataclass(frozen=True)
+class CompileUnit:
+    """Functions to generate as one C file and compile into one shared library."""
+
+    fns: dict
+    names: tuple[str, ...]
+    so_path: Path
+    flags: tuple[str, ...]
+
+
+def compile_units(units: Sequence[CompileUnit]) -> list[bool]:
+    """Generate every unit's C and compile the units concurrently (one gcc each: the machine's
+    cores share the first build); each library lands atomically at its ``so_path`` and stale
+    builds sharing its prefix are removed.  False for a unit gcc could not build (with a warning)."""
     import casadi as ca
 
-    so_path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=so_path.parent) as tmp:
-        name = "rom_gen"
-        cg = ca.CodeGenerator(name + ".c", {"with_header": False})
-        for key in names:
-            cg.add(fns[key])
-        cg.generate(tmp + os.sep)
-        tmp_so = Path(tmp) / (name + ".so")
-        cmd = ["gcc", *cflags(), "-fPIC", "-shared", str(Path(tmp) / (name + ".c")), "-o", str(tmp_so), "-lm"]
-        try:
-            subprocess.run(cmd, check=True, capture_output=True, timeout=600)
-        except (OSError, subprocess.SubprocessError) as exc:
-            warnings.warn(f"mmplan ROM: compiling generated C failed ({exc}); using the CasADi VM (slower)")
-            return False
-        os.replace(tmp_so, so_path)  # atomic: concurrent builders never see a half-written file
-    prefix = so_path.name.rsplit("_", 1)[0] + "_"
-    for old in so_path.parent.glob(prefix + "*.so"):  # stale builds of older sources
-        if old != so_path:
+    ok = []
+    with contextlib.ExitStack() as stack:
+        jobs = []
+        for unit in units:
+            unit.so_path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(dir=unit.so_path.parent)))
+            cg = ca.CodeGenerator("gen.c", {"with_header": False})
+            for key in unit.names:
+                cg.add(unit.fns[key])
+            cg.generate(str(tmp) + os.sep)
+            cmd = ["gcc", *unit.flags, "-fPIC", "-shared", str(tmp / "gen.c"), "-o", str(tmp / "gen.so"), "-lm"]
             try:
-                old.unlink()
-            except OSError:
-                pass
-    return True
+                jobs.append((unit, tmp, subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
+            except OSError as exc:
+                jobs.append((unit, tmp, exc))
+        for unit, tmp, job in jobs:
+            if isinstance(job, OSError):
+                err = str(job)
+            else:
+                try:
+                    _, stderr = job.communicate(timeout=900)
+                    err = "" if job.returncode == 0 else stderr.decode(errors="replace")[-300:]
+                except subprocess.TimeoutExpired:
+                    job.kill()
+                    err = "gcc timed out"
+            if err:
+                warnings.warn(f"mmplan: compiling generated C failed ({err}); using the CasADi VM (slower)")
+                ok.append(False)
+                continue
+            os.replace(tmp / "gen.so", unit.so_path)  # atomic: concurrent builders never see a half-written file
+            prefix = unit.so_path.name.rsplit("_", 1)[0] + "_"
+            for old in unit.so_path.parent.glob(prefix + "*.so"):  # stale builds of older sources
+                if old != unit.so_path:
+                    try:
+                        old.unlink()
+                    except OSError:
+                        pass
+            ok.append(True)
+    return ok
+
+
+def library_path(n_surf: int, integrator: str) -> Path:
+    return cache_dir() / f"rom_{integrator}_s{n_surf}_{source_key(n_surf, integrator)}.so"
+
+
+def pending_unit(n_surf: int, integrator: str) -> Optional[CompileUnit]:
+    """The model library's compile unit if it still has to be built (so another build can run it alongside)."""
+    if os.environ.get("MMPLAN_ROM_NO_COMPILE") == "1" or (n_surf, integrator, False) in _LIBS:
+        return None
+    so_path = library_path(n_surf, integrator)
+    if so_path.exists():
+        return None
+    return CompileUnit(_build_symbolic(n_surf, integrator), tuple(_FUNCTION_NAMES), so_path, tuple(cflags()))
 
 
 def model_functions(n_surf: int, integrator: str) -> dict:
@@ -596,10 +638,10 @@ def model_functions(n_surf: int, integrator: str) -> dict:
         if use_vm:
             fns = _build_symbolic(n_surf, integrator)
         else:
-            so_path = cache_dir() / f"rom_{integrator}_s{n_surf}_{source_key(n_surf, integrator)}.so"
+            so_path = library_path(n_surf, integrator)
             if not so_path.exists():
                 sym = _build_symbolic(n_surf, integrator)
-                if not compile_functions(sym, _FUNCTION_NAMES, so_path):
+                if not compile_units([CompileUnit(sym, tuple(_FUNCTION_NAMES), so_path, tuple(cflags()))])[0]:
                     fns = sym
             if fns is None:
                 fns = {k: ca.external(k, str(so_path)) for k in _FUNCTION_NAMES}
