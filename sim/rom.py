@@ -962,21 +962,21 @@ class ReducedOrderModel:
         return x[0:3] + self.foot_body(q_k) @ _rot_np(x[3:6]).T
 
     def joints_from_foot_body(self, p_foot_body) -> np.ndarray:
-        """Inverse kinematics: body-frame feet (4,3) -> q_k (12,) = per leg (phi, psi, l).
+        """Inverse kinematics: body-frame feet (4,3) -> q_k (12,) = per leg (phi, psi, l); (..., 4, 3) -> (..., 12).
 
         ``l = |d|``, ``psi = atan2(-d_x, sqrt(d_y^2 + d_z^2))``, ``phi = atan2(d_y, -d_z)``
         with ``d = p_foot - hip``; l is clamped to [leg_length_min_m, leg_length_max_m]
         (the direction is kept).
         """
         p = np.asarray(p_foot_body, dtype=float)
-        if p.shape != (4, 3):
-            raise ModelError(f"p_foot_body must have shape (4, 3), got {p.shape}")
+        if p.shape[-2:] != (4, 3):
+            raise ModelError(f"p_foot_body must have shape (4, 3) (or (..., 4, 3)), got {p.shape}")
         d = p - self.hips_body
-        ell = np.linalg.norm(d, axis=1)
-        psi = np.arctan2(-d[:, 0], np.hypot(d[:, 1], d[:, 2]))
-        phi = np.arctan2(d[:, 1], -d[:, 2])
+        ell = np.linalg.norm(d, axis=-1)
+        psi = np.arctan2(-d[..., 0], np.hypot(d[..., 1], d[..., 2]))
+        phi = np.arctan2(d[..., 1], -d[..., 2])
         ell = np.clip(ell, self.cfg.leg_length_min_m, self.cfg.leg_length_max_m)
-        return np.stack([phi, psi, ell], axis=1).reshape(-1)
+        return np.stack([phi, psi, ell], axis=-1).reshape(*p.shape[:-2], 12)
 
     def standing_state(self, height_m: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
         """Standing at rest on the surface under the origin: COM ``height_m`` above it.

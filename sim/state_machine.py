@@ -314,14 +314,11 @@ class StateMachine:
         return X[:, :k].T.copy(), Y[:, :k].T.copy()
 
     def _block_routine(self, times_s: list, x: np.ndarray) -> Block:
-        us, done_at = [], None
-        for k, t in enumerate(times_s):
-            q, qd, _ = self.routine.at(t - self.t_phase)
-            us.append(np.concatenate([q, qd, np.zeros(4)]))
-            if self.routine.done(t - self.t_phase):
-                done_at = k
-                break
-        U = np.array(us)
+        taus = [t - self.t_phase for t in times_s]
+        done_at = next((k for k, tau in enumerate(taus) if self.routine.done(tau)), None)
+        n = len(taus) if done_at is None else done_at + 1
+        U = np.zeros((n, 28))
+        U[:, 0:12], U[:, 12:24] = self.routine.at_many(np.array(taus[:n]))
         X, Y = self._run_block("ctl_open_block", x, U)
         phase, seg, target = self.phase, self.seg, self.target
         self.q = U[-1, 0:12].copy()

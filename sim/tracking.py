@@ -44,6 +44,7 @@ from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.state_machine import PHASES, Block, Phase, SimWaypoint, StateMachine, as_waypoints
 
 
+PROGRESS_EVERY_S = 5.0  # s of wall time between progress lines when stderr is not a terminal
 SUPPORT_BAND_M = 0.03  # m, bottom band of the body box allowed to compress into a walkable top it stands on
 
 
@@ -202,8 +203,8 @@ class _Columns:
 class _Progress:
     """tqdm bar on a terminal; otherwise a line on stderr every ``every_s`` of wall time."""
 
-    def __init__(self, total_s: float, every_s: float = 5.0):
-        self.total_s, self.every_s = total_s, every_s
+    def __init__(self, total_s: float):
+        self.total_s, self.every_s = total_s, PROGRESS_EVERY_S
         self.bar = None
         self.wall0 = self.last = time.perf_counter()
         if sys.stderr.isatty():

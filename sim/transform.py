@@ -35,9 +35,9 @@ import numpy as np
 from mmplan.sim.control_fly import uav_joints
 
 
-def _blend(s: float) -> tuple[float, float]:
-    """Cosine blend 0→1 over s ∈ [0, 1] and its derivative."""
-    s = min(max(s, 0.0), 1.0)
+def _blend(s):
+    """Cosine blend 0→1 over s ∈ [0, 1] and its derivative (s a number or an array)."""
+    s = np.clip(s, 0.0, 1.0)
     return 0.5 - 0.5 * np.cos(np.pi * s), 0.5 * np.pi * np.sin(np.pi * s)
 
 
@@ -45,7 +45,7 @@ def _blend(s: float) -> tuple[float, float]:
 class Phase:
     name: str
     duration_s: float
-    q_of: Callable[[float], tuple[np.ndarray, np.ndarray]]  # s in [0, 1] -> (q_k, dq/ds)
+    q_of: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]  # s in [0, 1] (shape S) -> (q_k, dq/ds), shape S + (12,)
 
 
 class Routine:
@@ -68,6 +68,24 @@ class Routine:
             t -= p.duration_s
         raise AssertionError("unreachable")
 
+    def at_many(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``at`` for K times at once: (q_k (K, 12), q̇_k (K, 12))."""
+        t_s = np.asarray(t_s, dtype=float)
+        left = np.clip(t_s, 0.0, self.duration_s)  # time into the current phase, as ``at`` subtracts it
+        q_out, qd_out = np.zeros((t_s.size, 12)), np.zeros((t_s.size, 12))
+        todo = np.ones(t_s.size, dtype=bool)
+        for p in self.phases:
+            here = todo & ((left <= p.duration_s) | (p is self.phases[-1]))
+            if here.any():
+                s = left[here] / p.duration_s if p.duration_s > 0 else np.ones(int(here.sum()))
+                q, dq = p.q_of(np.minimum(s, 1.0))
+                qd = dq / p.duration_s if p.duration_s > 0 else np.zeros_like(dq)
+                qd[t_s[here] >= self.duration_s] = 0.0
+                q_out[here], qd_out[here] = q, qd
+            todo &= ~here
+            left = left - p.duration_s
+        return q_out, qd_out
+
     def done(self, t_s: float) -> bool:
         return t_s >= self.duration_s
 
@@ -75,16 +93,16 @@ class Routine:
 def _joint_phase(name: str, duration: float, q0: np.ndarray, q1: np.ndarray) -> Phase:
     q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
 
-    def q_of(s: float):
+    def q_of(s):
         b, db = _blend(s)
-        return q0 + (q1 - q0) * b, (q1 - q0) * db
+        return q0 + (q1 - q0) * np.asarray(b)[..., None], (q1 - q0) * np.asarray(db)[..., None]
 
     return Phase(name, duration, q_of)
 
 
 def _hold(name: str, duration: float, q: np.ndarray) -> Phase:
     q = np.asarray(q, float)
-    return Phase(name, duration, lambda s: (q.copy(), np.zeros_like(q)))
+    return Phase(name, duration, lambda s: (np.broadcast_to(q, np.shape(s) + q.shape).copy(), np.zeros(np.shape(s) + q.shape)))
 
 
 def _foot_phase(name: str, duration: float, rom, feet0_B: np.ndarray, feet1_B: np.ndarray, q_ref: np.ndarray) -> Phase:
@@ -92,13 +110,14 @@ def _foot_phase(name: str, duration: float, rom, feet0_B: np.ndarray, feet1_B: n
     f0, f1 = np.asarray(feet0_B, float), np.asarray(feet1_B, float)
     eps = 1e-4
 
-    def q_at(s: float) -> np.ndarray:
+    def q_at(s) -> np.ndarray:
         b, _ = _blend(s)
-        return rom.joints_from_foot_body(f0 + (f1 - f0) * b)
+        return rom.joints_from_foot_body(f0 + (f1 - f0) * np.asarray(b)[..., None, None])
 
-    def q_of(s: float):
+    def q_of(s):
         q = q_at(s)
-        dq = (q_at(min(s + eps, 1.0)) - q_at(max(s - eps, 0.0))) / (min(s + eps, 1.0) - max(s - eps, 0.0))
+        hi, lo = np.minimum(np.asarray(s) + eps, 1.0), np.maximum(np.asarray(s) - eps, 0.0)
+        dq = (q_at(hi) - q_at(lo)) / (hi - lo)[..., None]
         return q, dq
 
     return Phase(name, duration, q_of)

@@ -174,3 +174,31 @@ def test_costs_for_another_robot_are_refused_before_anything_is_written(small_ru
     with pytest.raises(ConfigError, match=r"costs.mass_kg = 4.4 but model.mass_kg = 5.0"):
         simulate_experiment(heavier, plan, tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists()
+
+
+def test_transform_routines_evaluated_in_blocks_equal_one_time_at_a_time():
+    from mmplan.config_model import ModelConfig
+    from mmplan.sim.rom import ReducedOrderModel
+
+    rom = ReducedOrderModel(ModelConfig())
+    _, u = rom.standing_state()
+    for routine in (legged_to_aerial(rom, u[:12], np.pi / 2), aerial_to_legged(rom, fly_configuration(rom, np.pi / 2), 0.35)):
+        ts = np.linspace(-0.1, routine.duration_s + 0.2, 501)
+        q, qd = routine.at_many(ts)
+        one = [routine.at(t) for t in ts]
+        assert np.array_equal(q, np.array([a for a, _, _ in one])) and np.array_equal(qd, np.array([b for _, b, _ in one]))
+
+
+def test_progress_without_a_terminal_is_a_line_every_few_seconds(monkeypatch, capsys):
+    """stderr redirected (as under pytest): no bar, but a line every PROGRESS_EVERY_S of wall time."""
+    from mmplan.config_model import ModelConfig
+    from mmplan.config_sim import SimulationConfig
+    from mmplan.sim import tracking
+
+    monkeypatch.setattr(tracking, "PROGRESS_EVERY_S", 0.0)
+    cfg = SimulationConfig()
+    rom = tracking.build_rom(ModelConfig(), cfg, ((0.0, (-5.0, -5.0, 5.0, 5.0)),))
+    wps = [{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [0.5, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}]
+    tracking.track_path(rom, cfg, wps, progress=True, max_time_s=1.0)
+    err = capsys.readouterr().err
+    assert "simulated" in err and "s wall" in err and "\r" not in err
