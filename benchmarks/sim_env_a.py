@@ -40,6 +40,8 @@ def row(rep) -> dict:
         "sim time [s]": f"{rep.sim_time_s:.1f}",
         "wall [s]": f"{rep.wall_time_s:.2f}",
         "RTF": f"{rep.real_time_factor:.1f}",
+        "CPU [s]": f"{rep.cpu_time_s:.2f}",
+        "RTF (CPU)": f"{rep.sim_time_s / rep.cpu_time_s:.1f}" if rep.cpu_time_s > 0 else "-",
         "energy [J]": f"{rep.energy_J:.1f}",
         "planned [J]": f"{rep.planned_energy_J:.0f}",
         "sim/plan": f"{rep.energy_ratio:.3f}",

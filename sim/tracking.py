@@ -84,6 +84,7 @@ class SimulationReport:
     sim_time_s: float
     wall_time_s: float
     real_time_factor: float  # simulated seconds per wall-clock second
+    cpu_time_s: float  # CPU time of the loop: what wall_time_s is on an otherwise idle machine
     energy_J: float
     planned_energy_J: float
     energy_ratio: float  # simulated / planned
@@ -164,6 +165,7 @@ class TrackingStats:
     collision_phases: dict = field(default_factory=dict)  # phase name -> collision steps
     control_steps: int = 0
     wall_time_s: float = 0.0
+    cpu_time_s: float = 0.0  # process CPU time of the loop (the wall time when nothing else shares the cores)
     sim_time_s: float = 0.0
     energy_J: float = 0.0
     energy_by_phase_J: dict = field(default_factory=lambda: {p.value: 0.0 for p in PHASES})
@@ -279,7 +281,7 @@ def track_path(
     t = 0.0
     pending: list[tuple[Block, np.ndarray]] = []
     n_pending = 0
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     try:
         while t < t_budget and not sm.done:
             times = _time_grid(t, dt, t_budget, sm.block_length)
@@ -310,7 +312,7 @@ def track_path(
     if pending:
         checker.add(pending, sm.done)
     stats = checker.stats
-    stats.wall_time_s = time.perf_counter() - wall0
+    stats.wall_time_s, stats.cpu_time_s = time.perf_counter() - wall0, time.process_time() - cpu0
     stats.sim_time_s, stats.done = t, sm.done
     c = checker.cols
     record = TrajectoryRecord(
@@ -560,6 +562,7 @@ def simulate_experiment(
         sim_time_s=float(st.sim_time_s),
         wall_time_s=float(st.wall_time_s),
         real_time_factor=float(st.sim_time_s / st.wall_time_s) if st.wall_time_s > 0 else float("nan"),
+        cpu_time_s=float(st.cpu_time_s),
         energy_J=float(st.energy_J),
         planned_energy_J=planned_J,
         energy_ratio=float(st.energy_J / planned_J) if planned_J and math.isfinite(planned_J) else float("nan"),
