@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 from mmplan import load_experiment  # noqa: E402
 from mmplan.planner import plan  # noqa: E402
 from mmplan.sim.control_compiled import control_functions  # noqa: E402
-from mmplan.sim.rom import model_functions  # noqa: E402
+from mmplan.sim.rom_codegen import model_functions  # noqa: E402
 from mmplan.sim.tracking import PlannedPath, boxes_of_world, build_rom, simulate_experiment, surfaces_of_world, track_path  # noqa: E402
 
 

@@ -34,12 +34,11 @@ import hashlib
 import math
 import os
 import threading
-from typing import Optional
-
 import numpy as np
 
 from mmplan.sim import rg as rg_module
-from mmplan.sim.rom import N_BASE_PARAMS, NU, NX, P_INDEX, CompileUnit, cache_dir, cflags, compile_units, pending_unit, source_key, symbolic_functions
+from mmplan.sim.rom_codegen import CompileUnit, cache_dir, cflags, compile_units, pending_unit, source_key, symbolic_functions
+from mmplan.sim.rom_params import NU, NX, P, U, layout, leg
 
 BLOCK = 250  # control periods per block call (0.5 s at 500 Hz)
 
@@ -57,17 +56,6 @@ class _Slices:
 
 
 SAMPLE = _Slices
-
-
-class _InputSlices:
-    """Named slices of the ROM input u (28,)."""
-
-    q: slice = slice(0, 12)  # joint references q_k, per leg (phi, psi, l)
-    qd: slice = slice(12, 24)  # their rates
-    thrust: slice = slice(24, 28)  # rotor thrust commands (N)
-
-
-U = _InputSlices
 
 
 class _FlightSlices:
@@ -205,26 +193,26 @@ def fly_thrusts_sx(ca, x, ref, F):
     return ca.fmin(ca.fmax(T, 0), F[FLY.t_max])
 
 
-def _surface_z_sx(ca, P, n_surf, px, py, z_hint):
+def _surface_z_sx(ca, Pv, n_surf, px, py, z_hint):
     """``WalkController.surface_z``: the highest surface under (x, y) at most 5 cm above the hint,
     else the highest under it at all, else 0."""
-    base = N_BASE_PARAMS
+    base = P.surfaces
     low = -1e8
     capped, anywhere = low, low
     for k in range(n_surf):
-        z, x0, y0, x1, y1 = (P[base + 5 * k + j] for j in range(5))
+        z, x0, y0, x1, y1 = (Pv[base + 5 * k + j] for j in range(5))
         inside = ca.logic_and(ca.logic_and(px >= x0, px <= x1), ca.logic_and(py >= y0, py <= y1))
         anywhere = ca.fmax(anywhere, ca.if_else(inside, z, low))
         capped = ca.fmax(capped, ca.if_else(ca.logic_and(inside, z <= z_hint + 0.05), z, low))
     return ca.if_else(capped > low, capped, ca.if_else(anywhere > low, anywhere, 0))
 
 
-def walk_period_sx(ca, t, Z, Wp, P, n_surf, period):
+def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
     """One period of ``StateMachine._step_walk`` + ``WalkController.step`` with the gait running,
     no stop requested, the target not yet reached and (RG on) the nominal reference feasible --
     the cases Python is not needed for.  Returns (Z_next, energy, sample, flag): ``flag`` = 1
     where one of those assumptions fails, and that period must be run by Python instead."""
-    from mmplan.sim.control_walk import DUTY, LOAD_RAMP, PAIR_A, TOUCHDOWN_CLEARANCE_M
+    from mmplan.sim.control_walk import DUTY, PAIR_A, TOUCHDOWN_CLEARANCE_M
 
     x, S, fz_prev = Z[0:NX], Z[NX : NX + WALK.size], Z[NX + WALK.size :]
     g = lambda k: Wp[k]  # noqa: E731
@@ -253,7 +241,7 @@ def walk_period_sx(ca, t, Z, Wp, P, n_surf, period):
     pose = S[WALK.pose]
     yerr_w = _wrap_sx(ca, pose[2] - x[5])
     pose = ca.vertcat(pose[0], pose[1], ca.if_else(ca.fabs(yerr_w) > 0.15, x[5] + ca.sign(yerr_w) * 0.15, pose[2]))
-    hips = [P[P_INDEX["hips"] + 3 * i : P_INDEX["hips"] + 3 * i + 3] for i in range(4)]
+    hips = [Pv[leg(P.hips, i)] for i in range(4)]
     T, t_swing, t_stance = g(WP.period), g(WP.t_swing), g(WP.t_stance)
 
     def phase(tt, i):
@@ -271,7 +259,7 @@ def walk_period_sx(ca, t, Z, Wp, P, n_surf, period):
         p_td = pose[0:2] + v_des * t_rem
         p_td = p_td + ca.vertcat(c * hx - s_ * hy, s_ * hx + c * hy)
         p_td = p_td + 0.5 * t_stance * v_des + g(WP.raibert) * (x[6:8] - v_des)
-        return ca.vertcat(p_td, _surface_z_sx(ca, P, n_surf, p_td[0], p_td[1], z_ref - g(WP.h_stand)))
+        return ca.vertcat(p_td, _surface_z_sx(ca, Pv, n_surf, p_td[0], p_td[1], z_ref - g(WP.h_stand)))
 
     stance, anchor, liftoff, td_W, swing_t0, pen = [], [], [], [], [], []
     t1 = t + dt
@@ -295,7 +283,7 @@ def walk_period_sx(ca, t, Z, Wp, P, n_surf, period):
     n_loaded = ca.fmax(sum(ca.if_else(lr, 1, 0) for lr in loaded_ramp), 1)
     rate = g(WP.mg_over_kp) / 2 / ramp_s * dt
     pen = [pen[i] + ca.fmin(ca.fmax(ca.if_else(loaded_ramp[i], g(WP.mg_over_kp) / n_loaded, 0) - pen[i], -rate), rate) for i in range(4)]
-    p_z = _surface_z_sx(ca, P, n_surf, x[0], x[1], p_z - g(WP.h_stand)) + g(WP.h_stand)
+    p_z = _surface_z_sx(ca, Pv, n_surf, x[0], x[1], p_z - g(WP.h_stand)) + g(WP.h_stand)
     # swing feet on their cycloids, stance feet at their anchors (lowered by the load ramp)
     targets = []
     for i in range(4):
@@ -316,7 +304,7 @@ def walk_period_sx(ca, t, Z, Wp, P, n_surf, period):
     v_w = ca.if_else(ca.logic_and(rg_on, ca.logic_not(any_loaded)), S[WALK.v_w], x_r)
     pose_w = pose + dt * v_w
     wvec = ca.vertcat(*targets, p_z, S[WALK.q], dt, g(WP.mu_rg))
-    h, u, x_next, energy, sample = period(x, pose_w, wvec, P)
+    h, u, x_next, energy, sample = period(x, pose_w, wvec, Pv)
     h_min = 1e9
     for i in range(4):
         h_min = ca.fmin(h_min, ca.if_else(loaded[i], ca.mmin(h[5 * i : 5 * i + 5]), 1e9))
@@ -338,58 +326,58 @@ def _build(n_surf: int, integrator: str, n_sub: int) -> dict:
     n_p = step.sparsity_in(2).numel()
     x = ca.MX.sym("x", NX)
     u = ca.MX.sym("u", NU)
-    P = ca.MX.sym("p", n_p)
+    Pv = ca.MX.sym("p", n_p)
 
     # one control period: n_sub integration steps with u held, then the sample at its end
-    Xs, PW = step.mapaccum("ctl_acc", n_sub)(x, ca.repmat(u, 1, n_sub), ca.repmat(P, 1, n_sub))
+    Xs, PW = step.mapaccum("ctl_acc", n_sub)(x, ca.repmat(u, 1, n_sub), ca.repmat(Pv, 1, n_sub))
     x_next = Xs[:, n_sub - 1]
-    energy = (PW @ ca.DM.ones(n_sub, 1)) * P[P_INDEX["dt"]]
-    o = out_fn(x_next, u, P)
+    energy = (PW @ ca.DM.ones(n_sub, 1)) * Pv[P.dt]
+    o = out_fn(x_next, u, Pv)
     foot, grf, power, skid, thrust = o[0], o[1], o[4], o[6], o[9]
     sample = ca.vertcat(ca.vec(foot), ca.vec(grf), ca.vec(skid), thrust, power[0], power[2])
-    period = ca.Function("ctl_period", [x, u, P], [x_next, energy, sample])
+    period = ca.Function("ctl_period", [x, u, Pv], [x_next, energy, sample])
     fns = {"ctl_period": period}
 
     # walking: candidate pose -> (h, u, x_next, energy, sample)
     pose = ca.MX.sym("pose", 3)
     Wi = ca.MX.sym("w", N_WALK_IN)
     targets, z_des, q_prev, dt_c, mu = Wi[0:12], Wi[12], Wi[13:25], Wi[25], Wi[26]
-    hips = [P[P_INDEX["hips"] + 3 * i : P_INDEX["hips"] + 3 * i + 3] for i in range(4)]
-    q, qd = walk_joints_sx(ca, pose, targets, z_des, q_prev, dt_c, hips, P[P_INDEX["lmin"]], P[P_INDEX["lmax"]])
+    hips = [Pv[leg(P.hips, i)] for i in range(4)]
+    q, qd = walk_joints_sx(ca, pose, targets, z_des, q_prev, dt_c, hips, Pv[P.lmin], Pv[P.lmax])
     u_w = ca.vertcat(q, qd, ca.DM.zeros(4))
-    xn, en, smp = period(x, u_w, P)
+    xn, en, smp = period(x, u_w, Pv)
     f = ca.reshape(smp[SAMPLE.grf_N], 3, 4)
     h = ca.vertcat(*[ca.vertcat(*rg_module.pyramid_faces(f[0, i], f[1, i], f[2, i], mu)) for i in range(4)])
-    fns["ctl_walk"] = ca.Function("ctl_walk", [x, pose, Wi, P], [h, u_w, xn, en, smp])
-    fns["ctl_walk_j"] = ca.Function("ctl_walk_j", [x, pose, Wi, P], [h, ca.jacobian(h, pose)])
+    fns["ctl_walk"] = ca.Function("ctl_walk", [x, pose, Wi, Pv], [h, u_w, xn, en, smp])
+    fns["ctl_walk_j"] = ca.Function("ctl_walk_j", [x, pose, Wi, Pv], [h, ca.jacobian(h, pose)])
     Z = ca.MX.sym("z", N_Z_WALK)
     tk = ca.MX.sym("t")
     Wp = ca.MX.sym("wp", WP.size)
-    Zn, en, smp, flag = walk_period_sx(ca, tk, Z, Wp, P, n_surf, fns["ctl_walk"])
-    walk_acc = ca.Function("ctl_walk_k", [Z, tk, Wp, P], [Zn, ca.vertcat(en, smp, flag)]).mapaccum("ctl_walk_acc", WALK_BLOCK)
+    Zn, en, smp, flag = walk_period_sx(ca, tk, Z, Wp, Pv, n_surf, fns["ctl_walk"])
+    walk_acc = ca.Function("ctl_walk_k", [Z, tk, Wp, Pv], [Zn, ca.vertcat(en, smp, flag)]).mapaccum("ctl_walk_acc", WALK_BLOCK)
     Ts = ca.MX.sym("T", 1, WALK_BLOCK)
-    Zb, Yb = walk_acc(Z, Ts, ca.repmat(Wp, 1, WALK_BLOCK), ca.repmat(P, 1, WALK_BLOCK))
-    fns["ctl_walk_block"] = ca.Function("ctl_walk_block", [Z, Ts, Wp, P], [Zb, Yb])
+    Zb, Yb = walk_acc(Z, Ts, ca.repmat(Wp, 1, WALK_BLOCK), ca.repmat(Pv, 1, WALK_BLOCK))
+    fns["ctl_walk_block"] = ca.Function("ctl_walk_block", [Z, Ts, Wp, Pv], [Zb, Yb])
 
     # flight: one period, and a block along a reference schedule
     F = ca.MX.sym("f", FLY.size)
     ref = ca.MX.sym("r", FLY.ref_size)
     T = fly_thrusts_sx(ca, x, ref, F)
     u_f = ca.vertcat(F[FLY.q_uav], ca.DM.zeros(12), T)
-    xn, en, smp = period(x, u_f, P)
-    fly = ca.Function("ctl_fly", [x, ref, F, P], [u_f, xn, en, smp])
+    xn, en, smp = period(x, u_f, Pv)
+    fly = ca.Function("ctl_fly", [x, ref, F, Pv], [u_f, xn, en, smp])
     fns["ctl_fly"] = fly
-    fly_acc = ca.Function("ctl_fly_k", [x, ref, F, P], [xn, ca.vertcat(en, smp)]).mapaccum("ctl_fly_acc", BLOCK)
+    fly_acc = ca.Function("ctl_fly_k", [x, ref, F, Pv], [xn, ca.vertcat(en, smp)]).mapaccum("ctl_fly_acc", BLOCK)
     Rs = ca.MX.sym("R", FLY.ref_size, BLOCK)
-    Xb, Yb = fly_acc(x, Rs, ca.repmat(F, 1, BLOCK), ca.repmat(P, 1, BLOCK))
-    fns["ctl_fly_block"] = ca.Function("ctl_fly_block", [x, Rs, F, P], [Xb, Yb])
+    Xb, Yb = fly_acc(x, Rs, ca.repmat(F, 1, BLOCK), ca.repmat(Pv, 1, BLOCK))
+    fns["ctl_fly_block"] = ca.Function("ctl_fly_block", [x, Rs, F, Pv], [Xb, Yb])
 
     # a given input schedule (transformations)
-    xn, en, smp = period(x, u, P)
-    open_acc = ca.Function("ctl_open_k", [x, u, P], [xn, ca.vertcat(en, smp)]).mapaccum("ctl_open_acc", BLOCK)
+    xn, en, smp = period(x, u, Pv)
+    open_acc = ca.Function("ctl_open_k", [x, u, Pv], [xn, ca.vertcat(en, smp)]).mapaccum("ctl_open_acc", BLOCK)
     Us = ca.MX.sym("U", NU, BLOCK)
-    Xb, Yb = open_acc(x, Us, ca.repmat(P, 1, BLOCK))
-    fns["ctl_open_block"] = ca.Function("ctl_open_block", [x, Us, P], [Xb, Yb])
+    Xb, Yb = open_acc(x, Us, ca.repmat(Pv, 1, BLOCK))
+    fns["ctl_open_block"] = ca.Function("ctl_open_block", [x, Us, Pv], [Xb, Yb])
     return fns
 
 
@@ -405,7 +393,7 @@ def _key(n_surf: int, integrator: str, n_sub: int) -> str:
 
     for fn in (_wrap_sx, walk_joints_sx, fly_thrusts_sx, _surface_z_sx, walk_period_sx, _build, rg_module.pyramid_faces):
         h.update(inspect.getsource(fn).encode())
-    layouts = [sorted((k, repr(v)) for k, v in vars(c).items() if not k.startswith("__")) for c in (SAMPLE, FLY, U, WALK, WP)]
+    layouts = [layout(c) for c in (SAMPLE, FLY, U, WALK, WP)]
     walk_constants = (control_walk.DUTY, control_walk.LOAD_RAMP, control_walk.PAIR_A, control_walk.TOUCHDOWN_CLEARANCE_M)
     h.update(repr((layouts, walk_constants, N_WALK_IN, BLOCK, WALK_BLOCK, NAMES, n_sub, cflags(), JAC_CFLAGS)).encode())
     h.update(source_key(n_surf, integrator).encode())

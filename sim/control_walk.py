@@ -57,7 +57,7 @@ import numpy as np
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.frames import Surface, rot_z, surface_height_m, wrap_angle
 from mmplan.sim.rg import ReferenceGovernor, RGGains, pyramid_faces
-from mmplan.sim.rom import Buffered
+from mmplan.sim.rom_codegen import Buffered
 
 N_LEGS = 4
 PAIR_A = (0, 3)  # FL, HR

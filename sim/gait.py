@@ -41,12 +41,11 @@ import numpy as np
 
 from mmplan.config_model import HoverConfig, TransitionConfig, TrotGaitConfig
 from mmplan.errors import ModelError
+from mmplan.sim.rom_params import LEG_SIDE, NU
 
 if TYPE_CHECKING:
     from mmplan.sim.rom import ReducedOrderModel
 
-NU = 28
-LEG_SIDE = (1, -1, 1, -1)  # +1 left, -1 right (same as sim/rom.py)
 # swing-phase offset of each leg (FL, FR, HL, HR) as a fraction of the period
 TROT_OFFSETS = (0.0, 0.5, 0.5, 0.0)
 N_GAIT_PARAMS = 12

@@ -28,7 +28,7 @@ from mmplan.modes import Mode
 from mmplan.sim.control_fly import FlightController, FlightReference, PolylineReference, fly_path_points, yaw_toward
 from mmplan.sim.control_walk import Period, WalkController, unicycle_command
 from mmplan.sim.frames import Surface, wrap_angle
-from mmplan.sim.rom import Buffered
+from mmplan.sim.rom_codegen import Buffered
 from mmplan.sim.transform import Routine, aerial_to_legged, fly_configuration, legged_to_aerial
 
 

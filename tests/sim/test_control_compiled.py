@@ -9,7 +9,7 @@ from mmplan.sim.control_compiled import FLY, control_functions, sample_of, unpac
 from mmplan.sim.control_fly import FlightController, FlightReference
 from mmplan.sim.control_walk import WalkController
 from mmplan.sim.rg import friction_cone_margin_N, friction_pyramid_margins, pyramid_faces
-from mmplan.sim.rom import Buffered
+from mmplan.sim.rom_codegen import Buffered
 from mmplan.sim.tracking import build_rom
 from mmplan.sim.transform import fly_configuration
 

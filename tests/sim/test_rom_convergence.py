@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from mmplan.config_model import ModelConfig
-from mmplan.sim.rom import TROT_CTRL_STEPS, ReducedOrderModel
+from mmplan.sim.rom import ReducedOrderModel
+from mmplan.sim.rom_model import TROT_CTRL_STEPS
 
 # Stated tolerances for a 5 s trot (0.5 s standing, 1 s speed ramp, 0.3 m/s):
 # measured (ROS2, dt 2.5e-4 vs 1.25e-4 s): 3.7 mm, 3.8 mrad, 0.7 %

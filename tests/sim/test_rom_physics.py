@@ -9,7 +9,9 @@ import pytest
 
 from mmplan.config_model import ModelConfig
 from mmplan.errors import ConfigError, ModelError
-from mmplan.sim.rom import LEG_NAMES, LEG_SIDE, ReducedOrderModel, symbolic_functions
+from mmplan.sim.rom import ReducedOrderModel
+from mmplan.sim.rom_codegen import symbolic_functions
+from mmplan.sim.rom_params import LEG_NAMES, LEG_SIDE
 
 CFG = ModelConfig()
 

@@ -1,0 +1,141 @@
+"""The ROM's vectors: named slices of the state, the input and the run-time parameter vector.
+
+``pack_params`` flattens a :class:`ModelConfig` and the walkable surfaces into
+the parameter vector every compiled function takes (so one library serves
+every configuration); ``P``, ``X`` and ``U`` name its entries and those of the
+state ``x`` (12,) and the input ``u`` (28,) -- see ``sim.rom`` for their meaning.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from mmplan.config_model import ModelConfig
+from mmplan.errors import ConfigError
+
+LEG_NAMES: tuple[str, str, str, str] = ("FL", "FR", "HL", "HR")
+LEG_SIDE: tuple[int, int, int, int] = (1, -1, 1, -1)  # +1 left, -1 right
+NX = 12
+NU = 28
+
+
+def leg(s: slice, i: int) -> slice:
+    """Leg ``i``'s 3-vector within a slice of four 3-vectors (per leg, in LEG_NAMES order)."""
+    return slice(s.start + 3 * i, s.start + 3 * i + 3)
+
+
+class X:
+    """Named slices of the state x (12,)."""
+
+    pos = slice(0, 3)  # m, body COM, world
+    theta = slice(3, 6)  # rad, (roll, pitch, yaw) ZYX
+    q = slice(0, 6)  # generalised coordinates q_d
+    vel = slice(6, 9)  # m/s
+    theta_dot = slice(9, 12)  # rad/s
+    qd = slice(6, 12)
+
+
+class U:
+    """Named slices of the input u (28,)."""
+
+    q = slice(0, 12)  # joint references q_k, per leg (phi, psi, l)
+    qd = slice(12, 24)  # their rates
+    thrust = slice(24, 28)  # N, rotor thrust commands
+
+
+class P:
+    """Named entries of the run-time parameter vector (``pack_params``)."""
+
+    mass = 0
+    inertia = slice(1, 4)
+    g = 4
+    hips = slice(5, 17)  # four 3-vectors, body frame
+    d_t = 17
+    skids = slice(18, 30)  # four 3-vectors, body frame
+    ground = slice(30, 38)  # k_p, k_d, mu_s, mu_c, v_s, mu_v, v_reg, max_pen
+    k_tau = 38
+    t_max = 39
+    spin = slice(40, 44)
+    dt = 44
+    cos_lim = 45
+    fom = 46
+    rho = 47
+    area = 48
+    lmin = 49
+    lmax = 50
+    surfaces = 51  # then five entries a surface: z, xmin, ymin, xmax, ymax
+
+
+def layout(cls) -> list:
+    """(name, value) of a slice class, for cache keys."""
+    return sorted((k, repr(v)) for k, v in vars(cls).items() if not k.startswith("__"))
+
+
+N_BASE_PARAMS = P.surfaces  # length of the parameter vector before the surfaces
+SURFACE_BUCKETS = (2, 8, 32, 64)  # compiled variants by surface count (the ground plus a platform share one)
+BIG = 1e9
+
+Surface = tuple[float, tuple[float, float, float, float]]
+GROUND: tuple[Surface, ...] = ((0.0, (-math.inf, -math.inf, math.inf, math.inf)),)
+
+
+
+
+def pack_params(cfg: ModelConfig, surfaces: Sequence[Surface], n_surf: int) -> np.ndarray:
+    """Flatten the model configuration and surfaces into the run-time parameter vector."""
+    g, r = cfg.ground, cfg.rotor
+    area = math.pi * (r.diameter_m / 2.0) ** 2
+    base = [
+        cfg.mass_kg,
+        *cfg.inertia_kgm2,
+        cfg.gravity_mps2,
+        *[c for hip in cfg.hips_m for c in hip],
+        cfg.thruster_distance_m,
+        *[c for s in cfg.skids_m for c in s],
+        g.k_p_N_per_m,
+        g.k_d_N_s_per_m,
+        g.mu_s,
+        g.mu_c,
+        g.v_s_mps,
+        g.mu_v_N_s_per_m,
+        g.sign_velocity_mps,
+        g.max_penetration_m,
+        r.torque_per_thrust_m,
+        r.max_thrust_N,
+        *[float(s) for s in r.spin],
+        cfg.dt_s,
+        math.cos(cfg.pitch_limit_rad),
+        r.figure_of_merit,
+        r.air_density_kg_per_m3,
+        area,
+        cfg.leg_length_min_m,
+        cfg.leg_length_max_m,
+    ]
+    assert len(base) == N_BASE_PARAMS, len(base)
+    surf = []
+    for z, (x0, y0, x1, y1) in surfaces:
+        surf += [z, max(x0, -BIG), max(y0, -BIG), min(x1, BIG), min(y1, BIG)]
+    for _ in range(n_surf - len(surfaces)):
+        surf += [-BIG, BIG, BIG, -BIG, -BIG]  # never under anything
+    return np.asarray(base + surf, dtype=float)
+
+
+def validate_surfaces(surfaces: Sequence[Surface]) -> tuple[Surface, ...]:
+    out = []
+    for k, s in enumerate(surfaces):
+        try:
+            z, (x0, y0, x1, y1) = s
+            z, x0, y0, x1, y1 = (float(v) for v in (z, x0, y0, x1, y1))
+        except (TypeError, ValueError):
+            raise ConfigError(f"surface {k}: expected (z_m, (xmin, ymin, xmax, ymax)), got {s!r}") from None
+        if not math.isfinite(z):
+            raise ConfigError(f"surface {k}: height z = {z} must be finite")
+        if not (x1 > x0 and y1 > y0) or any(math.isnan(v) for v in (x0, y0, x1, y1)):
+            raise ConfigError(f"surface {k}: rectangle {(x0, y0, x1, y1)} needs xmin < xmax and ymin < ymax")
+        out.append((z, (x0, y0, x1, y1)))
+    if len(out) > SURFACE_BUCKETS[-1]:
+        raise ConfigError(f"at most {SURFACE_BUCKETS[-1]} surfaces, got {len(out)}")
+    return tuple(out)
