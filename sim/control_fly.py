@@ -31,6 +31,7 @@ import numpy as np
 from mmplan.config_sim import FlightConfig
 from mmplan.errors import ModelError
 from mmplan.sim.frames import R_WB, wrap_angle
+from mmplan.sim.rom_params import U, X
 
 LEFT_LEGS = (0, 2)  # FL, HL: hip frontal +90° folds them out to +y
 
@@ -53,7 +54,7 @@ def allocation_matrix(rom, q_uav: np.ndarray) -> np.ndarray:
     B = np.zeros((4, 4))
     for i in range(4):
         u = u0.copy()
-        u[24 + i] = 1.0
+        u[U.thrust.start + i] = 1.0
         da = rom.xdot(x, u)[6:12] - a0
         B[:, i] = [da[2], da[3], da[4], da[5]]
     A = np.diag([rom.mass_kg, rom.inertia[0, 0], rom.inertia[1, 1], rom.inertia[2, 2]]) @ B
@@ -157,7 +158,7 @@ class FlightController:
         loop runs the same law compiled, ``sim.control_compiled.fly_thrusts_sx``)."""
         c = self.cfg
         x = np.asarray(x, float)
-        p, th, v, thd = x[0:3], x[3:6], x[6:9], x[9:12]
+        p, th, v, thd = x[X.pos], x[X.theta], x[X.vel], x[X.theta_dot]
         a = ref.a_W + c.kp_pos * (ref.p_W - p) + c.kd_pos * (ref.v_W - v)
         a_max = self.g * np.tan(c.max_tilt_rad)
         n = float(np.linalg.norm(a[:2]))

@@ -58,6 +58,7 @@ from mmplan.config_sim import SimulationConfig
 from mmplan.sim.frames import Surface, rot_z, surface_height_m, wrap_angle
 from mmplan.sim.rg import ReferenceGovernor, RGGains, pyramid_faces
 from mmplan.sim.rom_codegen import Buffered
+from mmplan.sim.rom_params import U
 
 N_LEGS = 4
 PAIR_A = (0, 3)  # FL, HR
@@ -422,7 +423,7 @@ class WalkController:
         self.yaw_des = float(self.pose_w[2])
         info.period = period_at(self.pose_w)
         u = info.period.u if info.period is not None else self._joints_python(self.pose_w, targets_W, z_des)
-        q_new, qd = u[0:12].copy(), u[12:24].copy()
+        q_new, qd = u[U.q].copy(), u[U.qd].copy()
         self.q_applied = q_new
         return q_new, qd, info
 

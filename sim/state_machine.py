@@ -29,6 +29,9 @@ from mmplan.sim.control_fly import FlightController, FlightReference, PolylineRe
 from mmplan.sim.control_walk import Period, WalkController, unicycle_command
 from mmplan.sim.frames import Surface, wrap_angle
 from mmplan.sim.rom_codegen import Buffered
+from mmplan.sim.rom_params import NU, NX
+from mmplan.sim.rom_params import U as UI
+from mmplan.sim.rom_params import X as XI
 from mmplan.sim.transform import Routine, aerial_to_legged, fly_configuration, legged_to_aerial
 
 
@@ -172,7 +175,7 @@ class StateMachine:
         return self.h_stand if phase in (Phase.WALK, Phase.DONE) else self.gear_m
 
     def base_point(self, x: np.ndarray, phase: Phase) -> np.ndarray:
-        return np.asarray(x[0:3], float) - np.array([0.0, 0.0, self.com_offset_m(phase)])
+        return np.asarray(x[XI.pos], float) - np.array([0.0, 0.0, self.com_offset_m(phase)])
 
     def nominal_duration_s(self) -> float:
         t = 0.0
@@ -288,16 +291,16 @@ class StateMachine:
         if m == 0:
             self._walk_python_left = 10
             return None
-        S_last = Zs[m - 1, 12 : 12 + WALK.size]
+        S_last = Zs[m - 1, NX : NX + WALK.size]
         self.walk.unpack_state(S_last)
         self.q = self.walk.q_applied.copy()
         assert Zs.shape[1] == N_Z_WALK
-        S = Zs[:m, 12 : 12 + WALK.size]
-        U = np.zeros((m, 28))
-        U[:, 0:12] = S[:, WALK.q]
-        q_prev = np.vstack([Z0[12:][WALK.q][None], S[:-1, WALK.q]])
-        U[:, 12:24] = (S[:, WALK.q] - q_prev) / self.dt
-        return Block(Phase.WALK, self.seg, U, Zs[:m, 0:12], Y[:m, 0:3], Y[:m, 3 : 3 + SAMPLE.size], np.full(m, self.target),
+        S = Zs[:m, NX : NX + WALK.size]
+        U = np.zeros((m, NU))
+        U[:, UI.q] = S[:, WALK.q]
+        q_prev = np.vstack([Z0[NX:][WALK.q][None], S[:-1, WALK.q]])
+        U[:, UI.qd] = (S[:, WALK.q] - q_prev) / self.dt
+        return Block(Phase.WALK, self.seg, U, Zs[:m, 0:NX], Y[:m, 0:3], Y[:m, 3 : 3 + SAMPLE.size], np.full(m, self.target),
                      np.zeros(m, dtype=bool), S[:, WALK.stance] > 0.5)
 
     def _period(self, x: np.ndarray, u: np.ndarray) -> Period:
@@ -317,11 +320,11 @@ class StateMachine:
         taus = [t - self.t_phase for t in times_s]
         done_at = next((k for k, tau in enumerate(taus) if self.routine.done(tau)), None)
         n = len(taus) if done_at is None else done_at + 1
-        U = np.zeros((n, 28))
-        U[:, 0:12], U[:, 12:24] = self.routine.at_many(np.array(taus[:n]))
+        U = np.zeros((n, NU))
+        U[:, UI.q], U[:, UI.qd] = self.routine.at_many(np.array(taus[:n]))
         X, Y = self._run_block("ctl_open_block", x, U)
         phase, seg, target = self.phase, self.seg, self.target
-        self.q = U[-1, 0:12].copy()
+        self.q = U[-1, UI.q].copy()
         if done_at is not None:
             x_at = X[done_at - 1] if done_at > 0 else x
             if phase is Phase.TO_AIR:
@@ -352,7 +355,7 @@ class StateMachine:
         X, Y = self._run_block("ctl_fly_block", x, R, self._fly_params)
         # the switch to landing (or the end) is decided on the state at each period's start
         x_start = np.vstack([x[None], X[:-1]])
-        arrived = ref_done & (np.linalg.norm(x_start[:, 0:3] - p_ref, axis=1) < self.cfg.fly.landing_tolerance_m) & (np.linalg.norm(x_start[:, 6:9], axis=1) < 0.15)
+        arrived = ref_done & (np.linalg.norm(x_start[:, XI.pos] - p_ref, axis=1) < self.cfg.fly.landing_tolerance_m) & (np.linalg.norm(x_start[:, XI.vel], axis=1) < 0.15)
         switch = seg.end_mode is Mode.WALK or self.seg == len(self.segments) - 1
         k_end = int(np.argmax(arrived)) if (switch and arrived.any()) else n - 1
         m = k_end + 1
@@ -366,9 +369,9 @@ class StateMachine:
                 self.land_ref_z = float(x_start[k_end, 2])
             else:
                 self.phase = Phase.DONE
-        U = np.zeros((m, 28))
-        U[:, 0:12] = self.q_fly
-        U[:, 24:28] = Y[:m, 3:][:, SAMPLE.thrust_N]
+        U = np.zeros((m, NU))
+        U[:, UI.q] = self.q_fly
+        U[:, UI.thrust] = Y[:m, 3:][:, SAMPLE.thrust_N]
         return Block(Phase.FLY, self.seg, U, X[:m], Y[:m, 0:3], Y[:m, 3:], targets[:m], np.zeros(m, dtype=bool), np.zeros((m, 4), dtype=bool))
 
     def _step_walk(self, t_s, x, outputs, seg: Segment) -> StepOutput:
@@ -414,7 +417,7 @@ class StateMachine:
         self.t_phase = t_s
         lands = seg.end_mode is Mode.WALK
         pts = fly_path_points(
-            x[0:3], seg.points[1:], self.gear_m, self.cfg.fly.takeoff_height_m,
+            x[XI.pos], seg.points[1:], self.gear_m, self.cfg.fly.takeoff_height_m,
             self.cfg.fly.takeoff_height_m if lands else None,
         )
         self.ref = PolylineReference(pts, self.rom.cfg.flight_speed_mps, self.cfg.fly.accel_mps2)
@@ -434,7 +437,7 @@ class StateMachine:
         # which waypoint we are heading to (for the record): vertex count passed
         k = int(np.searchsorted(self.ref.cum, self.ref.s, side="right"))
         self.target = min(max(k - 1, 1), len(seg.points) - 1)
-        if self.ref.done and float(np.linalg.norm(x[0:3] - p)) < self.cfg.fly.landing_tolerance_m and float(np.linalg.norm(x[6:9])) < 0.15:
+        if self.ref.done and float(np.linalg.norm(x[XI.pos] - p)) < self.cfg.fly.landing_tolerance_m and float(np.linalg.norm(x[XI.vel])) < 0.15:
             if seg.end_mode is Mode.WALK:
                 self.phase = Phase.LAND
                 self.t_phase = t_s
@@ -466,7 +469,7 @@ class StateMachine:
             r[FLY.ref_p], r[FLY.ref_v], r[FLY.ref_yaw], r[FLY.ref_scale] = p_ref, v_ref, self.yaw_ref, self.thrust_scale
             uf, xn, e, smp = self._fn["ctl_fly"](x, r, self._fly_params, self.rom.params)
             period = Period(uf.reshape(-1).copy(), xn.reshape(-1).copy(), e.reshape(-1).copy(), smp.reshape(-1).copy())
-            T = period.u[24:28].copy()
+            T = period.u[UI.thrust].copy()
         else:
             T = self.fly.thrusts(x, FlightReference(p_ref, v_ref, np.zeros(3), self.yaw_ref), self.thrust_scale)
         if self.touchdown_t is not None and self.thrust_scale <= 0.0:
