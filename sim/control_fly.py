@@ -23,6 +23,8 @@ reference (trapezoidal speed, slowing at corners) for the position loop.
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -95,6 +97,8 @@ class PolylineReference:
             a, b = seg[k - 1] / self.lengths[k - 1], seg[k] / self.lengths[k]
             ang = float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
             self.v_vertex[k] = self.speed * max(corner_min_frac, 1.0 - ang / np.pi)
+        self._cum_list = [float(c) for c in self.cum]
+        self._v2_list = [float(v) ** 2 for v in self.v_vertex]
         self.s = 0.0
         self.sdot = 0.0
 
@@ -105,9 +109,10 @@ class PolylineReference:
     def _limit(self, s: float) -> float:
         """Speed allowed at arc length s so every later vertex can be reached at its limit."""
         lim = self.speed
-        for k in range(len(self.points)):
-            if self.cum[k] > s + 1e-9:
-                lim = min(lim, float(np.sqrt(self.v_vertex[k] ** 2 + 2.0 * self.accel * (self.cum[k] - s))))
+        # plain floats: this runs once a control period
+        for cum, v2 in zip(self._cum_list, self._v2_list):
+            if cum > s + 1e-9:
+                lim = min(lim, math.sqrt(v2 + 2.0 * self.accel * (cum - s)))
         return lim
 
     def advance(self, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -119,7 +124,7 @@ class PolylineReference:
         self.s = min(self.total_m, self.s + self.sdot * dt_s)
         if self.s >= self.total_m - 1e-9:
             self.sdot = 0.0
-        k = int(np.clip(np.searchsorted(self.cum, self.s, side="right") - 1, 0, len(self.lengths) - 1))
+        k = min(max(bisect.bisect_right(self._cum_list, self.s) - 1, 0), len(self.lengths) - 1)
         tangent = (self.points[k + 1] - self.points[k]) / self.lengths[k]
         p = self.points[k] + tangent * (self.s - self.cum[k])
         return p, tangent * self.sdot, tangent
