@@ -1,19 +1,22 @@
 """Closed-loop tracking of a plan on the reduced-order model.
 
 ``track_path`` runs the state machine (walk / transform / fly / land) on the
-ROM at the control rate and returns a :class:`TrajectoryRecord`;
+ROM at the control rate -- compiled, in blocks of control periods
+(``StateMachine.advance``), or one period at a time through the reference
+Python path -- and returns a :class:`TrajectoryRecord` with the checks
+(:class:`TrackingStats`), accumulated over blocks;
 ``simulate_experiment`` is what ``mmplan simulate`` calls: it builds the ROM
 for the experiment's world, tracks the plan's waypoints, checks the
 acceptance quantities (goal error, friction pyramids, slip, body-obstacle
 collisions, energy against the plan), writes the trajectory (``.npz``), a
 JSON summary and the figures, and returns a :class:`SimulationReport`.
 
-``sim`` never imports OMPL: the plan arrives as plain waypoints (see
-``sim.state_machine.as_waypoints``) and a planned energy in J.
+``sim`` never imports OMPL: the plan arrives as a :class:`PlannedPath`
+(waypoints, the planner's energy and cost model), made from a ``PlanResult``.
 
 Friction check: at every control step, every foot with f_z above
 ``contact_force_N`` is a stance foot; its margin is
-``min(μ f_z - |f_x|, μ f_z - |f_y|)`` with μ the model's dry (Coulomb)
+``min(μ f_z - |f_x|, μ f_z - |f_y|, f_z)`` (``sim.rg.pyramid_faces``) with μ the model's dry (Coulomb)
 coefficient mu_c -- the stricter of the two Stribeck coefficients: with the
 regularised Stribeck law a foot's |f_t| reaches mu_c f_z only once it slides.
 A violation is a margin below ``-cone_tolerance_N``.
