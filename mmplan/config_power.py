@@ -32,9 +32,9 @@ the electrical power divides it by motor and ESC efficiencies.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 PowerModelKind = Literal["electrical", "mechanical"]
 
@@ -88,8 +88,16 @@ class PowerModelConfig(_Model):
     regeneration efficiency) and of the rotors (shaft power over the drive
     efficiency).  ``mechanical``: the paper's setting, positive joint work
     sum_k max(tau_k qdot_k, 0) and rotor shaft power.
+
+    A bare kind is accepted for the whole section, so YAML can say
+    ``power_model: mechanical`` (default actuator data) or give the mapping.
     """
 
     kind: PowerModelKind = "electrical"
     joint: JointActuatorConfig = JointActuatorConfig()
     rotor_drive: RotorDriveConfig = RotorDriveConfig()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _kind_shortcut(cls, v: Any) -> Any:
+        return {"kind": v} if isinstance(v, str) else v

@@ -118,8 +118,11 @@ def test_mechanical_mode_is_positive_work_only():
         assert pm.joint_power_W(tau, qdot, ell, PowerModelConfig(), MODEL) > expected
 
 
-def test_default_is_electrical():
+def test_default_is_electrical_and_a_bare_kind_selects_the_mode():
     assert PowerModelConfig().kind == "electrical"
+    assert PowerModelConfig.model_validate("mechanical") == PowerModelConfig(kind="mechanical")
+    full = PowerModelConfig.model_validate({"kind": "electrical", "joint": {"regeneration_efficiency": 0.5}})
+    assert full.joint.regeneration_efficiency == 0.5 and full.joint.gear_ratio == JointActuatorConfig().gear_ratio
 
 
 # -- rotors -------------------------------------------------------------------------
@@ -254,6 +257,19 @@ def test_bad_parameters_are_refused_naming_the_field(cls, field, value):
     errors = info.value.errors()
     assert len(errors) == 1
     assert errors[0]["loc"] == (field,)
+
+
+def test_bad_nested_value_gives_one_line_naming_the_field():
+    from mmplan.config import _format_validation_error
+
+    with pytest.raises(ValidationError) as info:
+        PowerModelConfig.model_validate({"joint": {"gear_efficiency": 1.5}})
+    line = _format_validation_error(info.value, "power.yaml")
+    assert "\n" not in line
+    assert line.startswith("power.yaml: joint.gear_efficiency = 1.5: ")
+    with pytest.raises(ValidationError) as info:
+        PowerModelConfig.model_validate("thermal")
+    assert info.value.errors()[0]["loc"] == ("kind",)
 
 
 def test_unknown_field_is_refused():
