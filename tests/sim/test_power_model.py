@@ -153,12 +153,22 @@ def test_rotor_power_is_zero_at_no_thrust_and_increasing():
     assert np.all(np.diff(pm.rotor_power_W(four, cfg, MODEL)) > 0)
 
 
+def test_leg_lengths_are_the_l_of_each_leg():
+    _, u = ReducedOrderModel(MODEL).standing_state()
+    q_k = u[:12].copy()
+    q_k[2::3] = [0.30, 0.31, 0.32, 0.33]
+    np.testing.assert_array_equal(pm.leg_lengths_m(q_k), [0.30, 0.31, 0.32, 0.33])
+    np.testing.assert_array_equal(pm.leg_lengths_m(np.stack([q_k, q_k])), [[0.30, 0.31, 0.32, 0.33]] * 2)
+    sym = ca.SX.sym("q", 12)
+    np.testing.assert_array_equal(np.asarray(ca.Function("l", [sym], [pm.leg_lengths_m(sym)])(q_k)).ravel(), [0.30, 0.31, 0.32, 0.33])
+
+
 # -- numpy and CasADi are the same functions ---------------------------------------------------
 
 
-def _joint_sx_function():
-    tau, qdot, ell = ca.SX.sym("tau", 12), ca.SX.sym("qdot", 12), ca.SX.sym("l", 4)
-    par = ca.SX.sym("par", len(pm.JointActuatorParams._fields))
+def _joint_casadi_function(sym=ca.SX):
+    tau, qdot, ell = sym.sym("tau", 12), sym.sym("qdot", 12), sym.sym("l", 4)
+    par = sym.sym("par", len(pm.JointActuatorParams._fields))
     act = pm.JointActuatorParams.from_vector(par)
     each = pm.joint_electrical_power_each_W(tau, qdot, ell, act)
     total = pm.joint_electrical_power_W(tau, qdot, ell, act)
@@ -167,8 +177,9 @@ def _joint_sx_function():
     return ca.Function("jp", [tau, qdot, ell, par], [each, total, mech, ca.gradient(total, z)])
 
 
-def test_joint_power_numpy_equals_casadi():
-    fn = _joint_sx_function()
+@pytest.mark.parametrize("sym", [ca.SX, ca.MX])
+def test_joint_power_numpy_equals_casadi(sym):
+    fn = _joint_casadi_function(sym)
     rng = np.random.default_rng(0)
     for _ in range(20):
         tau, qdot, ell = _random_joint_point(rng)
@@ -193,7 +204,7 @@ def test_numpy_batches_equal_single_points():
 
 
 def test_joint_power_casadi_gradient_matches_finite_differences():
-    fn = _joint_sx_function()
+    fn = _joint_casadi_function()
     rng = np.random.default_rng(2)
     h = 1e-6
     for _ in range(5):
