@@ -4,15 +4,22 @@
     experiment = mmplan.load_experiment("configs/env_a.yaml")
     result = mmplan.plan(experiment)            # one query
     planner = mmplan.MultiModalPlanner.from_experiment(experiment)
-    planner.query(experiment.start, experiment.goal)   # many queries, one roadmap
+    planner.query(experiment.start, mmplan.PoseConfig(position=(5, 5, 0)))   # many queries, one roadmap
 
 The planner (and with it OMPL) loads on first use, so ``mmplan.sim`` and the
 configuration work without importing OMPL.
 """
 
-from mmplan.config import Experiment, load_experiment
+from mmplan.config import Experiment, PoseConfig, load_experiment
 from mmplan.errors import ConfigError, MmplanError, WorldError
 from mmplan.modes import Mode
+
+try:
+    from importlib.metadata import PackageNotFoundError, version
+
+    __version__ = version("mmplan")
+except PackageNotFoundError:  # run from a source tree that is not installed
+    __version__ = "unknown"
 
 _LAZY = {
     "MultiModalPlanner": "mmplan.planner",
@@ -21,7 +28,7 @@ _LAZY = {
     "Waypoint": "mmplan.result",
 }
 
-__all__ = ["ConfigError", "Experiment", "MmplanError", "Mode", "WorldError", "load_experiment", *_LAZY]
+__all__ = ["ConfigError", "Experiment", "MmplanError", "Mode", "PoseConfig", "WorldError", "__version__", "load_experiment", *_LAZY]
 
 
 def __getattr__(name: str):

@@ -1,37 +1,63 @@
 """The ``mmplan`` command line: a thin layer over the Python API.
 
-Exit codes: 0 success, 1 no path, 2 bad input (one line on stderr, no
-traceback).  Long work shows progress on stderr.
+Exit codes: 0 success, 1 no path (or the simulation missed the goal), 2 bad
+input (one line on stderr naming the field and the value, no traceback,
+nothing written), 3 a bug in mmplan (one line; the traceback with
+``--debug``), 130 interrupted.  Every output path is checked before the
+work starts.  Long work shows progress on stderr.
 """
 
 from __future__ import annotations
 
 import argparse
 import gc
-import json
+import os
 import sys
+import traceback
 from pathlib import Path
 from typing import Sequence
 
+import mmplan
 from mmplan.config import Experiment, load_experiment
+from mmplan.config_base import short_repr, short_text
 from mmplan.errors import ConfigError, MmplanError
+from mmplan.fileio import check_output_dir, check_output_file, write_json_atomic
 from mmplan.modes import Mode
+
+EXIT_BUG = 3
+BUG_REPORT = (
+    "this is a bug in mmplan, not in your input: please report it to the mmplan maintainers with the command line, "
+    "the experiment file and the output of the same command with --debug"
+)
+PAPER_ENV = "env_a"  # the paper's numbers are for its environment A only
 
 
 def _parse_modes(text: str) -> tuple[Mode, ...]:
     names = [t.strip() for t in text.replace("+", ",").split(",") if t.strip()]
     try:
-        return tuple(Mode(n) for n in names)
+        modes = tuple(Mode(n) for n in names)
     except ValueError:
-        raise ConfigError(f"--modes {text!r}: use walk, fly or walk,fly") from None
+        modes = ()
+    if not modes:
+        raise ConfigError(f"--modes {short_repr(text)}: use walk, fly or walk,fly")
+    return modes
 
 
 def _experiment(args) -> Experiment:
     overrides = list(args.set or [])
-    if getattr(args, "modes", None):
+    if getattr(args, "modes", None) is not None:
         modes = _parse_modes(args.modes)
         overrides.append("planner.modes=[" + ",".join(m.value for m in modes) + "]")
     return load_experiment(args.experiment, overrides)
+
+
+def _plan(experiment: Experiment, args, **kwargs):
+    """mmplan.plan with the command's --force (size estimate overridden) passed through."""
+    from mmplan.planner import plan
+
+    if getattr(args, "force", False):
+        kwargs["force"] = True
+    return plan(experiment, **kwargs)
 
 
 def format_plan(result, experiment: Experiment) -> str:
@@ -66,7 +92,7 @@ def format_plan(result, experiment: Experiment) -> str:
         f" + transitions {b.transition_J:.1f} ({b.transitions})"
     )
     lines.append(f"distance: walk {b.walk_m:.2f} m, fly {b.fly_m:.2f} m")
-    if experiment.planner.refine:
+    if experiment.planner.refine and r.roadmap_energy_J > 0:
         lines.append(f"A* path on the roadmap: {r.roadmap_energy_J:.1f} J before refinement ({100 * (1 - r.energy_J / r.roadmap_energy_J):.1f}% saved)")
     t = r.timing_s
     lines.append(f"timing: roadmap {t['roadmap']:.3f} s, query {t['query']:.3f} s, refine {t['refine']:.3f} s, total {t['total']:.3f} s")
@@ -74,11 +100,11 @@ def format_plan(result, experiment: Experiment) -> str:
 
 
 def cmd_plan(args) -> int:
-    from mmplan.planner import plan
-
     experiment = _experiment(args)
-    result = plan(experiment, progress=sys.stderr.isatty())
-    if args.json:
+    if args.json is not None:
+        check_output_file(args.json, "--json")
+    result = _plan(experiment, args, progress=sys.stderr.isatty())
+    if args.json is not None:
         result.write_json(args.json)
     print(format_plan(result, experiment))
     if not result.solved:
@@ -87,12 +113,12 @@ def cmd_plan(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from mmplan.planner import plan
-
     experiment = _experiment(args)
+    if args.json is not None:
+        check_output_file(args.json, "--json")
     rows = []
     for label, modes in (("multi-modal", (Mode.WALK, Mode.FLY)), ("flight only", (Mode.FLY,)), ("walking only", (Mode.WALK,))):
-        r = plan(experiment, modes=modes)
+        r = _plan(experiment, args, modes=modes)
         rows.append((label, r))
     print(f"{experiment.name}: seed {experiment.planner.seed}, N_w = {experiment.planner.walk_nodes}, N_f = {experiment.planner.fly_nodes}, R = {experiment.planner.radius:g} m")
     print(f"{'':14s} {'energy [J]':>11s} {'walk [m]':>9s} {'fly [m]':>8s} {'trans.':>6s} {'time [s]':>9s}")
@@ -102,25 +128,21 @@ def cmd_compare(args) -> int:
         print(f"{label:14s} {energy} {b.walk_m:9.2f} {b.fly_m:8.2f} {b.transitions:6d} {r.timing_s['total']:9.3f}")
     mm, fly = rows[0][1], rows[1][1]
     if mm.solved and fly.solved:
-        print(f"multi-modal saves {100 * (1 - mm.energy_J / fly.energy_J):.1f}% of the flight-only energy (paper, env A: 32%, 9600 J vs 14200 J)")
-    if args.json:
-        import json
-
-        out = {label: r.to_dict() for label, r in rows}
-        tmp = Path(args.json + ".tmp")
-        tmp.write_text(json.dumps(out, indent=2) + "\n")
-        tmp.replace(args.json)
+        paper = " (paper, env A: 32%, 9600 J vs 14200 J)" if experiment.name == PAPER_ENV else ""
+        print(f"multi-modal saves {100 * (1 - mm.energy_J / fly.energy_J):.1f}% of the flight-only energy{paper}")
+    if args.json is not None:
+        write_json_atomic(args.json, {label: r.to_dict() for label, r in rows})
     return 0 if mm.solved else 1
 
 
 def cmd_view(args) -> int:
-    from mmplan.planner import plan
-
     experiment = _experiment(args)
     import mmplan.viz as viz
 
     viz.require_meshcat()  # the optional extra: stop with the install hint before any work
-    result = plan(experiment, progress=sys.stderr.isatty())
+    if args.html is not None:
+        check_output_file(args.html, "--html")
+    result = _plan(experiment, args, progress=sys.stderr.isatty())
     print(format_plan(result, experiment))
     written = viz.view(experiment, result, html_path=args.html, show_edges=args.edges)
     if written:
@@ -128,21 +150,38 @@ def cmd_view(args) -> int:
     return 0 if result.solved else 1
 
 
+USER_COST_TABLE = Path("cost_table.yaml")  # default of `costs calibrate --out`: never the packaged table unless asked
+
+
+def _calibration_model(args):
+    """The model: section to calibrate: the experiment's, else the built-in one with the --set model.* overrides."""
+    from mmplan.config import validate_model_overrides
+
+    if args.experiment is not None:
+        return _experiment(args).model
+    return validate_model_overrides(args.set or [])
+
+
 def cmd_costs_calibrate(args) -> int:
-    from mmplan.config_model import ModelConfig
     from mmplan.costs.calibrate import DEFAULT_TABLE, format_report, run_calibration
 
-    model = _experiment(args).model if args.experiment else ModelConfig()
-    out = Path(args.out) if args.out else DEFAULT_TABLE
+    model = _calibration_model(args)
+    out = check_output_file(args.out if args.out is not None else USER_COST_TABLE, "--out")
+    packaged = Path(os.path.realpath(out)) == Path(os.path.realpath(DEFAULT_TABLE))
     report = run_calibration(model, out)
     print(format_report(report))
-    where = "the planner's default costs" if out.resolve() == DEFAULT_TABLE.resolve() else "pass its values under costs: in an experiment"
-    print(f"wrote {out} ({where})")
+    if packaged:
+        print(f"wrote {out} (the packaged table: the planner's default costs from now on)")
+    else:
+        print(f"wrote {out} (pass its values under costs: in an experiment, or use --out {DEFAULT_TABLE} to make them the planner's default)")
     return 0
 
 
 def _out_dir(args, experiment: Experiment) -> Path:
-    return Path(args.out) if args.out else Path(experiment.simulation.output_dir) / experiment.name
+    """The output folder, checked (nothing created) before any planning or simulation."""
+    if args.out is not None:
+        return check_output_dir(args.out, "--out")
+    return check_output_dir(Path(experiment.simulation.output_dir) / experiment.name, "simulation.output_dir")
 
 
 def format_simulation(report) -> str:
@@ -175,12 +214,10 @@ def format_simulation(report) -> str:
     return "\n".join(lines)
 
 
-def _plan_and_simulate(args, experiment: Experiment):
-    from mmplan.planner import plan
+def _plan_and_simulate(args, experiment: Experiment, out: Path):
     from mmplan.sim.tracking import simulate_experiment
 
-    out = _out_dir(args, experiment)
-    result = plan(experiment, progress=sys.stderr.isatty())
+    result = _plan(experiment, args, progress=sys.stderr.isatty())
     print(format_plan(result, experiment))
     out.mkdir(parents=True, exist_ok=True)
     result.write_json(out / "plan.json")
@@ -197,7 +234,7 @@ def cmd_simulate(args) -> int:
         # the ablation compares RG on with RG off, whatever the experiment's simulation.rg.enabled says
         rg = experiment.simulation.rg.model_copy(update={"enabled": bool(args.ablation)})
         experiment = experiment.model_copy(update={"simulation": experiment.simulation.model_copy(update={"rg": rg})})
-    result, report, out = _plan_and_simulate(args, experiment)
+    result, report, out = _plan_and_simulate(args, experiment, _out_dir(args, experiment))
     if report is None:
         return 1
     print(f"wrote {out}/: plan.json, " + ", ".join(Path(p).name for p in report.files.values()))
@@ -226,9 +263,7 @@ def _ablation(experiment: Experiment, result, report, out: Path) -> None:
         for key, rep in (("rg_on", report), ("rg_off", off))
     }
     rows["tolerances"] = report.tolerances
-    tmp = out / "ablation.json.tmp"
-    tmp.write_text(json.dumps(rows, indent=2, default=float) + "\n")
-    tmp.replace(out / "ablation.json")
+    write_json_atomic(out / "ablation.json", rows)
     runs = [(label, dict(np.load(r.files["trajectory"]))) for label, r in (("RG off", off), ("RG on", report))]
     fig = make_ablation_figure(runs, out / "ablation.png")
     for name, r in (("RG on ", rows["rg_on"]), ("RG off", rows["rg_off"])):
@@ -247,7 +282,7 @@ def cmd_run(args) -> int:
 
     viz.require_meshcat()  # fail before minutes of simulation if the viewer extra is missing
 
-    result, report, out = _plan_and_simulate(args, experiment)
+    result, report, out = _plan_and_simulate(args, experiment, _out_dir(args, experiment))
     if report is None:
         return 1
     page = viz.view(experiment, result, html_path=out / "view.html", trajectory=report.files["trajectory"])
@@ -259,17 +294,15 @@ def cmd_run(args) -> int:
 def cmd_figures(args) -> int:
     """The paper's figures as PNGs: roadmap (Fig. 4), MM-PRM vs grid nodes (Fig. 5), paths (Fig. 6), tracking (Fig. 7)."""
     from mmplan.bench.grid import PAPER_SPACING_M, grid_nodes
-    from mmplan.planner import plan
     from mmplan.statespaces.robot import RobotShape
     from mmplan.viz import figures
-    from mmplan.viz.playback import load_trajectory
     from mmplan.world import World
 
     experiments = [load_experiment(path, list(args.set or [])) for path in args.experiments]
-    trajectory = load_trajectory(args.trajectory) if args.trajectory else None
-    out = Path(args.out)
+    trajectory = _trajectory(args.trajectory) if args.trajectory is not None else None
+    out = check_output_dir(args.out, "--out")
+    runs = [(e, _plan(e, args)) for e in experiments]
     out.mkdir(parents=True, exist_ok=True)
-    runs = [(e, plan(e)) for e in experiments]
     first, first_result = runs[0]
     written = [
         figures.figure_roadmap(first, first_result, out / "fig4_roadmap.png"),
@@ -285,16 +318,50 @@ def cmd_figures(args) -> int:
         written.append(figures.figure_transformation(out / "fig7_transformation.png", experiment=first, trajectory=trajectory))
     for path in written:
         print(f"wrote {path}")
+    if trajectory is None:
+        print("skipped Fig. 7 (tracking, transformations): it needs --trajectory out/sim/NAME/trajectory.npz from `mmplan simulate`")
     return 0
 
 
+def _trajectory(path: str):
+    """A trajectory.npz from `mmplan simulate`, or ConfigError naming --trajectory."""
+    import zipfile
+
+    from mmplan.viz.playback import load_trajectory
+
+    shown = short_repr(path)
+    if path == "" or not os.path.exists(path):
+        raise ConfigError(f"--trajectory {shown}: no such file (expected a trajectory.npz from `mmplan simulate`)")
+    if not os.path.isfile(path):  # a folder, FIFO or device: np.load would fail or wait forever
+        raise ConfigError(f"--trajectory {shown}: not a regular file (expected a trajectory.npz from `mmplan simulate`)")
+    try:
+        return load_trajectory(path)
+    except (KeyError, EOFError, zipfile.BadZipFile) as exc:
+        raise ConfigError(f"--trajectory {shown}: not a trajectory.npz from `mmplan simulate` ({short_repr(str(exc))})") from None
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (the exit-2 contract) instead of usage plus error."""
+
+    def error(self, message: str):
+        self.exit(2, f"mmplan: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def add_global_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--version", action="version", version=f"mmplan {mmplan.__version__}")
+    parser.add_argument("--debug", action="store_true", help="on a bug in mmplan, print the traceback (may also follow the command)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mmplan", description="Energy-optimal walk/fly planning for legged-aerial robots.")
+    parser = Parser(prog="mmplan", description="Energy-optimal walk/fly planning for legged-aerial robots.")
+    add_global_options(parser)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    def experiment_args(p):
+    def experiment_args(p, force=True):
         p.add_argument("experiment", help="experiment YAML file (see configs/)")
         p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field, e.g. planner.seed=3 (repeatable)")
+        if force:
+            p.add_argument("--force", action="store_true", help="plan even when the estimated memory or time exceeds this machine")
 
     p = sub.add_parser("plan", help="build the MM-PRM roadmap and find the energy-optimal path")
     experiment_args(p)
@@ -331,13 +398,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field in every experiment")
     p.add_argument("--trajectory", metavar="NPZ", help="a trajectory.npz from `mmplan simulate` for the tracking figures (Fig. 7)")
     p.add_argument("--out", default="out/figures", metavar="DIR", help="output directory (default out/figures)")
+    p.add_argument("--force", action="store_true", help="plan even when the estimated memory or time exceeds this machine")
     p.set_defaults(func=cmd_figures)
 
     costs = sub.add_parser("costs", help="energy cost model").add_subparsers(dest="costs_command", required=True)
     p = costs.add_parser("calibrate", help="derive walking, transition and hover costs from the reduced-order model")
     p.add_argument("experiment", nargs="?", help="experiment whose model: section to use (default: the built-in model)")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field, e.g. model.mass_kg=5")
-    p.add_argument("--out", metavar="FILE", help="where to write the cost table (default: the packaged table the planner uses)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field, e.g. model.mass_kg=5 (without EXP: model.* only)")
+    p.add_argument(
+        "--out", metavar="FILE",
+        help=f"where to write the cost table (default ./{USER_COST_TABLE}; name the packaged {Path('mmplan', 'data', 'cost_table.yaml')} to make it the planner's default)",
+    )
     p.set_defaults(func=cmd_costs_calibrate)
 
     from mmplan.bench.cli import register as register_bench
@@ -350,8 +421,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     return run_parser(build_parser(), argv)
 
 
+def _split_debug(argv: Sequence[str]) -> tuple[list[str], bool]:
+    """--debug anywhere before a bare "--" (so it may follow the command too)."""
+    argv = list(argv)
+    end = argv.index("--") if "--" in argv else len(argv)
+    debug = "--debug" in argv[:end]
+    return [a for i, a in enumerate(argv) if not (i < end and a == "--debug")], debug
+
+
 def run_parser(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> int:
-    """Parse, run the chosen command, and turn MmplanError into one line on stderr and its exit code."""
+    """Parse, run the chosen command, and turn every failure into one line on stderr and its exit code."""
+    argv, debug = _split_debug(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     try:
         code = args.func(args)
@@ -361,6 +441,22 @@ def run_parser(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> i
     except KeyboardInterrupt:
         print("mmplan: interrupted", file=sys.stderr)
         code = 130
+    except BrokenPipeError:  # `mmplan ... | head`: the reader left; nothing to report
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
+        code = 141
+    except MemoryError:
+        print("mmplan: error: out of memory (try fewer planner.walk_nodes / fly_nodes or a smaller planner.radius)", file=sys.stderr)
+        code = EXIT_BUG
+    except Exception as exc:  # a bug: one line, the traceback only when asked for
+        if debug:
+            traceback.print_exc()
+        where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
+        at = f" at {Path(where.filename).name}:{where.lineno}" if where else ""
+        print(f"mmplan: internal error: {type(exc).__name__}{at}: {short_text(str(exc))}; {BUG_REPORT}", file=sys.stderr)
+        code = EXIT_BUG
     gc.collect()
     return code
 

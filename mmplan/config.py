@@ -8,19 +8,32 @@ in the field comments.
 from __future__ import annotations
 
 import copy
+import enum
+import json
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Iterable, Optional
 
-import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, Field, ValidationError, field_validator, model_validator
 
+from mmplan.config_base import ConfigModel, format_validation_error, short_repr
 from mmplan.config_model import ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
+from mmplan.yamlfile import load_yaml_file, parse_yaml
 
 Vec3 = tuple[float, float, float]
+
+MAX_COORDINATE_M = 1e5  # m, world coordinates and box sizes: fcl and Qhull stay exact for a 1 mm body this far out
+MIN_BODY_SIZE_M = 1e-3  # m, a robot body smaller than this is degenerate (its swept hull has no volume)
+
+
+def _within_world(v: Vec3) -> Vec3:
+    if max(abs(x) for x in v) > MAX_COORDINATE_M:
+        raise ValueError(f"every coordinate must be within +-{MAX_COORDINATE_M:g} m, got {list(v)}")
+    return v
 
 
 def _all_positive(v: Vec3) -> Vec3:
@@ -29,16 +42,20 @@ def _all_positive(v: Vec3) -> Vec3:
     return v
 
 
-Size3 = Annotated[Vec3, AfterValidator(_all_positive)]
+def _body_sized(v: Vec3) -> Vec3:
+    if min(v) < MIN_BODY_SIZE_M:
+        raise ValueError(f"every size must be at least {MIN_BODY_SIZE_M:g} m, got {list(v)}")
+    return v
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+Coord3 = Annotated[Vec3, AfterValidator(_within_world)]
+Size3 = Annotated[Vec3, AfterValidator(_all_positive), AfterValidator(_within_world)]
+BodySize3 = Annotated[Vec3, AfterValidator(_body_sized), AfterValidator(_within_world)]
 
 
-class Bounds(_Model):
-    min: Vec3  # m, lower corner of the world
-    max: Vec3  # m, upper corner; flat ground is the plane z = min[2]
+class Bounds(ConfigModel):
+    min: Coord3  # m, lower corner of the world
+    max: Coord3  # m, upper corner; flat ground is the plane z = min[2]
 
     @model_validator(mode="after")
     def _ordered(self) -> "Bounds":
@@ -48,25 +65,25 @@ class Bounds(_Model):
         return self
 
 
-class Box(_Model):
-    center: Vec3  # m
+class Box(ConfigModel):
+    center: Coord3  # m
     size: Size3  # m, full edge lengths along x, y, z
     walkable: bool = False  # its top face is a platform the robot can walk on
     name: Optional[str] = None
 
 
-class WorldConfig(_Model):
+class WorldConfig(ConfigModel):
     bounds: Bounds
     boxes: tuple[Box, ...] = ()
 
 
-class PoseConfig(_Model):
-    position: Vec3  # m, base point: z is the feet height
+class PoseConfig(ConfigModel):
+    position: Coord3  # m, base point: z is the feet height
     mode: Mode = Mode.WALK
     yaw: float = 0.0  # rad, heading about +z
 
 
-class PlannerConfig(_Model):
+class PlannerConfig(ConfigModel):
     walk_nodes: int = Field(300, ge=0)  # N_w, nodes on walkable surfaces (paper: 300)
     fly_nodes: int = Field(300, ge=0)  # N_f, nodes in free space (paper: 300)
     radius: float = Field(4.0, gt=0)  # m, R: neighbours within this distance are connected (paper: 4)
@@ -83,11 +100,11 @@ class PlannerConfig(_Model):
         return tuple(dict.fromkeys(v))
 
 
-class BodyShape(_Model):
-    size: Size3  # m, length (along heading), width, height of the collision box above the feet
+class BodyShape(ConfigModel):
+    size: BodySize3  # m, length (along heading), width, height of the collision box above the feet
 
 
-class RobotConfig(_Model):
+class RobotConfig(ConfigModel):
     """Collision geometry per mode.
 
     Husky Carbon stands about 0.45 m tall with a 0.6 m x 0.4 m footprint in
@@ -104,7 +121,10 @@ class RobotConfig(_Model):
     safety_margin_m: float = Field(0.25, ge=0)
 
 
-class CostConfig(_Model):
+MAX_ENERGY_COEFFICIENT = 1e12  # J per metre (or per transition): larger and path energies lose all precision
+
+
+class CostConfig(ConfigModel):
     """Parameters of the energy model (see README, "Cost model").
 
     Defaults are hand-set for a Husky-Carbon-class robot until
@@ -127,8 +147,38 @@ class CostConfig(_Model):
     transition_power_W: float = Field(40.0, ge=0)  # W, P_t, joint power while transforming
     source: str = "defaults"  # where these numbers came from (defaults, calibrated table, file)
 
+    @model_validator(mode="after")
+    def _finite_energies(self) -> "CostConfig":
+        for a, op, b, unit in (
+            ("walk_power_W", "/", "walk_speed_mps", "J/m"),
+            ("hover_power_W", "/", "flight_speed_mps", "J/m"),
+            ("mass_kg", "*", "gravity_mps2", "J/m of climb"),
+            ("transition_power_W", "*", "transition_time_s", "J"),
+        ):
+            x, y = getattr(self, a), getattr(self, b)
+            value = x / y if op == "/" else x * y
+            if not (math.isfinite(value) and value <= MAX_ENERGY_COEFFICIENT):
+                raise ValueError(
+                    f"{a} {op} {b} = {x:g} {op} {y:g} = {value:g} {unit}, beyond {MAX_ENERGY_COEFFICIENT:g} (check the units)"
+                )
+        return self
 
-class Experiment(_Model):
+
+MAX_NAME_CHARS = 100
+
+
+def _plain_name(v: str) -> str:
+    """The experiment's name names its output folder: one plain path component, nothing that leaves the folder."""
+    bad = [c for c in v if c in "/\\" or ord(c) < 32 or ord(c) == 127]
+    if not v or v in (".", "..") or bad or len(v) > MAX_NAME_CHARS:
+        raise ValueError(f"must be a plain name of 1 to {MAX_NAME_CHARS} characters: no '/', '\\', control characters, '.' or '..'")
+    return v
+
+
+PlainName = Annotated[str, AfterValidator(_plain_name)]
+
+
+class Experiment(ConfigModel):
     world: WorldConfig
     start: PoseConfig
     goal: PoseConfig
@@ -137,7 +187,7 @@ class Experiment(_Model):
     costs: CostConfig = CostConfig()
     model: ModelConfig = ModelConfig()
     simulation: SimulationConfig = SimulationConfig()
-    name: str = "experiment"
+    name: PlainName = "experiment"  # labels the output; simulate/run write to simulation.output_dir/NAME
 
 
 COST_TABLE = resources.files("mmplan") / "data" / "cost_table.yaml"
@@ -146,9 +196,10 @@ COST_TABLE = resources.files("mmplan") / "data" / "cost_table.yaml"
 def packaged_cost_table() -> dict:
     """The calibrated cost table (``mmplan costs calibrate``), or {} when none is shipped."""
     try:
-        table = yaml.safe_load(COST_TABLE.read_text())
+        text = COST_TABLE.read_text(encoding="utf-8")
     except FileNotFoundError:
         return {}
+    table = parse_yaml(text, str(COST_TABLE))
     return table if isinstance(table, dict) else {}
 
 
@@ -163,60 +214,20 @@ def _with_cost_table(raw: dict, table: dict) -> None:
         return  # validation reports the wrong type
     merged = {**table, **user}
     if user and "source" not in user:
-        merged["source"] = f"{table.get('source', 'cost table')}; set in the experiment: {', '.join(sorted(user))}"
+        merged["source"] = f"{table.get('source', 'cost table')}; set in the experiment: {', '.join(sorted(map(str, user)))}"
     raw["costs"] = merged
 
 
-def _valid_fields_at(model: type[BaseModel], loc: Iterable[Any]) -> Optional[list[str]]:
-    """Field names of the sub-model an error location points into (for 'valid: ...')."""
-    current: Any = model
-    for part in loc:
-        if isinstance(part, int):
-            continue
-        fields = getattr(current, "model_fields", None)
-        if fields is None or part not in fields:
-            break
-        annotation = fields[part].annotation
-        nested = [a for a in getattr(annotation, "__args__", (annotation,)) if isinstance(a, type) and issubclass(a, BaseModel)]
-        if not nested and isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            nested = [annotation]
-        if not nested:
-            break
-        current = nested[0]
-    fields = getattr(current, "model_fields", None)
-    return sorted(fields) if fields else None
-
-
-def _format_validation_error(err: ValidationError, source: str) -> str:
-    first = err.errors()[0]
-    loc = [p for p in first["loc"]]
-    field = ".".join(str(p) for p in loc) or "<top level>"
-    if first["type"] == "extra_forbidden":
-        valid = _valid_fields_at(Experiment, loc[:-1])
-        hint = f" (valid: {', '.join(valid)})" if valid else ""
-        return f"{source}: unknown field '{field}'{hint}"
-    if first["type"] == "missing" and loc and isinstance(loc[-1], int):
-        parent = ".".join(str(p) for p in loc[:-1])
-        return f"{source}: {parent}: expected {loc[-1] + 1} or more values (x, y, z)"
-    if first["type"] == "missing":
-        return f"{source}: missing required field '{field}'"
-    msg = first["msg"].removeprefix("Value error, ")
-    if first["type"] == "enum":
-        msg = "must be one of " + ", ".join(m.value for m in Mode)
-    value = first.get("input")
-    return f"{source}: {field} = {value!r}: {msg}"
-
-
-def _apply_override(raw: dict, assignment: str) -> None:
+def _apply_override(raw: dict, assignment: Any) -> None:
     """Apply one ``--set a.b.c=value`` (value parsed as YAML) to the raw mapping."""
-    if "=" not in assignment:
-        raise ConfigError(f"--set {assignment!r}: expected KEY=VALUE, e.g. planner.seed=3")
+    if not isinstance(assignment, str) or "=" not in assignment:
+        raise ConfigError(f"--set {short_repr(assignment)}: expected KEY=VALUE, e.g. planner.seed=3")
     key, _, text = assignment.partition("=")
-    parts = key.strip().split(".")
-    try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError:
-        raise ConfigError(f"--set {key}: value {text!r} is not valid YAML") from None
+    key = key.strip()
+    parts = key.split(".")
+    if not all(parts):
+        raise ConfigError(f"--set {short_repr(assignment)}: expected KEY=VALUE with a dotted key, e.g. planner.seed=3")
+    value = parse_yaml(text, f"--set {key}")
     node = raw
     for part in parts[:-1]:
         child = node.get(part)
@@ -226,6 +237,33 @@ def _apply_override(raw: dict, assignment: str) -> None:
             raise ConfigError(f"--set {key}: '{part}' is not a section")
         node = child
     node[parts[-1]] = value
+
+
+def _json_value(value: Any) -> Any:
+    """What json.dumps cannot take, as the nearest JSON value (validation then judges its type)."""
+    if isinstance(value, enum.Enum):
+        return value.value
+    if hasattr(value, "tolist"):  # numpy scalars and arrays
+        return value.tolist()
+    if isinstance(value, (set, frozenset)):
+        return sorted(value, key=repr)
+    return str(value)
+
+
+def validate_experiment(raw: dict, source: str) -> Experiment:
+    """Strict validation: a boolean is not a number, "300" is not an integer, "yes" is not a boolean.
+
+    The mapping goes through JSON so that pydantic's strict mode still takes
+    lists for vectors and strings for modes and paths, as YAML writes them.
+    """
+    try:
+        text = json.dumps(raw, default=_json_value)
+    except (TypeError, ValueError) as exc:  # keys that are not strings, numbers or booleans
+        raise ConfigError(f"{source}: not a plain mapping of names to values ({exc})") from None
+    try:
+        return Experiment.model_validate_json(text, strict=True)
+    except ValidationError as err:
+        raise ConfigError(format_validation_error(err, source, Experiment)) from None
 
 
 def experiment_from_dict(
@@ -239,15 +277,38 @@ def experiment_from_dict(
     if not isinstance(raw, dict):
         kind = "empty" if raw is None else type(raw).__name__
         raise ConfigError(f"{source}: expected a YAML mapping with world, start, goal; got {kind}")
+    if isinstance(overrides, (str, bytes)):
+        overrides = [overrides]
     raw = copy.deepcopy(raw)
     for assignment in overrides:
         _apply_override(raw, assignment)
     _with_cost_table(raw, packaged_cost_table() if cost_table is None else cost_table)
-    raw.setdefault("name", Path(source).stem)
+    stem = Path(source).stem
     try:
-        return Experiment.model_validate(raw)
+        raw.setdefault("name", _plain_name(stem))
+    except ValueError:
+        raw.setdefault("name", "experiment")
+    return validate_experiment(raw, source)
+
+
+def validate_model_overrides(overrides: Iterable[str], source: str = "--set") -> ModelConfig:
+    """The built-in ModelConfig with ``model.*`` overrides (``costs calibrate`` without an experiment)."""
+    raw: dict = {}
+    for assignment in overrides:
+        key = assignment.partition("=")[0].strip() if isinstance(assignment, str) else ""
+        if not key.startswith("model."):
+            raise ConfigError(
+                f"--set {short_repr(assignment)}: without an experiment file only model.* fields can be set (e.g. model.mass_kg=5)"
+            )
+        _apply_override(raw, assignment)
+    try:
+        return _ModelOnly.model_validate_json(json.dumps(raw, default=_json_value), strict=True).model
     except ValidationError as err:
-        raise ConfigError(_format_validation_error(err, source)) from None
+        raise ConfigError(format_validation_error(err, source, _ModelOnly)) from None
+
+
+class _ModelOnly(ConfigModel):
+    model: ModelConfig = ModelConfig()
 
 
 def load_experiment(path: str | Path, overrides: Iterable[str] = ()) -> Experiment:
@@ -256,17 +317,32 @@ def load_experiment(path: str | Path, overrides: Iterable[str] = ()) -> Experime
     ``overrides`` are ``"section.key=value"`` strings applied before
     validation, as ``mmplan plan --set`` does.
     """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark else ""
-        raise ConfigError(f"{path}: not valid YAML{where}") from None
+    path, raw = load_yaml_file(path, "an experiment file")
     return experiment_from_dict(raw, str(path), overrides)
+
+
+def require_experiment(experiment: Any, what: str = "experiment") -> Experiment:
+    """``experiment`` if it is an Experiment; ConfigError saying how to get one otherwise."""
+    if isinstance(experiment, Experiment):
+        return experiment
+    hint = " (a path: load it first with mmplan.load_experiment)" if isinstance(experiment, (str, Path)) else ""
+    raise ConfigError(f"{what}: expected an Experiment, got {type(experiment).__name__} {short_repr(experiment)}{hint}")
+
+
+def parse_modes(modes: Any, field: str = "modes") -> tuple[Mode, ...]:
+    """Locomotion modes from Mode members or their names ("walk", "fly"); ConfigError if empty or unknown."""
+    if isinstance(modes, (str, Mode)):
+        modes = [modes]
+    try:
+        items = list(modes)
+    except TypeError:
+        raise ConfigError(f"{field} = {short_repr(modes)}: expected a list of walk, fly") from None
+    out = []
+    for m in items:
+        try:
+            out.append(Mode(m))
+        except (ValueError, TypeError):
+            raise ConfigError(f"{field} = {short_repr(items)}: {short_repr(m)} is not a mode; use walk, fly or both") from None
+    if not out:
+        raise ConfigError(f"{field} = []: at least one of walk, fly")
+    return tuple(dict.fromkeys(out))

@@ -18,17 +18,15 @@ from __future__ import annotations
 
 import math
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
+
+from mmplan.config_base import ConfigModel
 
 Vec3 = tuple[float, float, float]
 LegVec3 = tuple[Vec3, Vec3, Vec3, Vec3]
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class GroundConfig(_Model):
+class GroundConfig(ConfigModel):
     """Compliant ground and Stribeck friction (paper eq. 3)."""
 
     k_p_N_per_m: float = Field(8000.0, gt=0)  # N/m, normal stiffness per contact point (Husky MATLAB model)
@@ -58,7 +56,7 @@ class GroundConfig(_Model):
         return self
 
 
-class RotorConfig(_Model):
+class RotorConfig(ConfigModel):
     """Thrusters: one propeller at each knee, thrust along the hip sagittal axis.
 
     Power from actuator-disk momentum theory with a figure of merit,
@@ -85,7 +83,7 @@ class RotorConfig(_Model):
         return v
 
 
-class TrotGaitConfig(_Model):
+class TrotGaitConfig(ConfigModel):
     """Closed-loop trot used to calibrate walking power (sim/gait.py, compiled with the model)."""
 
     speed_mps: float = Field(0.3, gt=0)  # m/s, forward speed (the planner's walking speed)
@@ -106,7 +104,7 @@ class TrotGaitConfig(_Model):
     kd_att: float = Field(0.0)  # s, m of foot-plane tilt per rad/s (times the hip offset)
 
 
-class TransitionConfig(_Model):
+class TransitionConfig(ConfigModel):
     """Legged <-> aerial transformation sequences (paper Fig. 5 B, C).
 
     Legged -> aerial: crouch until the landing skids touch the ground and the
@@ -124,7 +122,7 @@ class TransitionConfig(_Model):
     control_period_s: float = Field(1e-3, gt=0)  # s
 
 
-class HoverConfig(_Model):
+class HoverConfig(ConfigModel):
     """Hover run that gives P_f (PD altitude/attitude controller at the control rate)."""
 
     height_m: float = Field(1.0, gt=0)  # m, COM height of the hover
@@ -137,7 +135,7 @@ class HoverConfig(_Model):
     kd_att: float = Field(14.0, ge=0)  # 1/s
 
 
-class ModelConfig(_Model):
+class ModelConfig(ConfigModel):
     """Reduced-order model parameters (paper section II).
 
     Legs are massless virtual legs: per leg the hip frontal angle phi (about

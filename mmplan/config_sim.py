@@ -11,14 +11,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
+
+from mmplan.config_base import ConfigModel
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class ReferenceGovernorConfig(_Model):
+class ReferenceGovernorConfig(ConfigModel):
     """The explicit RG of paper eqs. 4-6 on the stance legs' sweep rate (v_x, v_y, yaw rate), hence their joint references."""
 
     enabled: bool = True  # off: the nominal leg references go to the joints unchanged (ablation)
@@ -30,7 +28,7 @@ class ReferenceGovernorConfig(_Model):
     feasibility_tol: float = Field(1e-9, ge=0)  # N, round-off accepted on h = 0
 
 
-class WalkConfig(_Model):
+class WalkConfig(ConfigModel):
     """Trot gait and the unicycle-style waypoint controller."""
 
     speed_mps: float = Field(0.3, gt=0)  # m/s, commanded forward speed (the planner's walk speed)
@@ -45,7 +43,7 @@ class WalkConfig(_Model):
     raibert_k: float = Field(0.03, ge=0)  # s, foot placement gain on the body-velocity error
 
 
-class FlightConfig(_Model):
+class FlightConfig(ConfigModel):
     """Quadrotor controller on the four knee thrusters."""
 
     speed_mps: float = Field(1.0, gt=0)  # m/s, cruise speed along a flight segment (the planner's v_f)
@@ -64,7 +62,7 @@ class FlightConfig(_Model):
     takeoff_height_m: float = Field(0.3, ge=0)  # m, vertical climb before heading along the first flight edge
 
 
-class TransformConfig(_Model):
+class TransformConfig(ConfigModel):
     """The UAV configuration the transformation routines fold the legs into.
 
     Timings and leg lengths of the routines come from ``model.transition`` (the
@@ -75,7 +73,7 @@ class TransformConfig(_Model):
     fly_psi_rad: float = Field(0.0, ge=-0.5, le=0.5)  # rad, hip sagittal angle in the UAV configuration (0: thrust straight up)
 
 
-class SimulationConfig(_Model):
+class SimulationConfig(ConfigModel):
     """Closed-loop tracking of a plan on the reduced-order model."""
 
     control_rate_Hz: float = Field(500.0, gt=0)  # Hz, controller and RG update rate (ROM steps at its own dt)

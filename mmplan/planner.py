@@ -34,7 +34,7 @@ import ompl.util as ou
 from scipy.spatial import cKDTree
 from tqdm import tqdm
 
-from mmplan.config import CostConfig, Experiment, PlannerConfig, PoseConfig, RobotConfig, WorldConfig
+from mmplan.config import CostConfig, Experiment, PlannerConfig, PoseConfig, RobotConfig, WorldConfig, parse_modes, require_experiment
 from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_weights_J, path_energy
 from mmplan.costs.objective import EnergyObjective
 from mmplan.errors import ConfigError, WorldError
@@ -231,6 +231,11 @@ class MultiModalPlanner:
         self.check_query_state(start, "start")
         self.check_query_state(goal, "goal")
         self.build()
+        if tuple(start.position) == tuple(goal.position) and start.mode is goal.mode:
+            # already there (PRM finds no path from a state to itself): standing still costs nothing
+            timing = dict(self.timing_s, query=0.0, refine=0.0, total=self.timing_s["roadmap"])
+            positions = np.array([start.position, goal.position], dtype=float)
+            return self._solved(self._waypoints(positions, np.array([start.mode.index] * 2), start, goal), timing, 0.0, 0.0)
         t = time.perf_counter()
         k = self._k_build
         if self._tree is not None:
@@ -361,8 +366,10 @@ def plan(experiment: Experiment, modes: Optional[Iterable[Mode]] = None, progres
 
     ``modes`` overrides ``experiment.planner.modes`` (e.g. ``[Mode.FLY]`` for the flight-only baseline).
     """
+    experiment = require_experiment(experiment)
     if modes is not None:
-        experiment = experiment.model_copy(update={"planner": experiment.planner.model_copy(update={"modes": tuple(modes)})})
+        modes = parse_modes(modes)
+        experiment = experiment.model_copy(update={"planner": experiment.planner.model_copy(update={"modes": modes})})
     planner = MultiModalPlanner.from_experiment(experiment)
     try:
         planner.check_query_state(experiment.start, "start")

@@ -5,13 +5,13 @@ The JSON keys are a stable, documented interface (README, "Result JSON").
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from mmplan.costs.energy import EnergyBreakdown
+from mmplan.fileio import write_json_atomic
 from mmplan.modes import Mode
 
 SOLVED = "solved"
@@ -136,8 +136,5 @@ class PlanResult:
         }
 
     def write_json(self, path: str | Path) -> None:
-        """Write atomically: a reader never sees half a file."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
-        tmp.replace(path)
+        """Write atomically (a reader never sees half a file), as strictly valid JSON."""
+        write_json_atomic(path, self.to_dict())

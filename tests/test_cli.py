@@ -51,7 +51,7 @@ def test_plan_writes_a_complete_json(env, tmp_path):
     assert total == pytest.approx(d["energy_J"], rel=1e-9)
     # collision-free and mode-consistent, judged from the JSON against the experiment's world
     e = load_experiment(CONFIGS / f"{env}.yaml")
-    world, shape = World(e.world), RobotShape.from_config(e.robot)
+    world, shape = World(e.world, e.robot.safety_margin_m), RobotShape.from_config(e.robot)
     assert d["waypoints"][0]["position"] == list(e.start.position) and d["waypoints"][-1]["position"] == list(e.goal.position)
     for a, b in zip(d["waypoints"][:-1], d["waypoints"][1:]):
         assert edge_rejection(world, shape, np.inf, (Mode.WALK, Mode.FLY), a["position"], Mode(a["mode"]), b["position"], Mode(b["mode"])) is None
@@ -90,7 +90,7 @@ def test_unreachable_goal_exits_1_with_a_reachability_message(tmp_path):
     "args, message",
     [
         (["--set", "planner.walk_nodes=-1"], "planner.walk_nodes = -1"),
-        (["--set", "planner.radious=3"], "unknown field 'planner.radious'"),
+        (["--set", "planner.radious=3"], "unknown key 'radious' in planner (did you mean 'radius'?)"),
         (["--set", "start.position=[2, 2, 0.7]"], "start.position = [2.0, 2.0, 0.7] (walk): not on a walkable surface"),
         (["--set", "goal.position=[50, 2, 0]"], "goal.position = [50.0, 2.0, 0.0] (walk): outside the world bounds"),
         (["--set", "start.position=[5.5, 10, 0]"], "in collision: the walk body overlaps box 0 (wall)"),

@@ -39,14 +39,17 @@ def test_overrides_apply_before_validation_and_leave_the_source_untouched():
 
 
 def test_experiment_is_frozen(minimal_experiment):
-    with pytest.raises(Exception):
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="frozen"):
         minimal_experiment.planner.seed = 4
 
 
 @pytest.mark.parametrize(
     "override, expected",
     [
-        ("planner.walk_node=3", "unknown field 'planner.walk_node' (valid: fly_nodes, modes, radius, refine, refine_min_step_m, seed, walk_nodes)"),
+        ("planner.walk_node=3", "unknown key 'walk_node' in planner (did you mean 'walk_nodes'?)"),
+        ("planner.xyz=3", "unknown key 'xyz' in planner (valid: fly_nodes, modes, radius, refine, refine_min_step_m, seed, walk_nodes)"),
         ("planner.walk_nodes=-5", "planner.walk_nodes = -5"),
         ("planner.radius=-1", "planner.radius = -1"),
         ("planner.radius=abc", "planner.radius = 'abc'"),
@@ -56,7 +59,7 @@ def test_experiment_is_frozen(minimal_experiment):
         ("world.bounds.max=[0, 20, 8]", "max.x (0.0) must exceed min.x (0.0)"),
         ("planner.modes=[]", "planner.modes = []: at least one of walk, fly"),
         ("robot.walk.size=[0.6, 0.4, -1]", "robot.walk.size"),
-        ("costz.mass_kg=3", "unknown field 'costz'"),
+        ("costz.mass_kg=3", "unknown key 'costz' (did you mean 'costs'?)"),
     ],
 )
 def test_bad_fields_name_the_field_and_value(override, expected):
@@ -105,7 +108,7 @@ def test_costs_default_to_the_calibrated_table_and_the_experiment_wins():
 
 
 def test_model_and_simulation_sections_are_validated():
-    with pytest.raises(ConfigError, match="unknown field 'model.mass'"):
+    with pytest.raises(ConfigError, match="unknown key 'mass' in model"):
         experiment_from_dict(MINIMAL, "x.yaml", ["model.mass=3"])
     e = experiment_from_dict(MINIMAL, "x.yaml", ["model.mass_kg=5.0", "simulation.rg.enabled=false"])
     assert e.model.mass_kg == 5.0 and e.simulation.rg.enabled is False

@@ -19,16 +19,10 @@ import sys
 from pathlib import Path
 
 from mmplan.errors import ConfigError
+from mmplan.fileio import check_output_dir, check_output_file, write_json_atomic
 
 DEFAULT_EXPERIMENT = "configs/env_a.yaml"
 DEFAULT_CONVERGENCE_SPEC = "configs/sweeps/convergence.yaml"
-
-
-def _write_json(path: str, data: dict) -> None:
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=float) + "\n")
-    tmp.replace(p)
 
 
 def _positive(name: str, value: float) -> None:
@@ -44,11 +38,13 @@ def cmd_table1(args) -> int:
     if args.z_max is not None:
         _positive("--z-max", args.z_max)
     experiment = load_experiment(args.experiment, args.set or [])
+    if args.json is not None:
+        check_output_file(args.json, "--json")
     print(f"running MM-PRM and the {args.spacing:g} m grid on {experiment.name} (the grid takes a while)...", file=sys.stderr)
     table = run_table1(experiment, args.spacing, args.z_max)
     print(format_table1(table))
-    if args.json:
-        _write_json(args.json, table.to_dict())
+    if args.json is not None:
+        write_json_atomic(args.json, table.to_dict())
     return 0 if table.mm_prm.status == "solved" and table.grid.status == "solved" else 1
 
 
@@ -61,6 +57,9 @@ def cmd_compare(args) -> int:
     _positive("--time", args.time)
     planners = tuple(p.strip() for p in args.planners.split(",") if p.strip()) if args.planners else PLANNERS
     experiment = load_experiment(args.experiment, args.set or [])
+    for option, path in (("--log", args.log), ("--json", args.json)):
+        if path is not None:
+            check_output_file(path, option)
 
     def progress(run) -> None:
         e = f"{run.energy_J:.1f} J" if run.solved else "no path"
@@ -68,11 +67,11 @@ def cmd_compare(args) -> int:
 
     comparison = run_compare(experiment, tuple(range(args.seeds)), planners, args.time, args.ompl_seed, progress)
     print(format_comparison(comparison))
-    if args.log:
+    if args.log is not None:
         write_ompl_log(comparison, Path(args.log), experiment)
         print(f"OMPL benchmark log: {args.log} (ompl_benchmark_statistics {args.log} -d results.db)")
-    if args.json:
-        _write_json(args.json, comparison.to_dict())
+    if args.json is not None:
+        write_json_atomic(args.json, comparison.to_dict())
     return 0
 
 
@@ -81,17 +80,31 @@ def cmd_convergence(args) -> int:
     from mmplan.bench.sweep import load_results, load_spec, run_sweep
     from mmplan.config import load_experiment
 
+    if not (0 <= args.tolerance < 1):
+        raise ConfigError(f"--tolerance {args.tolerance}: must be in [0, 1) (a fraction of the grid's energy)")
+    if args.z_max is not None:
+        _positive("--z-max", args.z_max)
     spec, base = load_spec(args.spec)
-    results = Path(args.results) if args.results else (spec.out or Path("results") / "sweeps" / spec.name)
+    results = Path(args.results) if args.results is not None else (spec.out or Path("results") / "sweeps" / spec.name)
+    check_output_dir(results, "--results")
+    if args.plots is not None:
+        check_output_dir(args.plots, "--plots")
+    if args.json is not None:
+        check_output_file(args.json, "--json")
     if not args.no_run:
         report = run_sweep(args.spec, results, scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress)
         print(f"sweep: {report.ran} cells run, {report.skipped} already done, {len(report.failed)} failed, {report.wall_s:.1f} s", file=sys.stderr)
-    if args.grid_json:
+    if args.grid_json is not None:
+        from mmplan.yamlfile import read_text_file
+
+        _, text = read_text_file(args.grid_json, "a 'bench table1 --json' file")
         try:
-            data = json.loads(Path(args.grid_json).read_text())
+            data = json.loads(text)
             grid_energy, grid_time = float(data["grid"]["energy_J"]), float(data["grid"].get("cpu_s", data["grid"]["total_s"]))
-        except (OSError, ValueError, KeyError, TypeError):
+        except (ValueError, KeyError, TypeError, AttributeError):
             raise ConfigError(f"--grid-json {args.grid_json}: not a 'bench table1 --json' file") from None
+        if not (math.isfinite(grid_energy) and grid_energy > 0 and math.isfinite(grid_time)):
+            raise ConfigError(f"--grid-json {args.grid_json}: grid energy {grid_energy} / time {grid_time} are not finite positive numbers")
     else:
         from mmplan.bench.table1 import run_grid
 
@@ -106,10 +119,10 @@ def cmd_convergence(args) -> int:
     name = f"{records[0].get('experiment', spec.name)} (sweep {spec.name})"
     study = Study(name, grid_energy, grid_time, args.tolerance, tuple(group_settings(records, grid_energy, args.tolerance)))
     print(format_study(study))
-    plots = plot_study(study, Path(args.plots) if args.plots else results)
+    plots = plot_study(study, Path(args.plots) if args.plots is not None else results)
     print("plots: " + ", ".join(str(p) for p in plots))
-    if args.json:
-        _write_json(args.json, study.to_dict())
+    if args.json is not None:
+        write_json_atomic(args.json, study.to_dict())
     return 0
 
 
@@ -178,8 +191,9 @@ def register(subparsers) -> None:
 
 def main(argv=None) -> int:
     """``python -m mmplan.bench``: the same commands, without the rest of mmplan's CLI."""
-    from mmplan.cli import run_parser
+    from mmplan.cli import Parser, add_global_options, run_parser
 
-    parser = argparse.ArgumentParser(prog="mmplan", description="mmplan benchmarks and sweeps")
+    parser = Parser(prog="mmplan", description="mmplan benchmarks and sweeps")
+    add_global_options(parser)
     register(parser.add_subparsers(dest="command", required=True))
     return run_parser(parser, argv)

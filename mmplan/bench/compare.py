@@ -56,6 +56,7 @@ from mmplan.config import Experiment
 from mmplan.costs.energy import EnergyModel, path_energy
 from mmplan.costs.objective import EnergyObjective
 from mmplan.errors import ConfigError
+from mmplan.fileio import write_text_atomic
 from mmplan.modes import Mode
 from mmplan.planner import MultiModalPlanner
 from mmplan.statespaces.robot import RobotShape
@@ -396,7 +397,4 @@ def write_ompl_log(c: Comparison, path: Path, experiment: Experiment) -> None:
         lines.append(f"{len(runs)} runs")
         lines += ["".join(f"{fmt(r)}; " for _, _, fmt in _PROPERTIES) for r in runs]
         lines.append(".")
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(path)
+    write_text_atomic(path, "\n".join(lines) + "\n")

@@ -45,22 +45,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional, Union
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
-from mmplan.config import Experiment, load_experiment
+from mmplan.config import Experiment, PlainName, load_experiment
+from mmplan.config_base import ConfigModel, format_validation_error
 from mmplan.errors import ConfigError
+from mmplan.fileio import check_output_dir, write_json_atomic
+from mmplan.yamlfile import load_yaml_file
 
 RESULT_SCHEMA = 1
 MAX_POOL_RESTARTS = 3
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class SweepSpec(_Model):
-    name: str
+class SweepSpec(ConfigModel):
+    name: PlainName  # also the default result folder's name
     base: Path  # experiment YAML; relative paths are relative to the spec file
     out: Optional[Path] = None  # result directory; relative to the working directory (default results/sweeps/<name>)
     set: tuple[str, ...] = ()  # fixed overrides applied to every cell
@@ -101,34 +99,15 @@ class SweepSpec(_Model):
         return tuple(range(self.seeds)) if isinstance(self.seeds, int) else tuple(self.seeds)
 
 
-def _format_spec_error(err: ValidationError, source: str) -> str:
-    first = err.errors()[0]
-    loc = ".".join(str(p) for p in first["loc"]) or "<top level>"
-    if first["type"] == "extra_forbidden":
-        return f"{source}: unknown field '{loc}' (valid: {', '.join(sorted(SweepSpec.model_fields))})"
-    if first["type"] == "missing":
-        return f"{source}: missing required field '{loc}'"
-    msg = first["msg"].removeprefix("Value error, ")
-    if not first["loc"]:  # a rule across fields: the message names them
-        return f"{source}: {msg}"
-    return f"{source}: {loc} = {first.get('input')!r}: {msg}"
-
-
 def load_spec(path: Union[str, Path]) -> tuple[SweepSpec, Path]:
-    """Read and validate a sweep spec; returns it with its base experiment path resolved."""
-    path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except yaml.YAMLError:
-        raise ConfigError(f"{path}: not valid YAML") from None
+    """Read and validate a sweep spec (strictly, as experiments); returns it with its base experiment path resolved."""
+    path, raw = load_yaml_file(path, "a sweep spec")
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: expected a YAML mapping with name, base, grid; got {'empty' if raw is None else type(raw).__name__}")
     try:
-        spec = SweepSpec.model_validate(raw)
+        spec = SweepSpec.model_validate_json(json.dumps(raw, default=str), strict=True)
     except ValidationError as err:
-        raise ConfigError(_format_spec_error(err, str(path))) from None
+        raise ConfigError(format_validation_error(err, str(path), SweepSpec)) from None
     base = spec.base if spec.base.is_absolute() else (path.parent / spec.base)
     return spec, base
 
@@ -197,16 +176,6 @@ def run_cell(cell: Cell) -> dict:
         del planner
         gc.collect()
     return record
-
-
-def write_json_atomic(path: Path, data: dict) -> None:
-    """Write, flush and fsync a temp file beside ``path``, then rename it into place."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        f.write(json.dumps(data, indent=2) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def read_result(path: Path) -> Optional[dict]:
@@ -335,6 +304,7 @@ def run_sweep(
     if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
         raise ConfigError(f"--scheduler {scheduler!r}: expected an address like tcp://HOST:PORT")
     out = Path(out_dir) if out_dir is not None else (spec.out if spec.out is not None else Path("results") / "sweeps" / spec.name)
+    check_output_dir(out, "--out" if out_dir is not None else "the spec's out")
     try:
         cells = expand_cells(spec, base)
     except ConfigError as err:

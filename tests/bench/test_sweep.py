@@ -39,7 +39,7 @@ def test_spec_expands_crossed_tied_and_seeded(tmp_path, small_yaml):
 @pytest.mark.parametrize(
     "body, message",
     [
-        ("name: s\nbase: B\ngrid: {planner.walk_nodes: [10]}\nextra: 1\n", "unknown field 'extra'"),
+        ("name: s\nbase: B\ngrid: {planner.walk_nodes: [10]}\nextra: 1\n", "unknown key 'extra' (valid: base, grid, name, out, seeds, set, tie)"),
         ("name: s\nbase: B\ngrid: {planner.walk_nodes: []}\n", "has no values"),
         ("name: s\nbase: B\ngrid: {planner.walk_nodes: [1]}\ntie: {planner.fly_nodes: planner.radius}\n", "not a grid key"),
         ("name: s\nbase: B\ngrid: {planner.seed: [1]}\n", "planner.seed is set by 'seeds'"),
