@@ -32,19 +32,19 @@ MIN_BODY_SIZE_M = 1e-3  # m, a robot body smaller than this is degenerate (its s
 
 def _within_world(v: Vec3) -> Vec3:
     if max(abs(x) for x in v) > MAX_COORDINATE_M:
-        raise ValueError(f"every coordinate must be within +-{MAX_COORDINATE_M:g} m, got {list(v)}")
+        raise ValueError(f"every coordinate must be within +-{MAX_COORDINATE_M:g} m")
     return v
 
 
 def _all_positive(v: Vec3) -> Vec3:
     if min(v) <= 0:
-        raise ValueError(f"every size must be > 0, got {list(v)}")
+        raise ValueError("every size must be > 0")
     return v
 
 
 def _body_sized(v: Vec3) -> Vec3:
     if min(v) < MIN_BODY_SIZE_M:
-        raise ValueError(f"every size must be at least {MIN_BODY_SIZE_M:g} m, got {list(v)}")
+        raise ValueError(f"every size must be at least {MIN_BODY_SIZE_M:g} m")
     return v
 
 

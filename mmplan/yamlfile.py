@@ -131,9 +131,9 @@ def read_text_file(path: Any, what: str) -> tuple[Path, str]:
     try:
         info = os.fstat(fd)
         if stat.S_ISDIR(info.st_mode):
-            raise ConfigError(f"{path}: is a directory, expected a {what}")
+            raise ConfigError(f"{path}: is a directory, expected {what}")
         if not stat.S_ISREG(info.st_mode):
-            raise ConfigError(f"{path}: not a regular file (a FIFO, socket or device), expected a {what}")
+            raise ConfigError(f"{path}: not a regular file (a FIFO, socket or device), expected {what}")
         if info.st_size > MAX_FILE_BYTES:
             raise ConfigError(f"{path}: {info.st_size} bytes, more than the {MAX_FILE_BYTES // 2**20} MiB allowed for {what}")
         chunks, total = [], 0
