@@ -55,6 +55,7 @@ from mmplan.yamlfile import load_yaml_file
 
 RESULT_SCHEMA = 1
 MAX_POOL_RESTARTS = 3
+CONNECT_TIMEOUT = "20s"  # to reach a Dask scheduler
 
 
 class SweepSpec(ConfigModel):
@@ -251,16 +252,21 @@ def _run_local(pending: list[Cell], out_dir: Path, workers: int, bar, report: Sw
             bar.write(f"mmplan sweep: a worker died; restarting the pool for {len(todo)} unfinished cells")
 
 
-def _run_dask(pending: list[Cell], out_dir: Path, scheduler: str, bar, report: SweepReport) -> None:
+def _connect(scheduler: str):
+    """A Dask client on ``scheduler``, or ConfigError naming it (before anything is written)."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise ConfigError(f"--scheduler {scheduler}: needs Dask distributed (pip install 'dask[distributed]')") from None
-
     try:
-        client = Client(scheduler, timeout="20s")
+        return Client(scheduler, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError) as exc:
         raise ConfigError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+
+
+def _run_dask(pending: list[Cell], out_dir: Path, client, bar, report: SweepReport) -> None:
+    from distributed import as_completed
+
     try:
         futures = client.map(run_cell, pending, pure=False)
         by_key = {f.key: c for f, c in zip(futures, pending)}
@@ -309,13 +315,19 @@ def run_sweep(
         cells = expand_cells(spec, base)
     except ConfigError as err:
         raise ConfigError(f"sweep {spec.name!r}, a cell's experiment: {err}") from None
-    out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / "sweep.json", {"spec": spec.model_dump(mode="json"), "base": str(base), "cells": len(cells)})
     pending = [c for c in cells if read_result(out / c.file_name) is None]
+    client = _connect(scheduler) if pending and scheduler else None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(out / "sweep.json", {"spec": spec.model_dump(mode="json"), "base": str(base), "cells": len(cells)})
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
     report = SweepReport(out, len(cells), len(cells) - len(pending), 0, backend="dask" if scheduler else "local")
     with _progress(len(cells), report.skipped, progress, spec.name) as bar:
-        if pending and scheduler:
-            _run_dask(pending, out, scheduler, bar, report)
+        if client is not None:
+            _run_dask(pending, out, client, bar, report)
         elif pending:
             _run_local(pending, out, workers or os.cpu_count() or 1, bar, report)
     report.wall_s = time.perf_counter() - t0

@@ -37,9 +37,19 @@ def test_sweep_runs_on_a_local_dask_cluster(tmp_path, small_yaml, write_spec, ca
         assert "0 run now, 4 already done" in capsys.readouterr().out
 
 
-def test_unreachable_scheduler_is_a_config_error(tmp_path, small_yaml, write_spec):
+def test_unreachable_scheduler_is_a_config_error_and_writes_nothing(tmp_path, small_yaml, write_spec, monkeypatch):
+    import socket
+
+    import mmplan.bench.sweep
     from mmplan.errors import ConfigError
 
+    monkeypatch.setattr(mmplan.bench.sweep, "CONNECT_TIMEOUT", "2s")
+    with socket.socket() as s:  # a port that nothing listens on (bound, then released)
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
     spec = write_spec(tmp_path, small_yaml, [40], 1)
-    with pytest.raises(ConfigError, match="--scheduler"):
-        _main(["sweep", str(spec), "--scheduler", "localhost:1", "--out", str(tmp_path / "o"), "--no-progress"])
+    address = f"tcp://127.0.0.1:{port}"
+    with pytest.raises(ConfigError, match=f"--scheduler {address}: cannot connect") as err:
+        _main(["sweep", str(spec), "--scheduler", address, "--out", str(tmp_path / "o"), "--no-progress"])
+    assert "\n" not in str(err.value)
+    assert not (tmp_path / "o").exists()

@@ -62,6 +62,44 @@ def test_bad_override_value_names_the_field(tmp_path, small_yaml, write_spec):
         run_sweep(path, tmp_path / "out", progress=False)
 
 
+def test_a_cell_that_raises_is_reported_and_the_others_finish(tmp_path, small_yaml, capsys):
+    from mmplan.cli import main
+
+    spec = tmp_path / "s.yaml"
+    # [3, 3, 0] is inside the wall: that cell's query raises WorldError in the worker
+    spec.write_text(f"name: s\nbase: {small_yaml}\ngrid: {{start.position: [[1.0, 1.0, 0.0], [3.0, 3.0, 0.0]]}}\n")
+    out = tmp_path / "out"
+    code = main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--no-progress"])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert "2 cells, 1 run now, 0 already done, 1 failed" in captured.out
+    assert "failed: position-[3.0, 3.0, 0.0]_seed-0-" in captured.err and "WorldError: start.position = [3.0, 3.0, 0.0] (walk): in collision" in captured.err
+    (record,) = load_results(out)
+    assert record["params"]["start.position"] == [1.0, 1.0, 0.0] and record["status"] == "solved"
+
+
+def test_cell_results_are_renamed_into_place_complete(tmp_path, small_yaml, write_spec, monkeypatch):
+    renames = []
+    real_replace = os.replace
+
+    def replace(src, dst):
+        src, dst = Path(src), Path(dst)
+        renames.append((src, dst, read_result(src) is not None or dst.name == "sweep.json"))
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    out = tmp_path / "out"
+    report = run_sweep(write_spec(tmp_path, small_yaml, [30, 40], 1), out, workers=1, progress=False)
+    assert report.complete and report.ran == 2
+    cells = sorted(p for p in out.glob("*.json") if p.name != "sweep.json")
+    arrived = {dst: (src, complete) for src, dst, complete in renames}
+    for path in cells:
+        src, complete = arrived[path]
+        assert src.parent == out and src != path and complete  # a whole record, moved in one step
+        assert not src.exists()
+    assert sorted(p.name for p in out.iterdir()) == sorted([p.name for p in cells] + ["sweep.json"])
+
+
 def test_rerun_skips_finished_cells(tmp_path, small_yaml, write_spec):
     spec = write_spec(tmp_path, small_yaml, [40, 60], 2)
     out = tmp_path / "out"
