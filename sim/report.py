@@ -21,7 +21,16 @@ from mmplan.modes import Mode  # noqa: E402
 from mmplan.sim.state_machine import PHASES, SimWaypoint  # noqa: E402
 
 LEGS = ("FL", "FR", "HL", "HR")
-PHASE_COLORS = {"walk": "tab:green", "to_air": "tab:orange", "fly": "tab:blue", "land": "tab:purple", "to_ground": "tab:orange", "done": "tab:gray"}
+PHASE_COLORS = {"walk": "tab:green", "to_air": "tab:orange", "fly": "tab:blue", "land": "tab:purple", "to_ground": "tab:brown", "done": "tab:gray"}
+OBSTACLE_EDGE = "0.55"  # grey wireframe
+PLATFORM_EDGE = "#8c6d31"  # dark tan, thicker: a walkable top
+
+
+def _phase_key(alpha: float = 1.0) -> list:
+    """Legend handles naming the phase colours (dots, bands and the mode strip)."""
+    from matplotlib.patches import Patch
+
+    return [Patch(facecolor=c, alpha=alpha, label=n) for n, c in PHASE_COLORS.items()]
 
 
 def _box_edges(ax, c, h, **kw):
@@ -58,24 +67,29 @@ def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, plann
     wp = np.array([w.position for w in waypoints])
     wmode = np.array([w.mode is Mode.FLY for w in waypoints])
 
-    fig = plt.figure(figsize=(8, 6))
-    ax = fig.add_subplot(111, projection="3d")
-    for c, h in zip(boxes[0], boxes[1]):
-        _box_edges(ax, c, h, color="0.6", lw=0.6)
-    ax.plot(wp[:, 0], wp[:, 1], wp[:, 2], "k--", lw=1, label="plan")
-    ax.scatter(wp[~wmode, 0], wp[~wmode, 1], wp[~wmode, 2], c="tab:green", s=18, label="walk waypoint")
-    ax.scatter(wp[wmode, 0], wp[wmode, 1], wp[wmode, 2], c="tab:blue", s=18, label="fly waypoint")
+    fig = plt.figure(figsize=(9, 6))
+    ax = fig.add_subplot(111, projection="3d", computed_zorder=False)
+    walkable = boxes[2] if len(boxes) > 2 else np.zeros(len(boxes[0]), dtype=bool)
+    for c, h, top in zip(boxes[0], boxes[1], walkable):
+        _box_edges(ax, c, h, color=PLATFORM_EDGE if top else OBSTACLE_EDGE, lw=1.2 if top else 0.6)
     b = record.base_W
-    for name, color in (("walk", "tab:green"), ("fly", "tab:blue"), ("land", "tab:purple"), ("to_air", "tab:orange"), ("to_ground", "tab:orange")):
-        sel = np.array([PHASES[int(p)].value == name for p in record.phase])
+    phase_names = np.array([PHASES[int(p)].value for p in record.phase])
+    for name, color in PHASE_COLORS.items():  # the simulated base point, coloured by phase, under the plan
+        sel = phase_names == name
         if sel.any():
-            ax.scatter(b[sel, 0], b[sel, 1], b[sel, 2], s=1, c=color)
-    ax.plot(b[:, 0], b[:, 1], b[:, 2], color="tab:red", lw=1, label="simulated")
+            ax.scatter(b[sel, 0], b[sel, 1], b[sel, 2], s=2, c=color, depthshade=False, label=f"simulated: {name}")
+    ax.plot(wp[:, 0], wp[:, 1], wp[:, 2], "k--", lw=1, label="plan")
+    ax.scatter(wp[~wmode, 0], wp[~wmode, 1], wp[~wmode, 2], facecolors="white", edgecolors="k", marker="o", s=24, depthshade=False, label="walk waypoint")
+    ax.scatter(wp[wmode, 0], wp[wmode, 1], wp[wmode, 2], facecolors="white", edgecolors="k", marker="^", s=30, depthshade=False, label="fly waypoint")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.legend(loc="upper left", fontsize=7)
-    ax.set_title("Trajectory: simulated base point vs plan")
+    handles, _ = ax.get_legend_handles_labels()
+    for top, color, label in ((False, OBSTACLE_EDGE, "obstacle (edges)"), (True, PLATFORM_EDGE, "walkable platform (edges)")):
+        if np.any(walkable == top) and len(walkable):
+            handles.append(plt.Line2D([], [], color=color, lw=1.2 if top else 0.6, label=label))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, markerscale=2)
+    ax.set_title("Trajectory: simulated base point (by phase) vs plan")
     p = out_dir / "trajectory_3d.png"
     fig.savefig(p, dpi=120, bbox_inches="tight")
     plt.close(fig)
@@ -97,10 +111,12 @@ def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, plann
     axs[4].scatter(t, np.zeros_like(t), c=[PHASE_COLORS.get(PHASES[int(p)].value, "gray") for p in record.phase], s=4, marker="s")
     axs[4].set_yticks([])
     axs[4].set_ylabel("mode")
-    handles = [plt.Line2D([], [], color=c, lw=6, label=n) for n, c in PHASE_COLORS.items() if n != "done"]
-    axs[4].legend(handles=handles, ncol=5, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.6))
     axs[4].set_xlabel("time [s]")
-    fig.suptitle("Position states, heading and mode timeline")
+    # the phase key sits above the plots (below it covered the time axis label)
+    fig.legend(handles=_phase_key(), ncol=len(PHASE_COLORS), fontsize=7, loc="upper center", bbox_to_anchor=(0.5, 0.955), frameon=False,
+               title="phase (strip; shaded bands in the plots)", title_fontsize=7)
+    fig.suptitle("Position states, heading and mode timeline", y=0.995)
+    fig.subplots_adjust(top=0.88)
     p = out_dir / "states.png"
     fig.savefig(p, dpi=120, bbox_inches="tight")
     plt.close(fig)
@@ -108,11 +124,15 @@ def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, plann
 
     fig, axs = plt.subplots(4, 1, figsize=(9, 7), sharex=True)
     for i in range(4):
-        axs[i].plot(t, record.cone_margin_N[:, i], ".", ms=1.5)
-        axs[i].axhline(0.0, color="r", lw=0.8)
+        axs[i].plot(t, record.cone_margin_N[:, i], ".", ms=1.5, label="stance-foot margin")
+        axs[i].axhline(0.0, color="r", lw=0.8, label="0 N: pyramid boundary (below: violated)")
         axs[i].set_ylabel(f"{LEGS[i]} [N]")
         _phase_bands(axs[i], t, record.phase)
-    axs[0].set_title("Friction-pyramid margin min(μf_z-|f_x|, μf_z-|f_y|) of stance feet")
+    handles, _ = axs[0].get_legend_handles_labels()
+    fig.legend(handles=handles + _phase_key(alpha=0.15), ncol=4, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, 0.955), frameon=False,
+               title="shaded bands: phase", title_fontsize=7)
+    fig.suptitle("Friction-pyramid margin min(μf_z-|f_x|, μf_z-|f_y|) of stance feet", y=0.995)
+    fig.subplots_adjust(top=0.83)
     axs[-1].set_xlabel("time [s]")
     p = out_dir / "friction.png"
     fig.savefig(p, dpi=120, bbox_inches="tight")

@@ -123,6 +123,7 @@ def test_view_writes_a_standalone_page(tmp_path):
     html = page.read_text()
     assert len(html) > 100_000 and "<script" in html
     assert "http://" not in html.split("<script", 1)[0]  # nothing fetched from the network before the inlined viewer
+    assert "<title>mmplan: env_a, " in html and 'id="mmplan-legend"' in html and "walkable platform" in html
 
 
 def test_figures_write_the_papers_plots(tmp_path):
@@ -138,3 +139,5 @@ def test_figures_write_the_papers_plots(tmp_path):
     for name in ("fig4_roadmap.png", "fig5_nodes.png", "fig6_paths.png"):
         png = tmp_path / "figs" / name
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    assert "skipped Fig. 7" in proc.stdout and "--trajectory" in proc.stdout
+    assert not (tmp_path / "figs" / "fig7_tracking.png").exists()

@@ -170,8 +170,9 @@ def view(
     a mapping of its arrays, or the path of its ``trajectory.npz``) is
     animated instead of the kinematic playback of the path.
     """
+    from mmplan.fileio import write_text_atomic
     from mmplan.viz.playback import load_trajectory
-    from mmplan.viz.scene import build_scene, draw_scene
+    from mmplan.viz.scene import build_scene, draw_scene, standalone_page
 
     if isinstance(trajectory, (str, os.PathLike)):
         trajectory = load_trajectory(trajectory)
@@ -182,9 +183,9 @@ def view(
         out = Path(html_path)
         with MeshcatSession() as session:
             draw_scene(session.vis, spec, autoplay=True)
-            html = session.vis.static_html()
+            html = standalone_page(session.vis.static_html(), spec)
         try:
-            out.write_text(html, encoding="utf-8")
+            write_text_atomic(out, html)
         except OSError as exc:
             raise MmplanError(f"{out}: cannot write ({exc.strerror})") from None
         return str(out)

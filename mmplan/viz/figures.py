@@ -42,13 +42,31 @@ def _box_faces(center: Sequence[float], size: Sequence[float]) -> list[np.ndarra
     return [corners[list(f)] for f in idx]
 
 
-def _draw_world(ax: Any, experiment: Experiment) -> None:
+# obstacles: translucent grey-blue with thin grey edges; platforms: opaque tan, hatched, dark edges
+_BOX_STYLE = {
+    False: dict(edgecolor="#4d4d4d", linewidths=0.5, alpha=0.3),
+    True: dict(edgecolor="#6b4f1d", linewidths=1.2, alpha=0.75, hatch="//"),
+}
+
+
+def _draw_world(ax: Any, experiment: Experiment) -> list[Any]:
+    """Draw the boxes; returns legend proxies for each kind present (obstacle, walkable platform)."""
+    from matplotlib.patches import Patch
+
     lo = np.asarray(experiment.world.bounds.min, float)
     hi = np.asarray(experiment.world.bounds.max, float)
+    kinds: set[bool] = set()
     for box in experiment.world.boxes:
         color = _hex(sc.PLATFORM_COLOR if box.walkable else sc.OBSTACLE_COLOR)
-        poly = Poly3DCollection(_box_faces(box.center, box.size), facecolor=color, edgecolor="#4d4d4d", linewidths=0.5, alpha=0.35)
+        poly = Poly3DCollection(_box_faces(box.center, box.size), facecolor=color, **_BOX_STYLE[box.walkable])
         ax.add_collection3d(poly)
+        kinds.add(box.walkable)
+    proxies = []  # 3D collections do not show up in legends by themselves
+    for walkable in sorted(kinds):
+        style = _BOX_STYLE[walkable]
+        color = _hex(sc.PLATFORM_COLOR if walkable else sc.OBSTACLE_COLOR)
+        label = "walkable platform" if walkable else "obstacle"
+        proxies.append(Patch(facecolor=color, edgecolor=style["edgecolor"], alpha=style["alpha"], hatch=style.get("hatch"), label=label))
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
@@ -57,6 +75,12 @@ def _draw_world(ax: Any, experiment: Experiment) -> None:
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.view_init(elev=32, azim=-120)
+    return proxies
+
+
+def _legend(ax: Any, proxies: Sequence[Any], **kwargs: Any) -> None:
+    handles, labels = ax.get_legend_handles_labels()
+    ax.legend(list(proxies) + handles, [p.get_label() for p in proxies] + labels, **kwargs)
 
 
 def _draw_path(ax: Any, waypoints: Sequence[Any], linewidth: float = 3.0) -> set[Mode]:
@@ -101,7 +125,7 @@ def figure_roadmap(experiment: Experiment, result: Any, path: str | os.PathLike,
     edges = np.asarray(roadmap.edges, dtype=int).reshape(-1, 2)
     fig = Figure(figsize=(8.0, 6.5))
     ax = fig.add_subplot(projection="3d", computed_zorder=False)
-    _draw_world(ax, experiment)
+    boxes = _draw_world(ax, experiment)
     if show_edges and len(edges):
         segs = np.stack([positions[edges[:, 0]], positions[edges[:, 1]]], axis=1)
         ax.add_collection3d(Line3DCollection(segs, colors=_hex(sc.EDGE_COLOR), linewidths=0.3, alpha=0.12, zorder=1))
@@ -111,7 +135,7 @@ def figure_roadmap(experiment: Experiment, result: Any, path: str | os.PathLike,
     _draw_path(ax, tuple(result.waypoints))
     _draw_start_goal(ax, experiment)
     ax.set_title(f"{experiment.name}: MM-PRM, {len(positions)} nodes, {len(edges)} edges; path {_energy_text(result)}")
-    ax.legend(loc="upper left", fontsize=8)
+    _legend(ax, boxes, loc="upper left", fontsize=8)
     fig.subplots_adjust(left=0.0, right=0.97, bottom=0.02, top=0.94)  # tight_layout costs a full extra draw
     return _save(fig, path)
 
@@ -124,12 +148,12 @@ def figure_paths(runs: Iterable[tuple[Experiment, Any]], path: str | os.PathLike
     fig = Figure(figsize=(5.2 * len(runs), 5.2))
     for k, (experiment, result) in enumerate(runs):
         ax = fig.add_subplot(1, len(runs), k + 1, projection="3d", computed_zorder=False)
-        _draw_world(ax, experiment)
+        boxes = _draw_world(ax, experiment)
         _draw_path(ax, tuple(getattr(result, "waypoints", ()) or ()))
         _draw_start_goal(ax, experiment)
         ax.set_title(f"{experiment.name}: {_energy_text(result)}")
         if k == 0:
-            ax.legend(loc="upper left", fontsize=8)
+            _legend(ax, boxes, loc="upper left", fontsize=8)
     fig.subplots_adjust(left=0.03, right=0.97, bottom=0.02, top=0.92, wspace=0.08)
     return _save(fig, path)
 
@@ -175,8 +199,9 @@ def figure_tracking(trajectory: Any, path: str | os.PathLike, *, experiment: Opt
         raise MmplanError("figure_tracking needs a trajectory of at least 2 samples with matching t_s, x, mode")
     fig = Figure(figsize=(12.0, 5.5))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d", computed_zorder=False)
+    boxes: list[Any] = []
     if experiment is not None:
-        _draw_world(ax3, experiment)
+        boxes = _draw_world(ax3, experiment)
     else:
         ax3.set_xlabel("x [m]")
         ax3.set_ylabel("y [m]")
@@ -187,16 +212,19 @@ def figure_tracking(trajectory: Any, path: str | os.PathLike, *, experiment: Opt
     for mode in (Mode.WALK, Mode.FLY):
         sel = np.where(mode_idx == mode.index, 1.0, np.nan)
         ax3.plot(x[:, 0] * sel, x[:, 1] * sel, x[:, 2] * sel, color=_hex(sc.PATH_COLOR[mode]), linewidth=2.5, label=f"tracked ({mode.value})", zorder=5)
-    ax3.legend(loc="upper left", fontsize=8)
+    _legend(ax3, boxes, loc="upper left", fontsize=8)
     ax3.set_title("trajectory")
     names = ("x [m]", "y [m]", "z [m]", "heading [rad]")
     series = (x[:, 0], x[:, 1], x[:, 2], np.unwrap(x[:, 5]))
+    fly = mode_idx == Mode.FLY.index
     for k, (name, values) in enumerate(zip(names, series)):
         ax = fig.add_subplot(4, 2, 2 * (k + 1))
-        ax.plot(t, values, color="#222222", linewidth=1.2)
-        fly = mode_idx == Mode.FLY.index
+        ax.plot(t, values, color="#222222", linewidth=1.2, label="tracked state")
         if np.any(fly):
-            ax.fill_between(t, np.min(values), np.max(values), where=fly, color=_hex(sc.PATH_COLOR[Mode.FLY]), alpha=0.15, linewidth=0)
+            ax.fill_between(t, np.min(values), np.max(values), where=fly, color=_hex(sc.PATH_COLOR[Mode.FLY]), alpha=0.15, linewidth=0,
+                            label="shaded: flying")
+        if k == 0:
+            ax.legend(loc="upper left", fontsize=7, ncol=2)
         ax.set_ylabel(name, fontsize=8)
         if k < 3:
             ax.tick_params(labelbottom=False)

@@ -114,6 +114,26 @@ class SceneSpec:
     camera: CameraSpec
     robot: RobotSpec
     notes: tuple[str, ...] = field(default=())  # what was left out and why (printed by view)
+    title: str = "mmplan"  # the page title: experiment, result
+
+    def legend(self) -> list[tuple[str, int]]:
+        """(label, colour) of every kind of object the scene shows, for the page's key."""
+        names = [it.name for group in (self.boxes, self.points, self.lines, self.spheres) for it in group]
+        entries = [("ground", GROUND_COLOR)]
+        for prefix, label, color in (
+            ("world/obstacle_", "obstacle", OBSTACLE_COLOR),
+            ("world/platform_", "walkable platform", PLATFORM_COLOR),
+            ("roadmap/walk_nodes", "walk nodes", WALK_NODE_COLOR),
+            ("roadmap/fly_nodes", "fly nodes", FLY_NODE_COLOR),
+            ("roadmap/edges", "roadmap edges", EDGE_COLOR),
+        ):
+            if any(n.startswith(prefix) for n in names):
+                entries.append((label, color))
+        for mode in (Mode.WALK, Mode.FLY):
+            if any(t.mode is mode for t in self.tubes):
+                entries.append((f"path: {mode.value}", PATH_COLOR[mode]))
+        entries += [("start", START_COLOR), ("goal", GOAL_COLOR), ("robot", rb.BODY_COLOR)]
+        return entries
 
     def item(self, name: str) -> Any:
         for group in (self.boxes, self.points, self.lines, self.tubes, self.spheres):
@@ -263,7 +283,11 @@ def build_scene(
     if result is not None and status not in (None, "solved"):
         notes.insert(0, f"plan status {status}: no path drawn")
     camera = camera_for(experiment, [np.asarray(w.position, dtype=float) for w in waypoints] + list(frames.p_WB))
+    energy = getattr(result, "energy_J", None)
+    solved = status == "solved" and energy is not None and math.isfinite(float(energy))
+    what = f"{float(energy):.0f} J path" if solved else ("no path" if result is not None else "world")
     return SceneSpec(
+        title=f"mmplan: {experiment.name}, {what}" + (" (simulated)" if trajectory is not None else ""),
         boxes=tuple(boxes),
         points=tuple(points),
         lines=tuple(lines),
@@ -383,3 +407,22 @@ def _draw_robot(vis: Any, root: Any, robot: RobotSpec, *, autoplay: bool, g: Any
             for name, T in rb.leg_part_transforms_B(frames.q_legs[k], geom).items():
                 f_root["legs"][name].set_transform(T)
     vis.set_animation(anim, play=autoplay, repetitions=1)
+
+
+def standalone_page(html: str, spec: SceneSpec) -> str:
+    """meshcat's static page with the scene's title and a colour key over the viewer (offline: inline CSS only)."""
+    from html import escape
+
+    rows = "".join(
+        f'<div><span style="display:inline-block;width:12px;height:12px;margin-right:6px;vertical-align:middle;'
+        f'background:#{color:06x};border:1px solid #555"></span>{escape(label)}</div>'
+        for label, color in spec.legend()
+    )
+    key = (
+        '<div id="mmplan-legend" style="position:fixed;left:10px;bottom:10px;z-index:10;padding:6px 9px;'
+        "background:rgba(255,255,255,0.85);border-radius:4px;font:12px/1.5 sans-serif;color:#222\">"
+        f"<div style=\"font-weight:bold\">{escape(spec.title)}</div>{rows}</div>"
+    )
+    page = html.replace("<title>MeshCat</title>", f"<title>{escape(spec.title)}</title>", 1)
+    head, sep, tail = page.rpartition("</body>")
+    return f"{head}{key}{sep}{tail}" if sep else page + key
