@@ -140,9 +140,10 @@ class CostConfig(ConfigModel):
     mass_kg: float = Field(4.4, gt=0)  # kg, m
     gravity_mps2: float = Field(9.81, gt=0)  # m/s^2, g
     walk_speed_mps: float = Field(0.3, gt=0)  # m/s, trot speed
-    walk_power_W: float = Field(60.0, ge=0)  # W, joint power while trotting (P_j)
+    # W, joint power while trotting (P_j); > 0: a free locomotion mode gives zero-cost edges, on which PRM reports "no path"
+    walk_power_W: float = Field(60.0, gt=0)
     flight_speed_mps: float = Field(1.0, gt=0)  # m/s, v_f
-    hover_power_W: float = Field(650.0, ge=0)  # W, P_f
+    hover_power_W: float = Field(650.0, gt=0)  # W, P_f (> 0, as walk_power_W)
     transition_time_s: float = Field(3.0, ge=0)  # s, t_t, one walk<->fly transformation
     transition_power_W: float = Field(40.0, ge=0)  # W, P_t, joint power while transforming
     source: str = "defaults"  # where these numbers came from (defaults, calibrated table, file)

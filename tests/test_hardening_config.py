@@ -1,6 +1,7 @@
 """Bad experiments, hostile files and API misuse: one ConfigError line naming the field, never anything else."""
 
 import copy
+import math
 import os
 import re
 import threading
@@ -72,6 +73,8 @@ def test_nan_in_a_box_centre_does_not_make_the_wall_vanish():
         ("robot.walk.size=[1e-300, 1e-300, 1e-300]", "robot.walk.size = [1e-300, 1e-300, 1e-300]: every size must be at least 0.001 m"),
         ("robot.fly.size=[0.9, 0.9, 1e-9]", "robot.fly.size"),
         ("world.bounds.max=[1e6, 20, 8]", "world.bounds.max = [1000000.0, 20, 8]: every coordinate must be within +-100000 m"),
+        ("costs.hover_power_W=0", "costs.hover_power_W = 0: Input should be greater than 0"),  # free flight: PRM said "no path"
+        ("costs.walk_power_W=0", "costs.walk_power_W = 0: Input should be greater than 0"),
     ],
 )
 def test_values_that_make_energies_or_geometry_degenerate_are_refused(override, expected):
@@ -233,6 +236,14 @@ def test_api_misuse_raises_mmplans_errors_with_the_cli_messages(tmp_path):
         mmplan.plan(e, modes=[])
     with pytest.raises(ConfigError, match=r"expected an Experiment, got str 'file.yaml' \(a path: load it first with mmplan.load_experiment\)"):
         mmplan.plan("file.yaml")
+
+
+def test_a_radius_that_connects_every_pair_still_plans():
+    raw = copy.deepcopy(MINIMAL)
+    raw["planner"] = {"walk_nodes": 40, "fly_nodes": 40, "radius": 1e9}
+    result = mmplan.plan(experiment_from_dict(raw, "x.yaml"))
+    n = result.roadmap.n_nodes
+    assert result.solved and 0 < result.roadmap.n_edges <= n * (n - 1) // 2 and math.isfinite(result.energy_J)
 
 
 def test_goal_equal_to_start_is_solved_with_zero_energy():
