@@ -150,24 +150,22 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"{type(value).__name__} is not JSON serialisable")
 
 
-def _no_non_finite(value: Any, where: str = "") -> None:
+def _finite_or_null(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
-        raise ValueError(f"refusing to write {value} at {where or 'the top level'}: JSON has no NaN or Infinity")
+        return None
     if isinstance(value, dict):
-        for k, v in value.items():
-            _no_non_finite(v, f"{where}.{k}" if where else str(k))
-    elif isinstance(value, (list, tuple)):
-        for i, v in enumerate(value):
-            _no_non_finite(v, f"{where}[{i}]")
+        return {k: _finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite_or_null(v) for v in value]
+    return value
 
 
 def to_json(data: Any) -> str:
-    """Indented, strictly valid JSON (numpy values as numbers); ValueError naming the key of a NaN or infinity."""
+    """Indented, strictly valid JSON: numpy values as numbers, NaN and infinities as null ("no value", as an unsolved run's energy)."""
     plain = json.loads(json.dumps(data, default=_json_default))
-    _no_non_finite(plain)
-    return json.dumps(plain, indent=2, allow_nan=False) + "\n"
+    return json.dumps(_finite_or_null(plain), indent=2, allow_nan=False) + "\n"
 
 
 def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
-    """Write ``data`` as indented, strictly valid JSON (no NaN or Infinity) atomically."""
+    """Write ``data`` as indented, strictly valid JSON (see ``to_json``) atomically."""
     return write_text_atomic(path, to_json(data))

@@ -52,9 +52,9 @@ def test_a_fifo_is_written_through(tmp_path):
 
 def test_json_is_always_valid_json():
     assert json.loads(to_json({"x": np.float64(1.5), "n": np.int64(3), "v": np.arange(2)})) == {"x": 1.5, "n": 3, "v": [0, 1]}
-    for bad in (math.nan, math.inf, -math.inf, np.float64("nan")):
-        with pytest.raises(ValueError, match=r"refusing to write .* at result.energy\[1\]"):
-            to_json({"result": {"energy": [1.0, bad]}})
+    for bad in (math.nan, math.inf, -math.inf, np.float64("nan")):  # e.g. the energy of a run that found no path
+        text = to_json({"result": {"energy": [1.0, bad]}, "t": (bad,)})
+        assert json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in JSON")) == {"result": {"energy": [1.0, None]}, "t": [None]}
 
 
 def test_output_file_checks(tmp_path):
