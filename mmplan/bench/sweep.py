@@ -56,6 +56,7 @@ from mmplan.yamlfile import load_yaml_file
 RESULT_SCHEMA = 1
 MAX_POOL_RESTARTS = 3
 CONNECT_TIMEOUT = "20s"  # to reach a Dask scheduler
+MAX_SLUG_CHARS = 150  # of a cell's file name (file systems allow 255 bytes)
 
 
 class SweepSpec(ConfigModel):
@@ -126,7 +127,9 @@ class Cell:
 
     @property
     def file_name(self) -> str:
+        """Readable and unique (the id), and always one name inside the result folder: no '/' from a value."""
         slug = "_".join(f"{k.rsplit('.', 1)[-1]}-{v}" for k, v in self.params.items())
+        slug = "".join("_" if c in "/\\" or ord(c) < 32 else c for c in slug)[:MAX_SLUG_CHARS]
         return f"{slug}-{self.cell_id[:10]}.json"
 
 

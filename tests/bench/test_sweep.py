@@ -78,6 +78,15 @@ def test_a_cell_that_raises_is_reported_and_the_others_finish(tmp_path, small_ya
     assert record["params"]["start.position"] == [1.0, 1.0, 0.0] and record["status"] == "solved"
 
 
+def test_cell_files_stay_in_the_result_folder(tmp_path, small_yaml):
+    spec_path = tmp_path / "s.yaml"
+    spec_path.write_text(f"name: s\nbase: {small_yaml}\ngrid: {{simulation.output_dir: ['../../escaped', '{'x' * 400}']}}\n")
+    spec, base = load_spec(spec_path)
+    names = [c.file_name for c in expand_cells(spec, base)]
+    assert all("/" not in n and len(n) < 200 for n in names)
+    assert names[0].startswith("output_dir-.._.._escaped_seed-0-")
+
+
 def test_cell_results_are_renamed_into_place_complete(tmp_path, small_yaml, write_spec, monkeypatch):
     renames = []
     real_replace = os.replace
