@@ -6,6 +6,10 @@ would block or never end), at most MAX_FILE_BYTES of them, as UTF-8; a
 mapping may not repeat a key; aliases may not expand the document beyond
 MAX_EXPANDED_SIZE (the "billion laughs") nor nest deeper than MAX_DEPTH.
 Floats follow YAML 1.2 (``1e-3`` is a number, not a string).
+
+Parsing uses libyaml's event parser when PyYAML has it (about 20 times
+faster than the pure-Python one), composed into nodes here without
+recursion: libyaml's own composer overflows the C stack on deep nesting.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import yaml
 from mmplan.config_base import short_repr, short_text
 from mmplan.errors import ConfigError
 
-MAX_FILE_BYTES = 2 * 1024 * 1024  # an experiment is a few kB; a world of 20,000 boxes still fits
+MAX_FILE_BYTES = 2 * 1024 * 1024  # an experiment is a few kB; a world of 30,000 boxes still fits (read in about 20 s)
 MAX_EXPANDED_SIZE = 16 * 1024 * 1024  # characters of scalars plus 8 per node, aliases expanded
 MAX_DEPTH = 64  # nesting levels (an experiment uses 4)
 
@@ -91,15 +95,74 @@ def _check_tree(node: yaml.Node, source: str) -> None:
     size(node, 0)
 
 
+_EVENT_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def _compose(text: str, source: str, resolver: yaml.SafeLoader) -> yaml.Node | None:
+    """The node graph of the single document in ``text``, built from parser events with an explicit stack."""
+    anchors: dict[str, yaml.Node] = {}
+    stack: list[list[Any]] = []  # [open collection, its pending mapping key or None]
+    root: yaml.Node | None = None
+    documents = 0
+
+    def attach(node: yaml.Node) -> None:
+        nonlocal root
+        if not stack:
+            root = node
+            return
+        top = stack[-1]
+        if isinstance(top[0], yaml.SequenceNode):
+            top[0].value.append(node)
+        elif top[1] is None:
+            top[1] = node
+        else:
+            top[0].value.append((top[1], node))
+            top[1] = None
+
+    def tag_of(event: Any, kind: type) -> str:
+        if event.tag is None or event.tag == "!":
+            return resolver.resolve(kind, getattr(event, "value", None), event.implicit)
+        return event.tag
+
+    for event in yaml.parse(text, Loader=_EVENT_LOADER):
+        if isinstance(event, yaml.DocumentStartEvent):
+            documents += 1
+            if documents > 1:
+                raise ConfigError(f"{source}: more than one YAML document (line {event.start_mark.line + 1}); expected one")
+        elif isinstance(event, yaml.AliasEvent):
+            if event.anchor not in anchors:
+                raise ConfigError(f"{source}: alias *{short_text(event.anchor)} has no anchor (line {event.start_mark.line + 1})")
+            attach(anchors[event.anchor])
+        elif isinstance(event, yaml.ScalarEvent):
+            node = yaml.ScalarNode(tag_of(event, yaml.ScalarNode), event.value, event.start_mark, event.end_mark, style=event.style)
+            if event.anchor is not None:
+                anchors[event.anchor] = node
+            attach(node)
+        elif isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            kind = yaml.SequenceNode if isinstance(event, yaml.SequenceStartEvent) else yaml.MappingNode
+            node = kind(tag_of(event, kind), [], event.start_mark, event.end_mark, flow_style=event.flow_style)
+            if event.anchor is not None:
+                anchors[event.anchor] = node
+            attach(node)
+            stack.append([node, None])
+            if len(stack) > MAX_DEPTH:
+                raise ConfigError(f"{source}: nested more than {MAX_DEPTH} levels deep (line {event.start_mark.line + 1})")
+        elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            stack.pop()[0].end_mark = event.end_mark
+    return root
+
+
 def parse_yaml(text: str, source: str) -> Any:
     """Parse one YAML document (None if empty) under the rules above."""
-    loader = _Loader(text)
+    loader = _Loader("")  # resolves tags and constructs Python values
     try:
-        node = loader.get_single_node()
+        node = _compose(text, source, loader)
         if node is None:
             return None
         _check_tree(node, source)
         return loader.construct_document(node)
+    except ConfigError:
+        raise
     except RecursionError:
         raise ConfigError(f"{source}: nested too deeply") from None
     except yaml.YAMLError as exc:
