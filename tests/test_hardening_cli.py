@@ -147,6 +147,8 @@ def test_an_experiment_that_is_not_a_file_stops_every_command(capsys, work, temp
         (["bench", "convergence", "--spec", "{spec}", "--json", "missing/s.json"], "--json 'missing/s.json': no such folder"),
         (["bench", "convergence", "--spec", "{spec}", "--tolerance", "nan"], "--tolerance nan"),
         (["sweep", "{spec}", "--out", "a_file"], "--out 'a_file': a file, expected a folder"),
+        (["sweep", "{spec}", "--workers", "1000000"], "--workers 1000000: must be in 1..256"),
+        (["bench", "compare", "{exp}", "--ompl-seed", "-1"], "--ompl-seed -1: must be in 0..4294967295"),
         (["sweep", "a_dir"], "a_dir: is a directory, expected a sweep spec"),
         (["sweep", "{exp}", "--out", "res"], "unknown key"),
         (["plan", "{exp}", "--modes", ","], "--modes ',': use walk, fly or walk,fly"),

@@ -54,6 +54,8 @@ def cmd_compare(args) -> int:
 
     if args.seeds < 1:
         raise ConfigError(f"--seeds {args.seeds}: must be >= 1")
+    if not 0 <= args.ompl_seed < 2**32:
+        raise ConfigError(f"--ompl-seed {args.ompl_seed}: must be in 0..{2**32 - 1} (OMPL's seed is unsigned 32-bit)")
     _positive("--time", args.time)
     planners = tuple(p.strip() for p in args.planners.split(",") if p.strip()) if args.planners else PLANNERS
     experiment = load_experiment(args.experiment, args.set or [])

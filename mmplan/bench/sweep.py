@@ -56,6 +56,7 @@ from mmplan.yamlfile import load_yaml_file
 RESULT_SCHEMA = 1
 MAX_POOL_RESTARTS = 3
 CONNECT_TIMEOUT = "20s"  # to reach a Dask scheduler
+MAX_WORKERS = 256  # local processes; more is a typo, not a machine
 MAX_SLUG_CHARS = 150  # of a cell's file name (file systems allow 255 bytes)
 
 
@@ -230,7 +231,7 @@ def _run_local(pending: list[Cell], out_dir: Path, workers: int, bar, report: Sw
     context = multiprocessing.get_context("spawn")  # no fork of a process holding OMPL/fcl state
     while todo:
         broken = False
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context) as pool:
             futures = {pool.submit(run_cell, c): c for c in todo.values()}
             for fut in cf.as_completed(futures):
                 cell = futures[fut]
@@ -308,8 +309,8 @@ def run_sweep(
         base = Path(base_path) if base_path is not None else spec.base
     else:
         spec, base = load_spec(spec)
-    if workers is not None and workers < 1:
-        raise ConfigError(f"--workers {workers}: must be >= 1")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers {workers}: must be in 1..{MAX_WORKERS}")
     if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
         raise ConfigError(f"--scheduler {scheduler!r}: expected an address like tcp://HOST:PORT")
     out = Path(out_dir) if out_dir is not None else (spec.out if spec.out is not None else Path("results") / "sweeps" / spec.name)
