@@ -69,7 +69,7 @@ class Box(ConfigModel):
     center: Coord3  # m
     size: Size3  # m, full edge lengths along x, y, z
     walkable: bool = False  # its top face is a platform the robot can walk on
-    name: Optional[str] = None
+    name: Optional[str] = Field(None, max_length=100)  # shown in messages ("overlaps box 0 (wall)")
 
 
 class WorldConfig(ConfigModel):
