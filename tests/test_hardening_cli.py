@@ -246,3 +246,19 @@ def test_compare_quotes_the_papers_env_a_numbers_only_for_env_a(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "saves" in proc.stdout and "paper" not in proc.stdout
     assert set(_strict_json(out.read_text())) == {"multi-modal", "flight only", "walking only"}
+
+
+def test_force_reaches_mmplan_plan(capsys, work, monkeypatch):
+    import mmplan.planner
+
+    seen = []
+
+    def fake_plan(experiment, **kwargs):
+        seen.append(kwargs.get("force", False))
+        raise KeyboardInterrupt  # stop there: only the plumbing is under test
+
+    monkeypatch.setattr(mmplan.planner, "plan", fake_plan)
+    for command in (["plan"], ["compare"], ["simulate"], ["run"], ["view"], ["figures"]):
+        assert cli(capsys, *command, work.exp, "--force")[0] == 130
+        assert cli(capsys, *command, work.exp)[0] == 130
+    assert seen == [True, False] * 6
