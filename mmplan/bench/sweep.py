@@ -45,22 +45,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional, Union
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
-from mmplan.config import Experiment, load_experiment
+from mmplan.config import Experiment, PlainName, load_experiment
+from mmplan.config_base import ConfigModel, format_validation_error
 from mmplan.errors import ConfigError
+from mmplan.fileio import check_output_dir, write_json_atomic
+from mmplan.yamlfile import load_yaml_file
 
 RESULT_SCHEMA = 1
 MAX_POOL_RESTARTS = 3
+CONNECT_TIMEOUT = "20s"  # to reach a Dask scheduler
+MAX_WORKERS = 256  # local processes; more is a typo, not a machine
+MAX_SLUG_CHARS = 150  # of a cell's file name (file systems allow 255 bytes)
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class SweepSpec(_Model):
-    name: str
+class SweepSpec(ConfigModel):
+    name: PlainName  # also the default result folder's name
     base: Path  # experiment YAML; relative paths are relative to the spec file
     out: Optional[Path] = None  # result directory; relative to the working directory (default results/sweeps/<name>)
     set: tuple[str, ...] = ()  # fixed overrides applied to every cell
@@ -101,34 +102,15 @@ class SweepSpec(_Model):
         return tuple(range(self.seeds)) if isinstance(self.seeds, int) else tuple(self.seeds)
 
 
-def _format_spec_error(err: ValidationError, source: str) -> str:
-    first = err.errors()[0]
-    loc = ".".join(str(p) for p in first["loc"]) or "<top level>"
-    if first["type"] == "extra_forbidden":
-        return f"{source}: unknown field '{loc}' (valid: {', '.join(sorted(SweepSpec.model_fields))})"
-    if first["type"] == "missing":
-        return f"{source}: missing required field '{loc}'"
-    msg = first["msg"].removeprefix("Value error, ")
-    if not first["loc"]:  # a rule across fields: the message names them
-        return f"{source}: {msg}"
-    return f"{source}: {loc} = {first.get('input')!r}: {msg}"
-
-
 def load_spec(path: Union[str, Path]) -> tuple[SweepSpec, Path]:
-    """Read and validate a sweep spec; returns it with its base experiment path resolved."""
-    path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except yaml.YAMLError:
-        raise ConfigError(f"{path}: not valid YAML") from None
+    """Read and validate a sweep spec (strictly, as experiments); returns it with its base experiment path resolved."""
+    path, raw = load_yaml_file(path, "a sweep spec")
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: expected a YAML mapping with name, base, grid; got {'empty' if raw is None else type(raw).__name__}")
     try:
-        spec = SweepSpec.model_validate(raw)
+        spec = SweepSpec.model_validate_json(json.dumps(raw, default=str), strict=True)
     except ValidationError as err:
-        raise ConfigError(_format_spec_error(err, str(path))) from None
+        raise ConfigError(format_validation_error(err, str(path), SweepSpec)) from None
     base = spec.base if spec.base.is_absolute() else (path.parent / spec.base)
     return spec, base
 
@@ -146,7 +128,9 @@ class Cell:
 
     @property
     def file_name(self) -> str:
+        """Readable and unique (the id), and always one name inside the result folder: no '/' from a value."""
         slug = "_".join(f"{k.rsplit('.', 1)[-1]}-{v}" for k, v in self.params.items())
+        slug = "".join("_" if c in "/\\" or ord(c) < 32 else c for c in slug)[:MAX_SLUG_CHARS]
         return f"{slug}-{self.cell_id[:10]}.json"
 
 
@@ -199,16 +183,6 @@ def run_cell(cell: Cell) -> dict:
     return record
 
 
-def write_json_atomic(path: Path, data: dict) -> None:
-    """Write, flush and fsync a temp file beside ``path``, then rename it into place."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        f.write(json.dumps(data, indent=2) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
 def read_result(path: Path) -> Optional[dict]:
     """A finished cell's record, or None if the file is missing or not a complete record."""
     try:
@@ -257,7 +231,7 @@ def _run_local(pending: list[Cell], out_dir: Path, workers: int, bar, report: Sw
     context = multiprocessing.get_context("spawn")  # no fork of a process holding OMPL/fcl state
     while todo:
         broken = False
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        with cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context) as pool:
             futures = {pool.submit(run_cell, c): c for c in todo.values()}
             for fut in cf.as_completed(futures):
                 cell = futures[fut]
@@ -282,16 +256,21 @@ def _run_local(pending: list[Cell], out_dir: Path, workers: int, bar, report: Sw
             bar.write(f"mmplan sweep: a worker died; restarting the pool for {len(todo)} unfinished cells")
 
 
-def _run_dask(pending: list[Cell], out_dir: Path, scheduler: str, bar, report: SweepReport) -> None:
+def _connect(scheduler: str):
+    """A Dask client on ``scheduler``, or ConfigError naming it (before anything is written)."""
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise ConfigError(f"--scheduler {scheduler}: needs Dask distributed (pip install 'dask[distributed]')") from None
-
     try:
-        client = Client(scheduler, timeout="20s")
+        return Client(scheduler, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError) as exc:
         raise ConfigError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+
+
+def _run_dask(pending: list[Cell], out_dir: Path, client, bar, report: SweepReport) -> None:
+    from distributed import as_completed
+
     try:
         futures = client.map(run_cell, pending, pure=False)
         by_key = {f.key: c for f, c in zip(futures, pending)}
@@ -330,22 +309,29 @@ def run_sweep(
         base = Path(base_path) if base_path is not None else spec.base
     else:
         spec, base = load_spec(spec)
-    if workers is not None and workers < 1:
-        raise ConfigError(f"--workers {workers}: must be >= 1")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise ConfigError(f"--workers {workers}: must be in 1..{MAX_WORKERS}")
     if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
         raise ConfigError(f"--scheduler {scheduler!r}: expected an address like tcp://HOST:PORT")
     out = Path(out_dir) if out_dir is not None else (spec.out if spec.out is not None else Path("results") / "sweeps" / spec.name)
+    check_output_dir(out, "--out" if out_dir is not None else "the spec's out")
     try:
         cells = expand_cells(spec, base)
     except ConfigError as err:
         raise ConfigError(f"sweep {spec.name!r}, a cell's experiment: {err}") from None
-    out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / "sweep.json", {"spec": spec.model_dump(mode="json"), "base": str(base), "cells": len(cells)})
     pending = [c for c in cells if read_result(out / c.file_name) is None]
+    client = _connect(scheduler) if pending and scheduler else None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(out / "sweep.json", {"spec": spec.model_dump(mode="json"), "base": str(base), "cells": len(cells)})
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
     report = SweepReport(out, len(cells), len(cells) - len(pending), 0, backend="dask" if scheduler else "local")
     with _progress(len(cells), report.skipped, progress, spec.name) as bar:
-        if pending and scheduler:
-            _run_dask(pending, out, scheduler, bar, report)
+        if client is not None:
+            _run_dask(pending, out, client, bar, report)
         elif pending:
             _run_local(pending, out, workers or os.cpu_count() or 1, bar, report)
     report.wall_s = time.perf_counter() - t0
