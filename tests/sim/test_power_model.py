@@ -271,11 +271,11 @@ def test_bad_parameters_are_refused_naming_the_field(cls, field, value):
 
 
 def test_bad_nested_value_gives_one_line_naming_the_field():
-    from mmplan.config import _format_validation_error
+    from mmplan.config_base import format_validation_error
 
     with pytest.raises(ValidationError) as info:
         PowerModelConfig.model_validate({"joint": {"gear_efficiency": 1.5}})
-    line = _format_validation_error(info.value, "power.yaml")
+    line = format_validation_error(info.value, "power.yaml", PowerModelConfig)
     assert "\n" not in line
     assert line.startswith("power.yaml: joint.gear_efficiency = 1.5: ")
     with pytest.raises(ValidationError) as info:
