@@ -217,13 +217,14 @@ def format_simulation(report) -> str:
 def _plan_and_simulate(args, experiment: Experiment, out: Path):
     from mmplan.sim.tracking import simulate_experiment
 
+    experiment.check_costs_match_model()  # before planning: a mismatch leaves no plan.json behind
     result = _plan(experiment, args, progress=sys.stderr.isatty())
     print(format_plan(result, experiment))
     out.mkdir(parents=True, exist_ok=True)
     result.write_json(out / "plan.json")
     if not result.solved:
         return result, None, out
-    report = simulate_experiment(experiment, result, out, progress=sys.stderr.isatty())
+    report = simulate_experiment(experiment, result, out, progress=True)  # a bar on a terminal, else a line every few seconds
     print(format_simulation(report))
     return result, report, out
 
@@ -257,7 +258,7 @@ def _ablation(experiment: Experiment, result, report, out: Path) -> None:
     from mmplan.sim.tracking import simulate_experiment
 
     print("ablation: the same plan with the reference governor off")
-    off = simulate_experiment(experiment, result, out / "rg_off", progress=sys.stderr.isatty(), rg_enabled=False, figures=False)
+    off = simulate_experiment(experiment, result, out / "rg_off", progress=True, rg_enabled=False, figures=False)
     rows = {
         key: {**{k: rep.friction[k] for k in ABLATION_KEYS}, "reached": rep.reached, "goal_error_m": rep.goal_error_m, "energy_J": rep.energy_J}
         for key, rep in (("rg_on", report), ("rg_off", off))

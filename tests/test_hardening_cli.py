@@ -133,6 +133,8 @@ def test_an_experiment_that_is_not_a_file_stops_every_command(capsys, work, temp
         (["simulate", "{exp}", "--set", "name=/tmp/abs"], "name = '/tmp/abs': must be a plain name"),
         (["run", "{exp}", "--out", "a_file"], "--out 'a_file': a file, expected a folder"),
         (["run", "{exp}", "--set", "name=.."], "name = '..': must be a plain name"),
+        (["simulate", "{exp}", "--set", "costs.mass_kg=5.0"], "costs.mass_kg"),
+        (["run", "{exp}", "--set", "costs.mass_kg=5.0"], "costs.mass_kg"),
         (["figures", "{exp}", "--out", "a_file"], "--out 'a_file': a file, expected a folder"),
         (["figures", "{exp}", "--trajectory", "missing.npz"], "--trajectory 'missing.npz': no such file"),
         (["figures", "{exp}", "--trajectory", "a_dir"], "--trajectory 'a_dir': not a regular file"),
