@@ -11,12 +11,15 @@
   rotor power is ``P_f`` (W);
 
 and returns a :class:`CalibrationReport` whose first fields are exactly the
-keys of ``mmplan.config.CostConfig``.  ``P_j`` is the positive mechanical
-joint power (negative work is lost, see ``sim/rom.py``).  The cruise speed
+keys of ``mmplan.config.CostConfig``.  ``P_j`` and the rotor power are those
+of the power model's kind (``calibrate_costs(..., power_model)``, default
+``CostConfig().power_model``: the paper's positive mechanical joint work and
+rotor shaft power; ``electrical`` adds gearbox, copper and drive losses, see
+``sim/power_model.py``).  The cruise speed
 ``v_f`` is not a ROM output (the model has no aerodynamic drag): it is copied
 from ``ModelConfig.flight_speed_mps``.
 
-``write_cost_table`` writes those keys as YAML (the planner's default cost
+``write_cost_table`` writes those keys and the power model as YAML (the planner's default cost
 table, ``mmplan/data/cost_table.yaml``); ``format_report`` explains every
 number; ``run_calibration`` does all three for the CLI.
 """
@@ -31,9 +34,12 @@ import numpy as np
 import yaml
 
 from mmplan.config_model import ModelConfig
+from mmplan.config_power import PowerModelConfig
 from mmplan.errors import ConfigError, ModelError
 from mmplan.sim import gait as gaits
+from mmplan.sim import power_model as pm
 from mmplan.sim.rom import ReducedOrderModel
+from mmplan.sim.rom_params import E
 
 COST_KEYS = (
     "mass_kg",
@@ -54,7 +60,7 @@ DEFAULT_TABLE = Path(_mmplan.__file__).resolve().parent / "data" / "cost_table.y
 @dataclass(frozen=True)
 class WalkResult:
     speed_mps: float  # mean speed over the measuring window
-    power_W: float  # mean positive joint power
+    power_W: float  # mean joint power of the power model's kind (mechanical: positive work)
     net_power_W: float  # mean net joint power (negative work recovered)
     cost_J_per_m: float  # C_w
     window_s: tuple[float, float]
@@ -66,15 +72,15 @@ class WalkResult:
 class TransitionResult:
     to_air: bool
     duration_s: float
-    energy_J: float  # positive joint work
+    energy_J: float  # joint energy of the power model's kind (mechanical: positive joint work)
     net_energy_J: float
     final_height_m: float
 
 
 @dataclass(frozen=True)
 class HoverResult:
-    power_W: float  # mean rotor power over the run
-    ideal_power_W: float  # 4 * P(m g / 4), momentum theory at exact balance
+    power_W: float  # mean rotor power over the run (the power model's kind)
+    ideal_power_W: float  # 4 * P(m g / 4), momentum theory at exact balance (same kind)
     duration_s: float
     final_tilt_rad: float
     height_error_m: float
@@ -97,6 +103,7 @@ class CalibrationReport:
     to_air: TransitionResult
     to_ground: TransitionResult
     hover: HoverResult
+    power_model: PowerModelConfig  # what the joint and rotor energies above integrate
     explanation: dict[str, str] = field(default_factory=dict)
 
     @property
@@ -115,7 +122,7 @@ class CalibrationReport:
 
 
 def calibrate_walk(rom: ReducedOrderModel, model: ModelConfig) -> WalkResult:
-    """Steady trot: mean positive joint power and C_w over the last ``measure_s`` seconds."""
+    """Steady trot: mean joint power and C_w over the last ``measure_s`` seconds."""
     g = model.gait
     start = g.settle_s + g.ramp_s + 2 * g.period_s  # two cycles at full speed before measuring
     duration = start + g.measure_s
@@ -125,6 +132,7 @@ def calibrate_walk(rom: ReducedOrderModel, model: ModelConfig) -> WalkResult:
     k0 = int(np.searchsorted(t, start - 1e-9))
     window = slice(k0, len(t) - 1)
     energy = ro.energy_J[window].sum(axis=0)
+    j_col = rom.energy_columns[0]
     dt_window = t[-1] - t[k0]
     dist = float(np.hypot(*(ro.x[-1, 0:2] - ro.x[k0, 0:2])))
     tilt = float(np.abs(ro.x[:, 3:5]).max())
@@ -134,9 +142,9 @@ def calibrate_walk(rom: ReducedOrderModel, model: ModelConfig) -> WalkResult:
         )
     return WalkResult(
         speed_mps=dist / dt_window,
-        power_W=float(energy[0] / dt_window),
-        net_power_W=float(energy[1] / dt_window),
-        cost_J_per_m=float(energy[0] / dist),
+        power_W=float(energy[j_col] / dt_window),
+        net_power_W=float(energy[E.joint_net] / dt_window),
+        cost_J_per_m=float(energy[j_col] / dist),
         window_s=(float(t[k0]), float(t[-1])),
         distance_m=dist,
         max_tilt_rad=tilt,
@@ -144,7 +152,7 @@ def calibrate_walk(rom: ReducedOrderModel, model: ModelConfig) -> WalkResult:
 
 
 def calibrate_transition(rom: ReducedOrderModel, model: ModelConfig, to_air: bool) -> TransitionResult:
-    """One transformation sequence from rest; energy = positive joint work over it."""
+    """One transformation sequence from rest; its joint energy (the power model's kind)."""
     c = model.transition
     sched = gaits.transition_schedule(rom, c, to_air)
     x0 = rom.standing_state()[0] if to_air else gaits.resting_on_skids_state(rom)
@@ -153,8 +161,8 @@ def calibrate_transition(rom: ReducedOrderModel, model: ModelConfig, to_air: boo
     return TransitionResult(
         to_air=to_air,
         duration_s=float(ro.t_s[-1] - ro.t_s[0]),
-        energy_J=float(e[0]),
-        net_energy_J=float(e[1]),
+        energy_J=float(e[rom.energy_columns[0]]),
+        net_energy_J=float(e[E.joint_net]),
         final_height_m=float(ro.x[-1, 2]),
     )
 
@@ -177,9 +185,9 @@ def calibrate_hover(rom: ReducedOrderModel, model: ModelConfig) -> HoverResult:
     for _ in range(periods):
         u[24:28] = gaits.hover_thrusts_N(rom, h, x, h.height_m, thr_body)
         x, e = rom.advance_with_energy(x, u, n)
-        e_thrust += float(e[2])
+        e_thrust += float(e[rom.energy_columns[1]])
     duration = periods * n * rom.dt
-    ideal = float(4 * rom.rotor_power_W(rom.hover_thrust_N()))
+    ideal = float(pm.rotor_power_W(np.full(4, rom.hover_thrust_N()), rom.power_model, model))
     return HoverResult(
         power_W=e_thrust / duration,
         ideal_power_W=ideal,
@@ -189,11 +197,25 @@ def calibrate_hover(rom: ReducedOrderModel, model: ModelConfig) -> HoverResult:
     )
 
 
-def calibrate_costs(model: ModelConfig, surfaces=None) -> CalibrationReport:
-    """Run walk, both transformations and hover in the ROM; return the cost values and their story."""
+_JOINT_POWER_TEXT = {
+    "mechanical": "positive joint power sum_k max(tau_k qdot_k, 0)",
+    "electrical": "electrical joint power (sim/power_model.py: gearbox, copper loss (tau_out/(k_t N eta_g))^2 R, regeneration)",
+}
+_ROTOR_POWER_TEXT = {
+    "mechanical": "momentum-theory rotor power sum T_i^1.5 / (FM sqrt(2 rho A))",
+    "electrical": "electrical rotor power sum T_i^1.5 / (FM sqrt(2 rho A)) / (eta_motor eta_ESC)",
+}
+
+
+def calibrate_costs(model: ModelConfig, surfaces=None, power_model: Optional[PowerModelConfig] = None) -> CalibrationReport:
+    """Run walk, both transformations and hover in the ROM; return the cost values and their story.
+
+    ``power_model``: which energies the costs integrate (default ``CostConfig().power_model``, via the ROM).
+    """
     if not isinstance(model, ModelConfig):
         raise ConfigError(f"calibrate_costs needs a ModelConfig, got {type(model).__name__}")
-    rom = ReducedOrderModel(model) if surfaces is None else ReducedOrderModel(model, surfaces)
+    rom = ReducedOrderModel(model, power_model=power_model) if surfaces is None else ReducedOrderModel(model, surfaces, power_model)
+    kind = rom.power_model.kind
     walk = calibrate_walk(rom, model)
     up = calibrate_transition(rom, model, to_air=True)
     down = calibrate_transition(rom, model, to_air=False)
@@ -207,6 +229,8 @@ def calibrate_costs(model: ModelConfig, surfaces=None) -> CalibrationReport:
         f"transformations {up.energy_J:.2f} J + {down.energy_J:.2f} J, "
         f"hover {hov.power_W:.1f} W (FM {r.figure_of_merit}, {4} x {r.diameter_m} m rotors), dt {model.dt_s} s"
     )
+    if kind != "mechanical":  # the mechanical source string is the packaged table's, unchanged
+        source += f", {kind} power model"
     explanation = {
         "mass_kg": f"ModelConfig.mass_kg = {model.mass_kg} kg (body mass of the public Husky MATLAB model; legs massless).",
         "gravity_mps2": f"ModelConfig.gravity_mps2 = {model.gravity_mps2} m/s^2.",
@@ -215,8 +239,8 @@ def calibrate_costs(model: ModelConfig, surfaces=None) -> CalibrationReport:
             f"over t = {walk.window_s[0]:.2f}-{walk.window_s[1]:.2f} s: {walk.distance_m:.3f} m travelled."
         ),
         "walk_power_W": (
-            f"mean positive joint power sum_k max(tau_k qdot_k, 0) over the same window (tau = -J^T f of the massless legs; "
-            f"negative work lost). Net power with negative work recovered would be {walk.net_power_W:.2f} W. "
+            f"mean {_JOINT_POWER_TEXT[kind]} over the same window (tau = -J^T f of the massless legs; "
+            f"negative work lost). Net mechanical power with negative work recovered would be {walk.net_power_W:.2f} W. "
             f"C_w = P_j / v = {walk.cost_J_per_m:.2f} J/m; max body tilt {walk.max_tilt_rad:.3f} rad."
         ),
         "flight_speed_mps": (
@@ -224,7 +248,7 @@ def calibrate_costs(model: ModelConfig, surfaces=None) -> CalibrationReport:
             "so forward flight costs the hover power)."
         ),
         "hover_power_W": (
-            f"mean momentum-theory rotor power sum T_i^1.5 / (FM sqrt(2 rho A)) over a {hov.duration_s:.1f} s hover at "
+            f"mean {_ROTOR_POWER_TEXT[kind]} over a {hov.duration_s:.1f} s hover at "
             f"{model.hover.height_m} m under a PD attitude/altitude law, starting tilted by {model.hover.initial_tilt_rad} rad; "
             f"exact balance would need {hov.ideal_power_W:.1f} W."
         ),
@@ -233,7 +257,7 @@ def calibrate_costs(model: ModelConfig, surfaces=None) -> CalibrationReport:
             "crouch onto the skids, swing the legs out to phi = +-90 deg, extend (and the reverse, ending standing up)."
         ),
         "transition_power_W": (
-            f"(E_up + E_down) / (t_up + t_down) with positive joint work E_up = {up.energy_J:.2f} J, E_down = {down.energy_J:.2f} J, "
+            f"(E_up + E_down) / (t_up + t_down) with joint energy ({kind}) E_up = {up.energy_J:.2f} J, E_down = {down.energy_J:.2f} J, "
             f"so C_t = P_t t_t = {p_t * t_t:.2f} J per transformation. The massless legs make reorientation itself free: "
             "the energy is lifting and lowering the body."
         ),
@@ -253,6 +277,7 @@ def calibrate_costs(model: ModelConfig, surfaces=None) -> CalibrationReport:
         to_air=up,
         to_ground=down,
         hover=hov,
+        power_model=rom.power_model,
         explanation=explanation,
     )
 
@@ -262,9 +287,10 @@ def _round(v: float) -> float:
 
 
 def write_cost_table(report: CalibrationReport, path: Union[str, Path]) -> Path:
-    """Write exactly the CostConfig keys as YAML; returns the path."""
+    """Write the CostConfig keys (the power model included) as YAML; returns the path."""
     path = Path(path)
     values = {k: (_round(v) if isinstance(v, float) else v) for k, v in report.cost_values().items()}
+    values["power_model"] = report.power_model.model_dump(mode="json")  # a table is only valid with the power it integrated
     path.parent.mkdir(parents=True, exist_ok=True)
     header = "# Planner energy costs calibrated from the reduced-order model (mmplan costs calibrate).\n"
     path.write_text(header + yaml.safe_dump(values, sort_keys=False, width=1000))
@@ -299,9 +325,11 @@ def format_report(report: CalibrationReport) -> str:
     return "\n".join(lines)
 
 
-def run_calibration(model: ModelConfig, out_path: Optional[Union[str, Path]] = None) -> CalibrationReport:
+def run_calibration(
+    model: ModelConfig, out_path: Optional[Union[str, Path]] = None, power_model: Optional[PowerModelConfig] = None
+) -> CalibrationReport:
     """Calibrate, write the table (default ``mmplan/data/cost_table.yaml``) and return the report."""
-    report = calibrate_costs(model)
+    report = calibrate_costs(model, power_model=power_model)
     write_cost_table(report, DEFAULT_TABLE if out_path is None else out_path)
     return report
 

@@ -153,7 +153,9 @@ def format_simulation(report) -> str:
         f"  simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.1f} s wall (real-time factor {report.real_time_factor:.1f});"
         f" phases: {' > '.join(report.phases)}",
         f"  transitions: {report.transitions_simulated} simulated, {report.transitions_planned} planned",
-        f"  energy: {report.energy_J:.1f} J simulated against {report.planned_energy_J:.1f} J planned (ratio {report.energy_ratio:.3f})",
+        f"  energy: {report.energy_J:.1f} J simulated against {report.planned_energy_J:.1f} J planned (ratio {report.energy_ratio:.3f},"
+        f" {report.power_model} power model; mechanical {report.energy_by_power_model['mechanical_J']:.1f} J,"
+        f" electrical {report.energy_by_power_model['electrical_J']:.1f} J)",
     ]
     b = report.energy_budget
     if b is not None:

@@ -16,6 +16,7 @@ import yaml
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from mmplan.config_model import ModelConfig
+from mmplan.config_power import PowerModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
@@ -126,6 +127,11 @@ class CostConfig(_Model):
     transition_time_s: float = Field(3.0, ge=0)  # s, t_t, one walk<->fly transformation
     transition_power_W: float = Field(40.0, ge=0)  # W, P_t, joint power while transforming
     source: str = "defaults"  # where these numbers came from (defaults, calibrated table, file)
+    # What the simulation (and calibration) integrates as energy: this field owns the default kind.
+    # Mechanical, the paper's setting, until the tracking-stack calibration (issue 10) re-prices
+    # the cost table electrically: the packaged table was calibrated mechanically, so planned and
+    # simulated energies stay comparable.  PowerModelConfig's own default is the electrical model.
+    power_model: PowerModelConfig = PowerModelConfig(kind="mechanical")
 
 
 class Experiment(_Model):

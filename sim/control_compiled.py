@@ -21,9 +21,10 @@ where the phase's logic allows:
 ``ctl_open_block``  ``BLOCK`` periods of a given input schedule (the
                transformations: joint routines in fixed time).
 
-Every period function also returns the period's energies ``[joint positive
-work, joint net work, rotor energy]`` (J) and the ``Sample`` vector of the
-outputs at its end (``SAMPLE``).  Without gcc (or with
+Every period function also returns the period's energies (J, the five columns
+of ``sim.rom_params.E``: joint positive work, joint net work, rotor shaft,
+joint electrical, rotor electrical) and the ``Sample`` vector of the outputs at
+its end (``SAMPLE``).  Without gcc (or with
 ``MMPLAN_ROM_NO_COMPILE=1``) the same functions run in CasADi's VM.
 """
 
@@ -50,9 +51,8 @@ class _Slices:
     grf_N: slice = slice(12, 24)  # (4, 3): ground force on each foot, world
     skid_grf_N: slice = slice(24, 36)  # (4, 3): ground force on each landing skid
     thrust_N: slice = slice(36, 40)  # (4,): applied (clamped) rotor thrusts
-    joint_power_W: int = 40  # positive joint power
-    thrust_power_W: int = 41  # rotor power
-    size: int = 42
+    power_W: slice = slice(40, 45)  # (5,): the ROM's power vector, rows sim.rom_params.E
+    size: int = 45
 
 
 SAMPLE = _Slices
@@ -334,7 +334,7 @@ def _build(n_surf: int, integrator: str, n_sub: int) -> dict:
     energy = (PW @ ca.DM.ones(n_sub, 1)) * Pv[P.dt]
     o = out_fn(x_next, u, Pv)
     foot, grf, power, skid, thrust = o[0], o[1], o[4], o[6], o[9]
-    sample = ca.vertcat(ca.vec(foot), ca.vec(grf), ca.vec(skid), thrust, power[0], power[2])
+    sample = ca.vertcat(ca.vec(foot), ca.vec(grf), ca.vec(skid), thrust, power)
     period = ca.Function("ctl_period", [x, u, Pv], [x_next, energy, sample])
     fns = {"ctl_period": period}
 
@@ -440,8 +440,7 @@ def unpack_sample(y: np.ndarray) -> dict:
         "grf_N": y[..., SAMPLE.grf_N].reshape(*lead, 4, 3),
         "skid_grf_N": y[..., SAMPLE.skid_grf_N].reshape(*lead, 4, 3),
         "thrust_N": y[..., SAMPLE.thrust_N],
-        "joint_power_W": y[..., SAMPLE.joint_power_W],
-        "thrust_power_W": y[..., SAMPLE.thrust_power_W],
+        "power_W": y[..., SAMPLE.power_W],
     }
 
 
@@ -452,6 +451,5 @@ def sample_of(outputs: dict) -> np.ndarray:
     y[SAMPLE.grf_N] = outputs["grf_N"].reshape(-1)
     y[SAMPLE.skid_grf_N] = outputs["skid_grf_N"].reshape(-1)
     y[SAMPLE.thrust_N] = outputs["thrust_N"]
-    y[SAMPLE.joint_power_W] = outputs["joint_power_W"]
-    y[SAMPLE.thrust_power_W] = outputs["thrust_power_W"]
+    y[SAMPLE.power_W] = outputs["power_W"]
     return y

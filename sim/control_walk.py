@@ -93,7 +93,7 @@ class Period:
 
     u: np.ndarray  # (28,) ROM input
     x_next: np.ndarray  # (12,) state at the period's end
-    energy_J: np.ndarray  # (3,) [joint positive work, joint net work, rotor energy]
+    energy_J: np.ndarray  # (5,) columns sim.rom_params.E
     sample: np.ndarray  # (SAMPLE.size,) outputs at the period's end
 
 

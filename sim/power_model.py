@@ -49,6 +49,8 @@ Shaft power by actuator-disk momentum theory with a figure of merit FM
 ``P_shaft,i = T_i^1.5 / (FM sqrt(2 rho A))`` (thrust T_i >= 0 in N, air density
 rho, disk area A); electrical ``P_i = P_shaft,i / eta_d`` with the drive
 efficiency eta_d = eta_motor eta_ESC.  ``mechanical`` keeps the shaft power.
+The compiled ROM builds its power outputs from these functions
+(``sim.rom_model``; rows named by ``sim.rom_params.E``).
 
 Why max() stays exact
 ---------------------
@@ -57,8 +59,9 @@ one-sided derivative at p = 0 only.  A smoothed max would charge power at
 rest (``softplus(0) > 0``) and bias every integral; the ROM differentiates
 only its contact forces for the integrator's Jacobian, never the power, and a
 gradient-based user sees a kink on the measure-zero set p = 0.  ``T^1.5`` is
-written as ``fmax(T, 0)^1.5`` whose derivative 1.5 sqrt(T) is 0 at T = 0 (the
-form ``T sqrt(T)`` would give 0/0 there).
+written as ``if_else(T > 0, k T sqrt(T), 0)`` in CasADi: the ROM's arithmetic
+(bit-identical energies), with the derivative 1.5 k sqrt(T) = 0 at T = 0 where
+the bare form ``T sqrt(T)`` would give 0/0.
 """
 
 from __future__ import annotations
@@ -247,15 +250,21 @@ def joint_electrical_power_W(tau_k, qdot_k, leg_length_m, act: JointActuatorPara
 
 
 def rotor_shaft_power_each_W(thrust_N, rp: RotorParams):
-    """Momentum theory with FM: T^1.5 / (FM sqrt(2 rho A)) per rotor (W); negative thrust counts as 0."""
+    """Momentum theory with FM: T^1.5 / (FM sqrt(2 rho A)) per rotor (W); negative thrust counts as 0.
+
+    Evaluated as ``k T sqrt(T)`` with ``k = 1 / (FM sqrt(2 rho A))``, the arithmetic
+    the ROM always used, so the mechanical energies stay bit for bit; in CasADi
+    behind ``if_else(T > 0, ., 0)``, whose derivative at T = 0 is 0, not the 0/0 of
+    d(T sqrt T)/dT.
+    """
     t = _fmax0(_as_array(thrust_N))
-    if _is_casadi(t, rp.air_density_kg_per_m3, rp.disk_area_m2):
+    if _is_casadi(t, rp.figure_of_merit, rp.air_density_kg_per_m3, rp.disk_area_m2):
         import casadi as ca
 
-        root = ca.sqrt(2.0 * rp.air_density_kg_per_m3 * rp.disk_area_m2)
-    else:
-        root = math.sqrt(2.0 * rp.air_density_kg_per_m3 * rp.disk_area_m2)
-    return t**1.5 / (rp.figure_of_merit * root)
+        k = 1.0 / (rp.figure_of_merit * ca.sqrt(2 * rp.air_density_kg_per_m3 * rp.disk_area_m2))
+        return ca.if_else(t > 0, k * t * ca.sqrt(t), 0)
+    k = 1.0 / (rp.figure_of_merit * math.sqrt(2 * rp.air_density_kg_per_m3 * rp.disk_area_m2))
+    return k * t * np.sqrt(t)
 
 
 def rotor_shaft_power_W(thrust_N, rp: RotorParams):

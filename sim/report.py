@@ -51,7 +51,9 @@ def _phase_bands(ax, t, phase):
             start = k
 
 
-def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, planned_energy_J: float, profile_energy_J: float = float("nan")) -> dict:
+def make_figures(
+    record, waypoints: Sequence[SimWaypoint], boxes, out_dir, planned_energy_J: float, profile_energy_J: float = float("nan"), *, power_model: str
+) -> dict:
     out_dir = Path(out_dir)
     files = {}
     t = record.t_s
@@ -120,7 +122,7 @@ def make_figures(record, waypoints: Sequence[SimWaypoint], boxes, out_dir, plann
     files["friction"] = str(p)
 
     fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(t, record.energy_J, label="simulated (joint positive work + rotors)")
+    ax.plot(t, record.energy_J, label=f"simulated ({power_model} power model)")
     if np.isfinite(planned_energy_J):
         ax.axhline(planned_energy_J, color="k", ls="--", label=f"planned {planned_energy_J:.0f} J")
     if np.isfinite(profile_energy_J):

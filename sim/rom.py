@@ -14,8 +14,11 @@ API (the control code relies on exactly this)
 * input ``u`` (28,): ``[q_k (12): per leg (phi, psi, l) in LEG_NAMES order,
   qdot_k (12), thrust_N (4, per leg, along the thrust axis, clamped to
   [0, rotor.max_thrust_N])]``.
-* ``rom = ReducedOrderModel(model_cfg, surfaces=((0.0, (-inf, -inf, inf, inf)),))``;
-  each surface is ``(z_m, (xmin, ymin, xmax, ymax))``: a flat walkable top.
+* ``rom = ReducedOrderModel(model_cfg, surfaces=((0.0, (-inf, -inf, inf, inf)),), power_model=None)``;
+  each surface is ``(z_m, (xmin, ymin, xmax, ymax))``: a flat walkable top;
+  ``power_model`` (:class:`PowerModelConfig`, default the experiment's default
+  ``CostConfig().power_model``) gives the actuator data and the kind whose
+  columns ``rom.energy_columns`` / ``rom.total_energy_J`` pick (see Energy).
 * ``rom.dt`` integration step (s); ``rom.advance(x, u, n_steps) -> x_next``
   (zero-order hold of ``u``, compiled C, a few tens of microseconds a call);
   ``rom.advance_with_energy`` also returns the energies of that interval.
@@ -24,7 +27,9 @@ API (the control code relies on exactly this)
 * ``rom.outputs(x, u) -> dict`` of numpy arrays: ``foot_W`` (4,3), ``grf_N``
   (4,3) ground force on each foot (world), ``in_contact`` (4,) bool,
   ``joint_torque_Nm`` (12,), ``joint_power_W`` (scalar, see Energy),
-  ``thrust_power_W`` (scalar), ``thruster_W`` (4,3), plus ``joint_power_net_W``,
+  ``thrust_power_W`` (scalar), ``joint_power_electrical_W``,
+  ``thrust_power_electrical_W``, ``power_W`` (5,) all of them in ``E`` order,
+  ``thruster_W`` (4,3), plus ``joint_power_net_W``,
   ``joint_power_each_W`` (12,), ``skid_grf_N`` (4,3), ``hip_W`` (4,3),
   ``thrust_N`` (4,), ``accel`` (6,) = qddot_d.
 * ``rom.hip_W(x)`` (4,3); ``rom.foot_from_joints(x, q_k)`` (4,3) world feet;
@@ -106,7 +111,12 @@ positive mechanical work only; negative work is *lost* (servos do not
 regenerate), which makes the integral the paper's ``int P_j dt`` a lower bound
 on electrical energy.  ``joint_power_net_W = sum_k tau_k qdot_k`` (recovered)
 is also reported.  Thruster power from momentum theory with a figure of merit:
-``P_t = sum_i T_i^1.5 / (FM sqrt(2 rho A))``.
+``P_t = sum_i T_i^1.5 / (FM sqrt(2 rho A))``.  The electrical joint and rotor
+powers of ``sim.power_model`` (actuator data in the parameter vector) are
+computed alongside.  Every power vector and energy array has the five
+columns of ``sim.rom_params.E``: [joint positive work, joint net work, rotor
+shaft, joint electrical, rotor electrical]; ``energy_columns(kind)`` says
+which joint and rotor column a power-model kind integrates.
 
 Singularity
 -----------
@@ -124,13 +134,13 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from mmplan.config import CostConfig
 from mmplan.config_model import ModelConfig
+from mmplan.config_power import PowerModelConfig
 from mmplan.errors import ConfigError, ModelError
 from mmplan.sim.rom_codegen import Buffered, model_functions
 from mmplan.sim.rom_model import ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ
-from mmplan.sim.rom_params import GROUND, NU, NX, SURFACE_BUCKETS, Surface, X, pack_params, validate_surfaces
-
-
+from mmplan.sim.rom_params import GROUND, NU, NX, SURFACE_BUCKETS, E, Surface, X, energy_columns, pack_params, validate_surfaces
 
 
 @dataclass(frozen=True)
@@ -138,8 +148,8 @@ class Rollout:
     """Result of :meth:`ReducedOrderModel.rollout`.
 
     ``t_s`` (K+1,) times of the input switches, ``x`` (K+1, 12) states there,
-    ``energy_J`` (K, 3) energy per input interval: [joint positive work,
-    joint net work, thruster energy].
+    ``energy_J`` (K, 5) energy per input interval, columns ``E``: [joint positive
+    work, joint net work, rotor shaft, joint electrical, rotor electrical].
     """
 
     t_s: np.ndarray
@@ -162,13 +172,19 @@ def _rot_np(th: np.ndarray) -> np.ndarray:
 class ReducedOrderModel:
     """The ROM for one parameter set and one list of walkable surfaces (see module docstring)."""
 
-    def __init__(self, model_cfg: ModelConfig, surfaces: Sequence[Surface] = GROUND):
+    def __init__(self, model_cfg: ModelConfig, surfaces: Sequence[Surface] = GROUND, power_model: Optional[PowerModelConfig] = None):
         if not isinstance(model_cfg, ModelConfig):
             raise ConfigError(f"ReducedOrderModel needs a ModelConfig, got {type(model_cfg).__name__}")
+        if power_model is None:
+            power_model = CostConfig().power_model  # CostConfig owns the default kind
+        if not isinstance(power_model, PowerModelConfig):
+            raise ConfigError(f"ReducedOrderModel needs a PowerModelConfig, got {type(power_model).__name__}")
         self.cfg = model_cfg
+        self.power_model = power_model
+        self.energy_columns = energy_columns(power_model.kind)  # (joint, rotor) columns of every energy array
         self.surfaces = validate_surfaces(surfaces)
         self.n_surf = next(b for b in SURFACE_BUCKETS if b >= max(len(self.surfaces), 1))
-        self.params = pack_params(model_cfg, self.surfaces, self.n_surf)
+        self.params = pack_params(model_cfg, power_model, self.surfaces, self.n_surf)
         self.dt = float(model_cfg.dt_s)
         self.mass_kg = float(model_cfg.mass_kg)
         self.inertia = np.diag(np.asarray(model_cfg.inertia_kgm2, dtype=float))
@@ -177,7 +193,7 @@ class ReducedOrderModel:
         self.pitch_limit_rad = float(model_cfg.pitch_limit_rad)
         self._fns: Optional[dict] = None
         self._buffered: dict[str, Buffered] = {}
-        self.last_energy_J = np.zeros(3)
+        self.last_energy_J = np.zeros(E.size)
         self._chunk_plans: dict[int, tuple[int, ...]] = {}
         self._cos_limit = math.cos(self.pitch_limit_rad)
 
@@ -236,10 +252,7 @@ class ReducedOrderModel:
         return plan
 
     def advance_with_energy(self, x, u, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """Integrate ``n_steps`` steps with ``u`` held; returns (x_next, energy_J (3,)).
-
-        energy_J = [joint positive work, joint net work, thruster energy] over the interval.
-        """
+        """Integrate ``n_steps`` steps with ``u`` held; returns (x_next, energy_J (5,)), columns ``E``, over the interval."""
         x = np.array(x, dtype=float).reshape(-1)
         u = np.asarray(u, dtype=float).reshape(-1)
         if x.shape[0] != NX or u.shape[0] != NU:
@@ -248,7 +261,7 @@ class ReducedOrderModel:
         if n < 0 or n != n_steps:
             raise ModelError(f"n_steps must be a non-negative integer, got {n_steps!r}")
         self.check_state(x)
-        energy = np.zeros(3)
+        energy = np.zeros(E.size)
         for chunk in self._chunks(n):
             fn = self._fn(f"rom_adv{chunk}")
             if fn.const is not self.params:
@@ -285,7 +298,7 @@ class ReducedOrderModel:
         fn = self._fn("rom_seq")
         xs = np.empty((K + 1, NX))
         xs[0] = x
-        energy = np.zeros((K, 3))
+        energy = np.zeros((K, E.size))
         dt = self.dt
         done = 0
         while done < n_total:
@@ -340,10 +353,10 @@ class ReducedOrderModel:
         xs = np.empty((K + 1, NX))
         ts = np.empty(K + 1)
         xs[0], ts[0] = x, t0_s
-        energy = np.zeros((K, 3))
+        energy = np.zeros((K, E.size))
         done = 0
         while done < K:
-            Zs, E = fn(z, self.params, gp)
+            Zs, En = fn(z, self.params, gp)
             n = min(TROT_SEQ, K - done)
             bad = ~np.all(np.isfinite(Zs[:NX, :n]), axis=0) | (np.abs(Zs[4, :n]) >= self.pitch_limit_rad)
             if np.any(bad):
@@ -351,7 +364,7 @@ class ReducedOrderModel:
                 self.check_state(Zs[:NX, k].copy(), float(Zs[NX, k]))
             xs[done + 1 : done + 1 + n] = Zs[:NX, :n].T
             ts[done + 1 : done + 1 + n] = Zs[NX, :n]
-            energy[done : done + n] = E[:, :n].T
+            energy[done : done + n] = En[:, :n].T
             z = Zs[:, n - 1].copy()
             done += n
         return Rollout(t_s=ts, x=xs, energy_J=energy)
@@ -367,9 +380,12 @@ class ReducedOrderModel:
             "grf_N": grf.T.copy(),
             "in_contact": contact.reshape(-1) > 0.5,
             "joint_torque_Nm": tau.reshape(-1).copy(),
-            "joint_power_W": float(power[0, 0]),
-            "joint_power_net_W": float(power[1, 0]),
-            "thrust_power_W": float(power[2, 0]),
+            "joint_power_W": float(power[E.joint_mechanical_positive, 0]),
+            "joint_power_net_W": float(power[E.joint_net, 0]),
+            "thrust_power_W": float(power[E.rotor_shaft, 0]),
+            "joint_power_electrical_W": float(power[E.joint_electrical, 0]),
+            "thrust_power_electrical_W": float(power[E.rotor_electrical, 0]),
+            "power_W": power.reshape(-1).copy(),
             "thruster_W": thr.T.copy(),
             "skid_grf_N": skid.T.copy(),
             "hip_W": hip.T.copy(),
@@ -377,6 +393,11 @@ class ReducedOrderModel:
             "thrust_N": thrust.reshape(-1).copy(),
             "accel": qdd.reshape(-1).copy(),
         }
+
+    def total_energy_J(self, energy_J: np.ndarray) -> np.ndarray:
+        """Joint plus rotor energy of the power model's kind, over the last axis of an energy array (..., 5)."""
+        j, r = self.energy_columns
+        return energy_J[..., j] + energy_J[..., r]
 
     def rotation(self, x) -> np.ndarray:
         """Body-to-world rotation R(theta) (3,3)."""

@@ -26,9 +26,9 @@ from typing import Optional, Sequence
 import numpy as np
 
 from mmplan.errors import ModelError
-from mmplan.sim import rom_model
+from mmplan.sim import power_model, rom_model
 from mmplan.sim.rom_model import ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ, build_symbolic
-from mmplan.sim.rom_params import BIG, LEG_SIDE, N_BASE_PARAMS, P, U, X, layout
+from mmplan.sim.rom_params import BIG, LEG_SIDE, N_BASE_PARAMS, E, P, U, X, layout
 
 
 
@@ -61,7 +61,8 @@ def source_key(n_surf: int, integrator: str) -> str:
     h = hashlib.sha256()
     for fn in (rom_model._rot_zyx, rom_model._leg_dir, rom_model._ground_force, build_symbolic, gait.trot_controller_sx):
         h.update(inspect.getsource(fn).encode())
-    layouts = [layout(c) for c in (P, X, U)]
+    h.update(inspect.getsource(power_model).encode())  # the power outputs are built from it
+    layouts = [layout(c) for c in (P, X, U, E)]
     h.update(repr((layouts, N_BASE_PARAMS, gait.N_GAIT_PARAMS, ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ, LEG_SIDE, gait.TROT_OFFSETS, BIG)).encode())
     h.update(repr(_FUNCTION_NAMES).encode())
     h.update(f"{ca.__version__}|{n_surf}|{integrator}|{sys.platform}|{' '.join(cflags())}".encode())

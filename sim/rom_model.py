@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import math
 
-from mmplan.sim.rom_params import BIG, LEG_SIDE, NU, NX, P, U, X, leg
+from mmplan.sim import power_model as pm
+from mmplan.sim.rom_params import BIG, LEG_SIDE, NU, NX, E, P, U, X, leg
 
 ADV_CHUNKS = (200, 100, 50, 20, 10, 8, 5, 4, 2, 1)
 SEQ_LEN = 500  # integration steps per compiled rollout call
 TROT_CTRL_STEPS = (1, 2, 4, 5, 8, 10)  # integration steps per control period the compiled trot supports (ZOH)
 TROT_SEQ = 200  # control periods per compiled trot call
-
-
 
 
 def _rot_zyx(ca, th):
@@ -193,11 +192,17 @@ def build_symbolic(n_surf: int, integrator: str):
     qdd = ca.solve(M, gen - h)
     xdot = ca.vertcat(qd, qdd)
     jp = ca.vertcat(*jp_each)
-    p_joint_pos = ca.sum1(ca.fmax(jp, 0))
-    p_joint_net = ca.sum1(jp)
-    k_ind = 1.0 / (fom * ca.sqrt(2 * rho * area))
-    p_thrust = sum(k_ind * t * ca.sqrt(t) for t in thrusts)
-    power = ca.vertcat(p_joint_pos, p_joint_net, p_thrust)
+    tau_all, qdot_all, thr = ca.vertcat(*taus), u[U.qd], ca.vertcat(*thrusts)
+    act = pm.JointActuatorParams.from_vector(Pv[P.actuator])
+    rp = pm.RotorParams(fom, rho, area, Pv[P.drive_eff])
+    rows = {
+        E.joint_mechanical_positive: pm.joint_mechanical_positive_power_W(tau_all, qdot_all),
+        E.joint_net: ca.sum1(jp),
+        E.rotor_shaft: pm.rotor_shaft_power_W(thr, rp),
+        E.joint_electrical: pm.joint_electrical_power_W(tau_all, qdot_all, pm.leg_lengths_m(u[U.q]), act),
+        E.rotor_electrical: pm.rotor_electrical_power_W(thr, rp),
+    }
+    power = ca.vertcat(*(rows[i] for i in range(E.size)))
 
     def fun(name, ins, outs, *names):
         outs = [ca.densify(ca.cse(o)) for o in outs]

@@ -1,9 +1,12 @@
 """The ROM's vectors: named slices of the state, the input and the run-time parameter vector.
 
-``pack_params`` flattens a :class:`ModelConfig` and the walkable surfaces into
-the parameter vector every compiled function takes (so one library serves
-every configuration); ``P``, ``X`` and ``U`` name its entries and those of the
-state ``x`` (12,) and the input ``u`` (28,) -- see ``sim.rom`` for their meaning.
+``pack_params`` flattens a :class:`ModelConfig`, the power model's actuator
+data and the walkable surfaces into the parameter vector every compiled
+function takes (so one library serves every configuration); ``P``, ``X`` and
+``U`` name its entries and those of the state ``x`` (12,) and the input ``u``
+(28,) -- see ``sim.rom`` for their meaning.  ``E`` names the rows of the ROM's
+power vector (and the columns of every energy array), and ``energy_columns``
+is the one place that says which of them a power-model kind integrates.
 """
 
 from __future__ import annotations
@@ -14,7 +17,9 @@ from typing import Sequence
 import numpy as np
 
 from mmplan.config_model import ModelConfig
+from mmplan.config_power import PowerModelConfig, PowerModelKind
 from mmplan.errors import ConfigError
+from mmplan.sim.power_model import joint_params
 
 LEG_NAMES: tuple[str, str, str, str] = ("FL", "FR", "HL", "HR")
 LEG_SIDE: tuple[int, int, int, int] = (1, -1, 1, -1)  # +1 left, -1 right
@@ -66,7 +71,29 @@ class P:
     area = 48
     lmin = 49
     lmax = 50
-    surfaces = 51  # then five entries a surface: z, xmin, ymin, xmax, ymax
+    actuator = slice(51, 58)  # JointActuatorParams in field order: k_t, N, R, eta_g, eta_r, thigh, shank
+    drive_eff = 58  # rotor drive efficiency eta_motor eta_ESC
+    surfaces = 59  # then five entries a surface: z, xmin, ymin, xmax, ymax
+
+
+class E:
+    """Rows of the ROM's power vector (W) and columns of its energy arrays (J), see ``sim.power_model``."""
+
+    joint_mechanical_positive = 0  # sum_k max(tau_k qdot_k, 0), the paper's P_j
+    joint_net = 1  # sum_k tau_k qdot_k (all negative work recovered)
+    rotor_shaft = 2  # momentum theory with FM
+    joint_electrical = 3  # gearbox, copper losses, regeneration efficiency
+    rotor_electrical = 4  # shaft power / drive efficiency
+    size = 5
+
+
+def energy_columns(kind: PowerModelKind) -> tuple[int, int]:
+    """(joint column, rotor column) of the energy arrays that the power model ``kind`` integrates."""
+    if kind == "mechanical":
+        return E.joint_mechanical_positive, E.rotor_shaft
+    if kind == "electrical":
+        return E.joint_electrical, E.rotor_electrical
+    raise ConfigError(f"power model kind = {kind!r}: expected 'electrical' or 'mechanical'")
 
 
 def layout(cls) -> list:
@@ -82,10 +109,11 @@ Surface = tuple[float, tuple[float, float, float, float]]
 GROUND: tuple[Surface, ...] = ((0.0, (-math.inf, -math.inf, math.inf, math.inf)),)
 
 
-
-
-def pack_params(cfg: ModelConfig, surfaces: Sequence[Surface], n_surf: int) -> np.ndarray:
-    """Flatten the model configuration and surfaces into the run-time parameter vector."""
+def pack_params(cfg: ModelConfig, power: PowerModelConfig, surfaces: Sequence[Surface], n_surf: int) -> np.ndarray:
+    """Flatten the model configuration, the actuator data and the surfaces into the run-time parameter vector."""
+    act = joint_params(power.joint, cfg)
+    if len(act) != P.actuator.stop - P.actuator.start:
+        raise ConfigError(f"JointActuatorParams has {len(act)} fields, the parameter vector reserves {P.actuator}")
     g, r = cfg.ground, cfg.rotor
     area = math.pi * (r.diameter_m / 2.0) ** 2
     base = [
@@ -113,8 +141,11 @@ def pack_params(cfg: ModelConfig, surfaces: Sequence[Surface], n_surf: int) -> n
         area,
         cfg.leg_length_min_m,
         cfg.leg_length_max_m,
+        *(float(v) for v in act),
+        power.rotor_drive.drive_efficiency,
     ]
-    assert len(base) == N_BASE_PARAMS, len(base)
+    if len(base) != N_BASE_PARAMS:
+        raise ConfigError(f"parameter vector has {len(base)} base entries, the layout P expects {N_BASE_PARAMS}")
     surf = []
     for z, (x0, y0, x1, y1) in surfaces:
         surf += [z, max(x0, -BIG), max(y0, -BIG), min(x1, BIG), min(y1, BIG)]

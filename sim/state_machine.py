@@ -29,7 +29,7 @@ from mmplan.sim.control_fly import FlightController, FlightReference, PolylineRe
 from mmplan.sim.control_walk import Period, WalkController, unicycle_command
 from mmplan.sim.frames import Surface, wrap_angle
 from mmplan.sim.rom_codegen import Buffered
-from mmplan.sim.rom_params import NU, NX
+from mmplan.sim.rom_params import NU, NX, E
 from mmplan.sim.rom_params import U as UI
 from mmplan.sim.rom_params import X as XI
 from mmplan.sim.transform import Routine, aerial_to_legged, fly_configuration, legged_to_aerial
@@ -115,7 +115,7 @@ class Block:
     segment: int
     u: np.ndarray  # (K, 28) ROM inputs
     x_next: np.ndarray  # (K, 12) state at the end of each period
-    energy_J: np.ndarray  # (K, 3) [joint positive work, joint net work, rotor energy] per period
+    energy_J: np.ndarray  # (K, 5) per period, columns sim.rom_params.E
     sample: np.ndarray  # (K, SAMPLE.size) outputs at the end of each period
     target: np.ndarray  # (K,) index of the target point within the segment
     rg_active: np.ndarray  # (K,) bool
@@ -286,7 +286,7 @@ class StateMachine:
         ts[:n] = times_s[:n]
         Zs, Y = self._fn["ctl_walk_block"](Z0, ts, Wp, self.rom.params)
         Zs, Y = Zs[:, :n].T.copy(), Y[:, :n].T.copy()
-        flags = Y[:, 3 + SAMPLE.size] > 0.5
+        flags = Y[:, E.size + SAMPLE.size] > 0.5
         m = int(np.argmax(flags)) if flags.any() else n
         if m == 0:
             self._walk_python_left = 10
@@ -300,7 +300,7 @@ class StateMachine:
         U[:, UI.q] = S[:, WALK.q]
         q_prev = np.vstack([Z0[NX:][WALK.q][None], S[:-1, WALK.q]])
         U[:, UI.qd] = (S[:, WALK.q] - q_prev) / self.dt
-        return Block(Phase.WALK, self.seg, U, Zs[:m, 0:NX], Y[:m, 0:3], Y[:m, 3 : 3 + SAMPLE.size], np.full(m, self.target),
+        return Block(Phase.WALK, self.seg, U, Zs[:m, 0:NX], Y[:m, : E.size], Y[:m, E.size : E.size + SAMPLE.size], np.full(m, self.target),
                      np.zeros(m, dtype=bool), S[:, WALK.stance] > 0.5)
 
     def _period(self, x: np.ndarray, u: np.ndarray) -> Period:
@@ -333,7 +333,7 @@ class StateMachine:
                 self.seg += 1
                 self._enter_walk(times_s[done_at], x_at)
         n = U.shape[0]
-        return Block(phase, seg, U, X, Y[:, 0:3], Y[:, 3:], np.full(n, target), np.zeros(n, dtype=bool), np.zeros((n, 4), dtype=bool))
+        return Block(phase, seg, U, X, Y[:, : E.size], Y[:, E.size :], np.full(n, target), np.zeros(n, dtype=bool), np.zeros((n, 4), dtype=bool))
 
     def _block_fly(self, times_s: list, x: np.ndarray, seg: Segment) -> Block:
         from mmplan.sim.control_compiled import FLY, SAMPLE
@@ -371,8 +371,8 @@ class StateMachine:
                 self.phase = Phase.DONE
         U = np.zeros((m, NU))
         U[:, UI.q] = self.q_fly
-        U[:, UI.thrust] = Y[:m, 3:][:, SAMPLE.thrust_N]
-        return Block(Phase.FLY, self.seg, U, X[:m], Y[:m, 0:3], Y[:m, 3:], targets[:m], np.zeros(m, dtype=bool), np.zeros((m, 4), dtype=bool))
+        U[:, UI.thrust] = Y[:m, E.size :][:, SAMPLE.thrust_N]
+        return Block(Phase.FLY, self.seg, U, X[:m], Y[:m, : E.size], Y[:m, E.size :], targets[:m], np.zeros(m, dtype=bool), np.zeros((m, 4), dtype=bool))
 
     def _step_walk(self, t_s, x, outputs, seg: Segment) -> StepOutput:
         wc = self.cfg.walk

@@ -11,6 +11,11 @@ acceptance quantities (goal error, friction pyramids, slip, body-obstacle
 collisions, energy against the plan), writes the trajectory (``.npz``), a
 JSON summary and the figures, and returns a :class:`SimulationReport`.
 
+Energy: every period's five energy columns (``sim.rom_params.E``) are summed;
+``energy_J``, the ratio to the plan, the phases and the budget integrate the
+columns of the experiment's ``costs.power_model.kind``, and
+``energy_by_power_model`` reports the same run under both kinds.
+
 ``sim`` never imports OMPL: the plan arrives as a :class:`PlannedPath`
 (waypoints, the planner's energy and cost model), made from a ``PlanResult``.
 
@@ -36,6 +41,7 @@ import numpy as np
 
 from mmplan.config import Experiment
 from mmplan.config_model import ModelConfig
+from mmplan.config_power import PowerModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.errors import MmplanError, ModelError
 from mmplan.modes import Mode
@@ -44,6 +50,7 @@ from mmplan.sim.energy_budget import budget_summary, energy_budget, explain
 from mmplan.sim.frames import R_WB_batch, Surface, obb_aabb_penetration_batch_m
 from mmplan.sim.rg import friction_cone_margin_N
 from mmplan.sim.rom import ReducedOrderModel
+from mmplan.sim.rom_params import E, energy_columns
 from mmplan.sim.state_machine import PHASES, Block, Phase, SimWaypoint, StateMachine, as_waypoints
 
 
@@ -65,9 +72,9 @@ class TrajectoryRecord:
     cone_margin_N: np.ndarray  # (K, 4) nan for feet not in stance
     slip_mps: np.ndarray  # (K, 4) stance-foot speed over the ground (nan otherwise)
     thrust_N: np.ndarray  # (K, 4)
-    joint_power_W: np.ndarray  # (K,)
-    thrust_power_W: np.ndarray  # (K,)
-    energy_J: np.ndarray  # (K,) cumulative: positive joint work + rotor energy
+    joint_power_W: np.ndarray  # (K,) joint power of the power model's kind (SimulationReport.power_model)
+    thrust_power_W: np.ndarray  # (K,) rotor power of that kind
+    energy_J: np.ndarray  # (K,) cumulative: joint + rotor energy of that kind
     rg_active: np.ndarray  # (K,) bool
     penetration_m: np.ndarray  # (K,) deepest body-box penetration into a world box
     gait_stance: np.ndarray  # (K, 4) the walking controller's stance flags (False outside walking)
@@ -88,9 +95,11 @@ class SimulationReport:
     wall_time_s: float
     real_time_factor: float  # simulated seconds per wall-clock second
     cpu_time_s: float  # CPU time of the loop: what wall_time_s is on an otherwise idle machine
-    energy_J: float
+    energy_J: float  # under the power model `power_model` (costs.power_model.kind)
     planned_energy_J: float
-    energy_ratio: float  # simulated / planned
+    energy_ratio: float  # simulated / planned, energy_J of the kind `power_model`
+    power_model: str  # the kind energy_J, energy_ratio, the phases and the budget integrate
+    energy_by_power_model: dict  # the same run's energy under both kinds, split into joints and rotors
     energy_by_phase_J: dict
     energy_budget: Optional[dict]  # per segment: planned, controller-profile and simulated (sim.energy_budget); None without a cost model
     energy_explanation: str
@@ -137,11 +146,24 @@ def boxes_of_world(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     )
 
 
-def build_rom(model_cfg: ModelConfig, sim_cfg: SimulationConfig, surfaces: Sequence[Surface]) -> ReducedOrderModel:
+def build_rom(
+    model_cfg: ModelConfig, sim_cfg: SimulationConfig, surfaces: Sequence[Surface], power_model: Optional[PowerModelConfig] = None
+) -> ReducedOrderModel:
+    """The simulation's ROM; ``power_model`` (the experiment's ``costs.power_model``) picks the energy columns."""
     if sim_cfg.friction_sign_velocity_mps is not None:
         ground = model_cfg.ground.model_copy(update={"sign_velocity_mps": sim_cfg.friction_sign_velocity_mps})
         model_cfg = model_cfg.model_copy(update={"ground": ground})
-    return ReducedOrderModel(model_cfg, surfaces=surfaces)
+    return ReducedOrderModel(model_cfg, surfaces=surfaces, power_model=power_model)
+
+
+def energy_by_power_model(columns_J: np.ndarray) -> dict:
+    """A run's energy under both power-model kinds, split into joints and rotors, from its column totals (E)."""
+    out = {}
+    for kind in ("mechanical", "electrical"):
+        j, r = energy_columns(kind)
+        out[f"{kind}_J"] = float(columns_J[j] + columns_J[r])
+        out[kind] = {"joints_J": float(columns_J[j]), "rotors_J": float(columns_J[r])}
+    return out
 
 
 @dataclass
@@ -171,6 +193,7 @@ class TrackingStats:
     cpu_time_s: float = 0.0  # process CPU time of the loop (the wall time when nothing else shares the cores)
     sim_time_s: float = 0.0
     energy_J: float = 0.0
+    energy_columns_J: np.ndarray = field(default_factory=lambda: np.zeros(E.size))  # run totals of every column of E
     energy_by_phase_J: dict = field(default_factory=lambda: {p.value: 0.0 for p in PHASES})
     phases: list = field(default_factory=list)  # phase sequence as run
     done: bool = False
@@ -344,7 +367,7 @@ class _Checker:
     """Accumulates the every-period checks and the record from blocks of periods (vectorised)."""
 
     def __init__(self, rom, sim_cfg: SimulationConfig, sm: StateMachine, boxes: tuple, robot_boxes: dict, dt: float, rec_every: int, out0: dict):
-        self.cfg, self.sm, self.dt, self.rec_every = sim_cfg, sm, dt, rec_every
+        self.cfg, self.sm, self.dt, self.rec_every, self.rom = sim_cfg, sm, dt, rec_every, rom
         self.mu = float(rom.cfg.ground.mu_c)
         self.box_c, self.box_h = np.asarray(boxes[0], float).reshape(-1, 3), np.asarray(boxes[1], float).reshape(-1, 3)
         self.box_walk = np.asarray(boxes[2], bool) if len(boxes) > 2 else np.zeros(len(self.box_c), dtype=bool)
@@ -376,7 +399,8 @@ class _Checker:
             if not st.phases or st.phases[-1] != b.phase.value:
                 st.phases.append(b.phase.value)
         # energy
-        e_step = e[:, 0] + e[:, 2]
+        e_step = self.rom.total_energy_J(e)
+        st.energy_columns_J = st.energy_columns_J + e.sum(axis=0)
         cum = np.cumsum(np.concatenate([[st.energy_J], e_step]))[1:]
         st.energy_J = float(cum[-1])
         i0 = 0
@@ -461,8 +485,9 @@ class _Checker:
         c.cone.append(np.where(stance, margin, np.nan)[keep])
         c.slip.append(np.where(both, slip, np.nan)[keep])
         c.thrust.append(smp["thrust_N"][keep])
-        c.pj.append(smp["joint_power_W"][keep])
-        c.pt.append(smp["thrust_power_W"][keep])
+        j_col, r_col = self.rom.energy_columns
+        c.pj.append(smp["power_W"][keep, j_col])
+        c.pt.append(smp["power_W"][keep, r_col])
         c.energy.append(cum[keep])
         c.rg.append(rg[keep])
         c.pen.append(pen[keep])
@@ -514,7 +539,7 @@ def simulate_experiment(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     surfaces = surfaces_of_world(experiment.world)
-    rom = build_rom(model_cfg, sim_cfg, surfaces)
+    rom = build_rom(model_cfg, sim_cfg, surfaces, experiment.costs.power_model)
     robot_boxes = {Mode.WALK: tuple(experiment.robot.walk.size), Mode.FLY: tuple(experiment.robot.fly.size)}
     try:
         record, sm = track_path(rom, sim_cfg, waypoints, boxes_of_world(experiment.world), robot_boxes, progress)
@@ -557,7 +582,7 @@ def simulate_experiment(
         from mmplan.sim.report import make_figures
 
         profile_J = budget["profile_J"] if budget is not None else float("nan")
-        files.update(make_figures(record, as_waypoints(waypoints), boxes_of_world(experiment.world), out_dir, planned_J, profile_J))
+        files.update(make_figures(record, as_waypoints(waypoints), boxes_of_world(experiment.world), out_dir, planned_J, profile_J, power_model=rom.power_model.kind))
     report = SimulationReport(
         experiment=experiment.name,
         reached=reached,
@@ -569,6 +594,8 @@ def simulate_experiment(
         energy_J=float(st.energy_J),
         planned_energy_J=planned_J,
         energy_ratio=float(st.energy_J / planned_J) if planned_J and math.isfinite(planned_J) else float("nan"),
+        power_model=rom.power_model.kind,
+        energy_by_power_model=energy_by_power_model(st.energy_columns_J),
         energy_by_phase_J=st.energy_by_phase_J,
         energy_budget=budget,
         energy_explanation=explanation,

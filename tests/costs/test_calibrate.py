@@ -26,13 +26,14 @@ def report():
 
 
 def test_keys_are_exactly_the_cost_config_fields(report, tmp_path):
-    assert set(COST_KEYS) == set(CostConfig.model_fields)
+    assert set(COST_KEYS) | {"power_model"} == set(CostConfig.model_fields)
     path = write_cost_table(report, tmp_path / "table.yaml")
     table = yaml.safe_load(path.read_text())
-    assert list(table) == list(COST_KEYS)
+    assert list(table) == [*COST_KEYS, "power_model"]
     cfg = CostConfig(**table)
     assert cfg.source.startswith("calibrated from the reduced-order model: ")
     assert cfg.walk_power_W == pytest.approx(report.walk_power_W, rel=1e-5)
+    assert cfg.power_model == report.power_model == CostConfig().power_model
 
 
 def test_walking_numbers_come_from_a_real_trot(report):
