@@ -123,6 +123,45 @@ def test_small_mission_reaches_goal_through_every_phase(small_run):
     assert surfaces_of_world(exp.world)[1][0] == pytest.approx(0.3)
 
 
+def test_small_mission_reports_both_power_models(small_run):
+    """The default (costs.power_model) is the mechanical model; the electrical one costs more, joints and rotors alike."""
+    exp, rep, out = small_run
+    both = rep.energy_by_power_model
+    assert rep.power_model == exp.costs.power_model.kind == "mechanical"
+    assert rep.energy_J == pytest.approx(both["mechanical_J"], rel=1e-9)
+    assert both["mechanical_J"] == pytest.approx(both["mechanical"]["joints_J"] + both["mechanical"]["rotors_J"], rel=1e-12)
+    assert both["electrical_J"] == pytest.approx(both["electrical"]["joints_J"] + both["electrical"]["rotors_J"], rel=1e-12)
+    drive = exp.costs.power_model.rotor_drive.drive_efficiency
+    assert both["electrical"]["rotors_J"] == pytest.approx(both["mechanical"]["rotors_J"] / drive, rel=1e-9)
+    # copper losses: holding the body up and the hips holding the thrust moment cost far more than the positive work
+    assert both["electrical"]["joints_J"] > 5 * both["mechanical"]["joints_J"] > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["energy_by_power_model"] == both and summary["power_model"] == "mechanical"  # JSON keeps floats exactly
+
+
+def test_the_electrical_kind_integrates_the_electrical_columns_of_the_same_run():
+    """costs.power_model.kind selects the energy, never the motion: same states, more energy, standing included."""
+    from mmplan.config_model import ModelConfig
+    from mmplan.config_power import PowerModelConfig
+    from mmplan.config_sim import SimulationConfig
+    from mmplan.sim.rom_params import E
+    from mmplan.sim.tracking import build_rom, track_path
+
+    cfg = SimulationConfig()
+    wps = [{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [0.4, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}]
+    surfaces = ((0.0, (-5.0, -5.0, 5.0, 5.0)),)
+    runs = {}
+    for kind in ("mechanical", "electrical"):
+        rom = build_rom(ModelConfig(), cfg, surfaces, PowerModelConfig(kind=kind))
+        runs[kind], _ = track_path(rom, cfg, wps, max_time_s=2.0, progress=False)
+    m, e = runs["mechanical"], runs["electrical"]
+    np.testing.assert_array_equal(m.x, e.x)
+    np.testing.assert_array_equal(m.stats.energy_columns_J, e.stats.energy_columns_J)
+    assert e.stats.energy_J > 5 * m.stats.energy_J > 0
+    assert np.all(e.joint_power_W > 1.0)  # copper loss at every sample, standing or walking
+    assert e.stats.energy_J == pytest.approx(e.stats.energy_columns_J[E.joint_electrical] + e.stats.energy_columns_J[E.rotor_electrical], rel=1e-9)
+
+
 def test_small_mission_writes_trajectory_summary_and_figures(small_run):
     _, rep, out = small_run
     data = np.load(out / "trajectory.npz")
