@@ -320,6 +320,7 @@ def format_report(report: CalibrationReport) -> str:
         f"C_w (cost of walking)   = {report.cost_of_walking_J_per_m:.3f} J/m",
         f"C_t (per transformation) = {report.transition_cost_J:.3f} J",
         f"P_f (hover)             = {report.hover_power_W:.1f} W",
+        f"power model: {report.power_model.kind} (costs.power_model; written into the table)",
         f"source: {report.source}",
     ]
     return "\n".join(lines)

@@ -132,9 +132,10 @@ def cmd_costs_calibrate(args) -> int:
     from mmplan.config_model import ModelConfig
     from mmplan.costs.calibrate import DEFAULT_TABLE, format_report, run_calibration
 
-    model = _experiment(args).model if args.experiment else ModelConfig()
+    experiment = _experiment(args) if args.experiment else None
+    model = experiment.model if experiment else ModelConfig()
     out = Path(args.out) if args.out else DEFAULT_TABLE
-    report = run_calibration(model, out)
+    report = run_calibration(model, out, experiment.costs.power_model if experiment else None)
     print(format_report(report))
     where = "the planner's default costs" if out.resolve() == DEFAULT_TABLE.resolve() else "pass its values under costs: in an experiment"
     print(f"wrote {out} ({where})")

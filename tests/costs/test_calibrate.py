@@ -9,6 +9,7 @@ import yaml
 
 from mmplan.config import CostConfig
 from mmplan.config_model import ModelConfig, TrotGaitConfig
+from mmplan.config_power import PowerModelConfig
 from mmplan.costs.calibrate import (
     COST_KEYS,
     DEFAULT_TABLE,
@@ -106,3 +107,20 @@ def test_run_calibration_writes_where_asked(tmp_path):
     assert yaml.safe_load(out.read_text())["hover_power_W"] == pytest.approx(rep.hover_power_W, rel=1e-5)
     with pytest.raises(ConfigError):
         calibrate_costs({"mass_kg": 4.4})
+
+
+def test_electrical_calibration_prices_the_same_motion_with_losses(report, tmp_path):
+    power = PowerModelConfig(kind="electrical")
+    elec = calibrate_costs(ModelConfig(), power_model=power)
+    # the kind changes what is integrated, never the motion
+    assert elec.walk_speed_mps == report.walk_speed_mps and elec.transition_time_s == report.transition_time_s
+    assert elec.walk.net_power_W == report.walk.net_power_W
+    assert elec.hover_power_W == pytest.approx(report.hover_power_W / power.rotor_drive.drive_efficiency, rel=1e-9)
+    assert elec.hover.ideal_power_W == pytest.approx(report.hover.ideal_power_W / power.rotor_drive.drive_efficiency, rel=1e-12)
+    # copper losses: walking and transforming cost several times the positive work
+    assert elec.walk_power_W > 5 * report.walk_power_W
+    assert elec.transition_power_W > 2 * report.transition_power_W
+    assert elec.source.endswith(", electrical power model") and not report.source.endswith("power model")
+    assert "power model: electrical" in format_report(elec)
+    table = yaml.safe_load(write_cost_table(elec, tmp_path / "electrical.yaml").read_text())
+    assert CostConfig(**table).power_model == power
