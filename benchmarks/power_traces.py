@@ -78,9 +78,13 @@ def trot():
     v = dist / dt_w
     rom_mech = ro.energy_J[k0:, E.joint_mechanical_positive].sum() / dt_w
     rom_elec = ro.energy_J[k0:, E.joint_electrical].sum() / dt_w
+    rom_copper = rom_elec - rom_mech / ACT.gear_efficiency - ACT.regeneration_efficiency * ACT.gear_efficiency * (
+        ro.energy_J[k0:, E.joint_net].sum() / dt_w - rom_mech)
     print(f"trot (sim/gait.py, {g.speed_mps} m/s cmd): window {dt_w:.2f} s, {dist:.3f} m, v = {v:.3f} m/s")
     print(f"  ROM-integrated joint power: mechanical {rom_mech:.3f} W (sampled {p['joint_mech_W'].mean():.3f} W), "
-          f"electrical {rom_elec:.3f} W (sampled {p['joint_elec_W'].mean():.3f} W)")
+          f"electrical {rom_elec:.3f} W (sampled {p['joint_elec_W'].mean():.3f} W), of which copper {rom_copper:.3f} W")
+    print(f"  ROM-integrated CoT P/(m g v): electrical {rom_elec / (W * v):.3f}, mechanical {rom_mech / (W * v):.3f}; "
+          f"J/m electrical {rom_elec / v:.2f}, mechanical {rom_mech / v:.2f}; samples at the control instants:")
     for key, val in p.items():
         print(f"  {key:15s} mean {val.mean():8.3f} W")
     pe = p["joint_elec_W"].mean()
@@ -142,19 +146,20 @@ def mission():
           f"{(p['joint_mech_W'] + p['rotor_shaft_W']).sum() * dt:.1f} J), electrical "
           f"{e[:, [E.joint_electrical, E.rotor_electrical]].sum():.1f} J (sampled {(p['joint_elec_W'] + p['rotor_elec_W']).sum() * dt:.1f} J); "
           f"the tracker's own total ({rom.power_model.kind}) {record.stats.energy_J:.1f} J")
-    # per phase: the energies the ROM integrates (every integration step); copper from the samples taken at
-    # the start of each control period, where the new joint references load the springs hardest (an upper estimate)
+    # per phase: the energies the ROM integrates (every integration step; samples taken at the start of a
+    # control period, where the new joint references load the springs hardest, overstate the tau^2 losses);
+    # copper = electrical - positive work / eta_g - eta_r eta_g (negative work), exact from the columns
     jm_c, je_c, rs_c, re_c = (e[:, c] for c in (E.joint_mechanical_positive, E.joint_electrical, E.rotor_shaft, E.rotor_electrical))
-    print(f"  {'phase':10s} {'t_s':>6s} {'dist_m':>7s} {'mech_J':>9s} {'elec_J':>9s} {'jmech_J':>8s} {'jelec_J':>8s} {'copper_J*':>9s} {'rot_sh_J':>9s} {'rot_el_J':>9s}")
+    cu_c = je_c - jm_c / ACT.gear_efficiency - ACT.regeneration_efficiency * ACT.gear_efficiency * (e[:, E.joint_net] - jm_c)
+    print(f"  {'phase':10s} {'t_s':>6s} {'dist_m':>7s} {'mech_J':>9s} {'elec_J':>9s} {'jmech_J':>8s} {'jelec_J':>8s} {'copper_J':>9s} {'rot_sh_J':>9s} {'rot_el_J':>9s}")
     for ph in dict.fromkeys(phases):
         m = phases == ph
         seg = np.nonzero(m)[0]
         steps = np.linalg.norm(np.diff(pos[seg, 0:2], axis=0), axis=1)
         d = float(np.sum(steps[np.diff(seg) == 1])) if len(seg) > 1 else 0.0  # contiguous samples only
         jm, je, rs, re_ = (float(c[m].sum()) for c in (jm_c, je_c, rs_c, re_c))
-        cu = p["joint_copper_W"][m].sum() * dt
+        cu = float(cu_c[m].sum())
         print(f"  {ph:10s} {m.sum() * dt:6.2f} {d:7.2f} {jm + rs:9.1f} {je + re_:9.1f} {jm:8.2f} {je:8.2f} {cu:9.2f} {rs:9.1f} {re_:9.1f}")
-    print("  (* sampled at the start of each control period)")
     walk = phases == "walk"
     # steady walking: periods with forward speed within 10% of the command
     v_cmd = MODEL.gait.speed_mps
@@ -167,7 +172,8 @@ def mission():
     speed_check("tracking walk", tau[walk], qdot[walk], ell[walk])
     fly = phases == "fly"
     print(f"  fly phase mean rotor electrical {re_c[fly].sum() / (fly.sum() * dt):.1f} W, joint electrical {je_c[fly].sum() / (fly.sum() * dt):.2f} W "
-          f"(copper of hip_frontal {pm.joint_copper_loss_each_W(tau, ell, ACT)[fly][:, 0::3].sum(axis=1).mean():.2f} W)")
+          f"(copper {cu_c[fly].sum() / (fly.sum() * dt):.2f} W; sampled, hip frontal only: "
+          f"{pm.joint_copper_loss_each_W(tau, ell, ACT)[fly][:, 0::3].sum(axis=1).mean():.2f} W)")
 
 
 if __name__ == "__main__":
