@@ -138,6 +138,7 @@ from mmplan.config import CostConfig
 from mmplan.config_model import ModelConfig
 from mmplan.config_power import PowerModelConfig
 from mmplan.errors import ConfigError, ModelError
+from mmplan.sim import power_model as pm
 from mmplan.sim.rom_codegen import Buffered, model_functions
 from mmplan.sim.rom_model import ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ
 from mmplan.sim.rom_params import GROUND, NU, NX, SURFACE_BUCKETS, E, Surface, X, energy_columns, pack_params, validate_surfaces
@@ -466,8 +467,6 @@ class ReducedOrderModel:
         return self.mass_kg * self.gravity_mps2 / 4.0
 
     def rotor_power_W(self, thrust_N) -> np.ndarray:
-        """Momentum-theory power T^1.5 / (FM sqrt(2 rho A)) of one rotor (elementwise)."""
-        r = self.cfg.rotor
-        area = math.pi * (r.diameter_m / 2) ** 2
-        t = np.clip(np.asarray(thrust_N, dtype=float), 0.0, r.max_thrust_N)
-        return t**1.5 / (r.figure_of_merit * math.sqrt(2 * r.air_density_kg_per_m3 * area))
+        """Momentum-theory shaft power T^1.5 / (FM sqrt(2 rho A)) of one rotor (elementwise, thrust clamped as the ROM does)."""
+        t = np.clip(np.asarray(thrust_N, dtype=float), 0.0, self.cfg.rotor.max_thrust_N)
+        return pm.rotor_shaft_power_each_W(t, pm.rotor_params(self.cfg.rotor, self.power_model.rotor_drive))

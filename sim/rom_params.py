@@ -18,7 +18,7 @@ import numpy as np
 
 from mmplan.config_model import ModelConfig
 from mmplan.config_power import PowerModelConfig, PowerModelKind
-from mmplan.errors import ConfigError
+from mmplan.errors import ConfigError, ModelError
 from mmplan.sim.power_model import joint_params
 
 LEG_NAMES: tuple[str, str, str, str] = ("FL", "FR", "HL", "HR")
@@ -111,9 +111,7 @@ GROUND: tuple[Surface, ...] = ((0.0, (-math.inf, -math.inf, math.inf, math.inf))
 
 def pack_params(cfg: ModelConfig, power: PowerModelConfig, surfaces: Sequence[Surface], n_surf: int) -> np.ndarray:
     """Flatten the model configuration, the actuator data and the surfaces into the run-time parameter vector."""
-    act = joint_params(power.joint, cfg)
-    if len(act) != P.actuator.stop - P.actuator.start:
-        raise ConfigError(f"JointActuatorParams has {len(act)} fields, the parameter vector reserves {P.actuator}")
+    act = joint_params(power.joint, cfg)  # refuses a leg length range the knee linkage cannot make (sim.power_model)
     g, r = cfg.ground, cfg.rotor
     area = math.pi * (r.diameter_m / 2.0) ** 2
     base = [
@@ -144,8 +142,8 @@ def pack_params(cfg: ModelConfig, power: PowerModelConfig, surfaces: Sequence[Su
         *(float(v) for v in act),
         power.rotor_drive.drive_efficiency,
     ]
-    if len(base) != N_BASE_PARAMS:
-        raise ConfigError(f"parameter vector has {len(base)} base entries, the layout P expects {N_BASE_PARAMS}")
+    if len(base) != N_BASE_PARAMS:  # the layout P and this list are edited together
+        raise ModelError(f"parameter vector has {len(base)} base entries, the layout P expects {N_BASE_PARAMS}")
     surf = []
     for z, (x0, y0, x1, y1) in surfaces:
         surf += [z, max(x0, -BIG), max(y0, -BIG), min(x1, BIG), min(y1, BIG)]
