@@ -117,3 +117,12 @@ def test_the_cost_config_owns_the_default_kind():
         ReducedOrderModel(MODEL, power_model="electrical")
     with pytest.raises(ConfigError, match="kind"):
         energy_columns("thermal")
+
+
+def test_a_leg_range_the_knee_linkage_cannot_make_is_refused_in_one_line():
+    """The electrical rows need the two-segment leg, so the ROM refuses its geometry whatever the kind."""
+    short = ModelConfig(leg_length_min_m=0.03)  # thigh 0.20 m, shank 0.25 m: the shortest leg is 0.05 m
+    for kind in ("mechanical", "electrical"):
+        with pytest.raises(ConfigError, match=r"model\.leg_length_min_m = 0\.03") as err:
+            ReducedOrderModel(short, power_model=PowerModelConfig(kind=kind))
+        assert "\n" not in str(err.value)
