@@ -153,22 +153,16 @@ def cmd_view(args) -> int:
 USER_COST_TABLE = Path("cost_table.yaml")  # default of `costs calibrate --out`: never the packaged table unless asked
 
 
-def _calibration_model(args):
-    """The model: section to calibrate: the experiment's, else the built-in one with the --set model.* overrides."""
-    from mmplan.config import validate_model_overrides
-
-    if args.experiment is not None:
-        return _experiment(args).model
-    return validate_model_overrides(args.set or [])
-
-
 def cmd_costs_calibrate(args) -> int:
+    from mmplan.config import validate_model_overrides
     from mmplan.costs.calibrate import DEFAULT_TABLE, format_report, run_calibration
 
-    model = _calibration_model(args)
+    # the experiment's model and power model, else the built-in ones with the --set model.* overrides
+    experiment = _experiment(args) if args.experiment is not None else None
+    model = experiment.model if experiment is not None else validate_model_overrides(args.set or [])
     out = check_output_file(args.out if args.out is not None else USER_COST_TABLE, "--out")
     packaged = Path(os.path.realpath(out)) == Path(os.path.realpath(DEFAULT_TABLE))
-    report = run_calibration(model, out)
+    report = run_calibration(model, out, experiment.costs.power_model if experiment is not None else None)
     print(format_report(report))
     if packaged:
         print(f"wrote {out} (the packaged table: the planner's default costs from now on)")
@@ -192,7 +186,9 @@ def format_simulation(report) -> str:
         f"  simulated {report.sim_time_s:.1f} s in {report.wall_time_s:.1f} s wall (real-time factor {report.real_time_factor:.1f});"
         f" phases: {' > '.join(report.phases)}",
         f"  transitions: {report.transitions_simulated} simulated, {report.transitions_planned} planned",
-        f"  energy: {report.energy_J:.1f} J simulated against {report.planned_energy_J:.1f} J planned (ratio {report.energy_ratio:.3f})",
+        f"  energy: {report.energy_J:.1f} J simulated against {report.planned_energy_J:.1f} J planned (ratio {report.energy_ratio:.3f},"
+        f" {report.power_model} power model; mechanical {report.energy_by_power_model['mechanical_J']:.1f} J,"
+        f" electrical {report.energy_by_power_model['electrical_J']:.1f} J)",
     ]
     b = report.energy_budget
     if b is not None:
