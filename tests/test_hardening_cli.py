@@ -195,8 +195,8 @@ def test_calibrate_without_an_experiment_applies_model_overrides_and_writes_a_us
 
     seen = {}
 
-    def fake_run(model, out):
-        seen.update(model=model, out=out)
+    def fake_run(model, out, power_model):
+        seen.update(model=model, out=out, power_model=power_model)
         return "report"
 
     monkeypatch.setattr(calibrate, "run_calibration", fake_run)
@@ -204,6 +204,7 @@ def test_calibrate_without_an_experiment_applies_model_overrides_and_writes_a_us
     code, out, err = cli(capsys, "costs", "calibrate", "--set", "model.mass_kg=5.5", "--set", "model.rotor.diameter_m=0.3")
     assert code == 0, err
     assert seen["model"].mass_kg == 5.5 and seen["model"].rotor.diameter_m == 0.3
+    assert seen["power_model"] is None  # no experiment: the default power model
     assert Path(seen["out"]) == Path("cost_table.yaml") and "pass its values under costs:" in out
     assert os.path.realpath(seen["out"]) != os.path.realpath(calibrate.DEFAULT_TABLE)
 
