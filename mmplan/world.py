@@ -135,9 +135,9 @@ def swept_boxes_collide(
     half_width_m: float,
     z_bottom_m: float,
     height_m: float,
-    chunk: int = 8192,
+    chunk: int = 65536,
 ) -> np.ndarray:
-    """Exact test of a translating, heading-aligned robot box against every world box.
+    """Exact test of a translating, heading-aligned robot box against the world's boxes.
 
     The robot box has half extents (half_length, half_width) about its base
     point, its long axis along the edge's horizontal direction
@@ -152,6 +152,10 @@ def swept_boxes_collide(
     ten half-spaces gives the answer; only overlap of positive length (open
     interiors) counts, so touching is not a collision.
 
+    Broad phase: only (edge, box) pairs whose axis-aligned bounds overlap reach
+    the exact test (``overlapping_pairs``); the robot's bound uses its
+    turn radius, which contains the rotated body, so no hit is lost.
+
     ``a_m``, ``b_m``: (m, 3) base points.  Returns (m,) bool.
     """
     a_m = np.asarray(a_m, dtype=float).reshape(-1, 3)
@@ -159,13 +163,79 @@ def swept_boxes_collide(
     out = np.zeros(len(a_m), dtype=bool)
     if world.n_boxes == 0 or len(a_m) == 0:
         return out
-    for start in range(0, len(a_m), chunk):
-        sl = slice(start, start + chunk)
-        out[sl] = _swept_chunk(world, a_m[sl], b_m[sl], half_length_m, half_width_m, z_bottom_m, height_m)
+    reach = float(np.hypot(half_length_m, half_width_m)) + _BOUND_PAD_M
+    lo = np.minimum(a_m, b_m) + np.array([-reach, -reach, z_bottom_m - _BOUND_PAD_M])
+    hi = np.maximum(a_m, b_m) + np.array([reach, reach, z_bottom_m + height_m + _BOUND_PAD_M])
+    edge, box = overlapping_pairs(lo, hi, world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m)
+    for start in range(0, len(edge), chunk):
+        e, k = edge[start : start + chunk], box[start : start + chunk]
+        hit = _swept_pairs(a_m[e], b_m[e], world.box_center_m[k], world.box_half_m[k], half_length_m, half_width_m, z_bottom_m, height_m)
+        out[e[hit]] = True
     return out
 
 
-def _swept_chunk(world, a, b, half_l, half_w, z_bottom, height):
+# Bounds are padded by this much so that rounding never drops a pair the exact test would call a hit.
+_BOUND_PAD_M = 1e-6
+# Below this many (item, box) combinations every combination is tested; the grid costs more than it saves.
+_DENSE_PAIRS = 4096
+
+
+def overlapping_pairs(lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(item, box) index pairs whose axis-aligned bounds overlap with positive volume, each pair once.
+
+    A uniform grid over x-y: every item and every box is listed in the cells
+    its bounds cover, and a pair is reported in the cell holding the lower
+    corner of the two bounds' intersection, so it is found exactly once.
+    Cells are as wide as the items' median x-y extent, so an item covers a
+    few cells whatever the world's size.
+    """
+    m, k = len(lo), len(box_lo)
+    if m == 0 or k == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if m * k <= _DENSE_PAIRS:
+        item, box = np.repeat(np.arange(m), k), np.tile(np.arange(k), m)
+        keep = np.all((lo[item] < box_hi[box]) & (hi[item] > box_lo[box]), axis=1)
+        return item[keep], box[keep]
+    cell = max(float(np.median(np.max(hi[:, :2] - lo[:, :2], axis=1))), 1e-3)
+    origin = np.minimum(lo[:, :2].min(axis=0), box_lo[:, :2].min(axis=0))
+
+    def cells(l, h):
+        c0 = np.floor((l[:, :2] - origin) / cell).astype(np.int64)
+        c1 = np.floor((h[:, :2] - origin) / cell).astype(np.int64)
+        return c0, c1
+
+    i0, i1 = cells(lo, hi)
+    b0, b1 = cells(box_lo, box_hi)
+    ny = int(max(i1[:, 1].max(), b1[:, 1].max())) + 1
+
+    def expand(c0, c1):
+        nx, nyy = c1[:, 0] - c0[:, 0] + 1, c1[:, 1] - c0[:, 1] + 1
+        count = nx * nyy
+        owner = np.repeat(np.arange(len(c0)), count)
+        offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        cx = c0[owner, 0] + offset % nx[owner]
+        cy = c0[owner, 1] + offset // nx[owner]
+        return owner, cx * ny + cy
+
+    box_owner, box_key = expand(b0, b1)
+    order = np.argsort(box_key, kind="stable")
+    box_owner, box_key = box_owner[order], box_key[order]
+    item_owner, item_key = expand(i0, i1)
+    first = np.searchsorted(box_key, item_key, side="left")
+    count = np.searchsorted(box_key, item_key, side="right") - first
+    item = np.repeat(item_owner, count)
+    slot = np.repeat(first - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+    box = box_owner[slot]
+    key = np.repeat(item_key, count)
+    overlap = np.all((lo[item] < box_hi[box]) & (hi[item] > box_lo[box]), axis=1)
+    item, box, key = item[overlap], box[overlap], key[overlap]
+    corner = np.floor((np.maximum(lo[item, :2], box_lo[box, :2]) - origin) / cell).astype(np.int64)
+    once = corner[:, 0] * ny + corner[:, 1] == key
+    return item[once], box[once]
+
+
+def _swept_pairs(a, b, oc3, oh3, half_l, half_w, z_bottom, height):
+    """The exact sweep test of edge a → b against box (oc3, oh3), row by row: (p,) bool."""
     d = b - a
     dxy = d[:, :2]
     norm = np.hypot(dxy[:, 0], dxy[:, 1])
@@ -173,31 +243,26 @@ def _swept_chunk(world, a, b, half_l, half_w, z_bottom, height):
     w = np.stack([-u[:, 1], u[:, 0]], axis=1)
     ex = np.broadcast_to(np.array([1.0, 0.0]), u.shape)
     ey = np.broadcast_to(np.array([0.0, 1.0]), u.shape)
-    normals = np.stack([ex, -ex, ey, -ey, u, -u, w, -w], axis=1)  # (m, 8, 2)
-    oc = world.box_center_m[:, :2]  # (k, 2)
-    oh = world.box_half_m[:, :2]
+    normals = np.stack([ex, -ex, ey, -ey, u, -u, w, -w], axis=1)  # (p, 8, 2)
+    oc, oh = oc3[:, :2], oh3[:, :2]
     # support of the obstacle rectangle plus the rotated robot rectangle
-    n_dot_o = np.einsum("mpj,kj->mkp", normals, oc)  # (m, k, 8)
-    rect = np.abs(normals[..., 0])[:, None, :] * oh[None, :, 0, None] + np.abs(normals[..., 1])[:, None, :] * oh[None, :, 1, None]
+    n_dot_o = np.einsum("mpj,mj->mp", normals, oc)
+    rect = np.abs(normals[..., 0]) * oh[:, 0, None] + np.abs(normals[..., 1]) * oh[:, 1, None]
     robot = np.abs(np.einsum("mpj,mj->mp", normals, u)) * half_l + np.abs(np.einsum("mpj,mj->mp", normals, w)) * half_w
-    h = n_dot_o + rect + robot[:, None, :]  # (m, k, 8)
-    n_dot_a = np.einsum("mpj,mj->mp", normals, a[:, :2])[:, None, :]
-    n_dot_d = np.einsum("mpj,mj->mp", normals, dxy)[:, None, :]
-    m, k = len(a), world.n_boxes
-    z_lo = np.broadcast_to(world.box_center_m[:, 2] - world.box_half_m[:, 2] - z_bottom - height, (m, k))
-    z_hi = np.broadcast_to(world.box_center_m[:, 2] + world.box_half_m[:, 2] - z_bottom, (m, k))
-    a_z = np.broadcast_to(a[:, 2:3], (m, k))
-    d_z = np.broadcast_to(d[:, 2:3], (m, k))
+    h = n_dot_o + rect + robot  # (p, 8)
+    n_dot_a = np.einsum("mpj,mj->mp", normals, a[:, :2])
+    n_dot_d = np.einsum("mpj,mj->mp", normals, dxy)
+    z_lo = oc3[:, 2] - oh3[:, 2] - z_bottom - height
+    z_hi = oc3[:, 2] + oh3[:, 2] - z_bottom
     # half-spaces n·p < c: the eight xy ones, then z < z_hi and -z < -z_lo
-    nA = np.concatenate([np.broadcast_to(n_dot_a, (m, k, 8)), a_z[..., None], -a_z[..., None]], axis=2)
-    nD = np.concatenate([np.broadcast_to(n_dot_d, (m, k, 8)), d_z[..., None], -d_z[..., None]], axis=2)
-    c = np.concatenate([h, z_hi[..., None], -z_lo[..., None]], axis=2)
+    nA = np.concatenate([n_dot_a, a[:, 2:3], -a[:, 2:3]], axis=1)
+    nD = np.concatenate([n_dot_d, d[:, 2:3], -d[:, 2:3]], axis=1)
+    c = np.concatenate([h, z_hi[:, None], -z_lo[:, None]], axis=1)
     slack = c - nA  # > 0 where the start point satisfies the half-space
     parallel = np.abs(nD) < 1e-12
     with np.errstate(divide="ignore", invalid="ignore"):
         t = slack / nD
-    t_enter = np.max(np.where(~parallel & (nD < 0), t, 0.0), axis=2)
-    t_exit = np.min(np.where(~parallel & (nD > 0), t, 1.0), axis=2)
-    blocked_parallel = np.any(parallel & (slack <= 0), axis=2)
-    hit = (t_enter < t_exit) & ~blocked_parallel
-    return np.any(hit, axis=1)
+    t_enter = np.max(np.where(~parallel & (nD < 0), t, 0.0), axis=1)
+    t_exit = np.min(np.where(~parallel & (nD > 0), t, 1.0), axis=1)
+    blocked_parallel = np.any(parallel & (slack <= 0), axis=1)
+    return (t_enter < t_exit) & ~blocked_parallel

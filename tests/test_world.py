@@ -74,3 +74,17 @@ def test_safety_margin_inflates_obstacles_but_not_walkable_tops():
     a, b = np.array([[8.0, 10, 3.98]]), np.array([[12.0, 10, 3.98]])
     assert not swept_boxes_collide(World(WORLD), a, b, 0.45, 0.45, 0.02, 0.3)[0]
     assert swept_boxes_collide(w, a, b, 0.45, 0.45, 0.02, 0.3)[0]
+
+
+def test_broad_phase_finds_every_overlapping_pair_once():
+    from mmplan.world import overlapping_pairs
+
+    rng = np.random.default_rng(4)
+    lo = rng.uniform(0, 50, (3000, 3))
+    hi = lo + rng.uniform(0, 5, (3000, 3))
+    box_lo = rng.uniform(0, 50, (80, 3))
+    box_hi = box_lo + rng.uniform(0.1, 8, (80, 3))
+    item, box = overlapping_pairs(lo, hi, box_lo, box_hi)
+    brute = np.all((lo[:, None] < box_hi[None]) & (hi[:, None] > box_lo[None]), axis=2)
+    assert len(item) == np.count_nonzero(brute) > 100  # each pair once
+    assert set(zip(item.tolist(), box.tolist())) == set(zip(*map(np.ndarray.tolist, np.nonzero(brute))))
