@@ -8,6 +8,7 @@ in the field comments.
 from __future__ import annotations
 
 import copy
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Iterable, Optional
@@ -66,14 +67,50 @@ class PoseConfig(_Model):
     yaw: float = 0.0  # rad, heading about +z
 
 
+AUTO = "auto"
+# Node densities of ``auto`` counts: the paper's 300 walk and 300 fly nodes on env A (20 x 20 x 8 m),
+# whose walkable surface is 338.5 m^2 and free volume 3,120 m^3 (mmplan.world.World.walkable_area_m2,
+# free_volume_m3), so env A-sized worlds get 300/300 and larger sites proportionally more.
+PAPER_WALK_DENSITY_PER_M2 = 0.886
+PAPER_FLY_DENSITY_PER_M3 = 0.0962
+
+
+def _node_count(v: Any) -> Any:
+    if isinstance(v, bool) or not (isinstance(v, int) or v == AUTO):
+        raise ValueError(f"must be a whole number of nodes or '{AUTO}'")
+    if isinstance(v, int) and v < 0:
+        raise ValueError("must be >= 0")
+    return v
+
+
+NodeCount = Annotated[Any, AfterValidator(_node_count)]
+
+
 class PlannerConfig(_Model):
-    walk_nodes: int = Field(300, ge=0)  # N_w, nodes on walkable surfaces (paper: 300)
-    fly_nodes: int = Field(300, ge=0)  # N_f, nodes in free space (paper: 300)
+    # N_w, nodes on walkable surfaces (paper: 300); 'auto': walk_density_per_m2 x the walkable area
+    walk_nodes: NodeCount = AUTO
+    # N_f, nodes in free space (paper: 300); 'auto': fly_density_per_m3 x the free volume
+    fly_nodes: NodeCount = AUTO
+    walk_density_per_m2: float = Field(PAPER_WALK_DENSITY_PER_M2, strict=True, gt=0, le=1e4)  # 1/m^2, for walk_nodes: auto
+    fly_density_per_m3: float = Field(PAPER_FLY_DENSITY_PER_M3, strict=True, gt=0, le=1e4)  # 1/m^3, for fly_nodes: auto
     radius: float = Field(4.0, gt=0)  # m, R: neighbours within this distance are connected (paper: 4)
     seed: int = Field(0, ge=0)  # seeds the node sampler; same seed, same path, bit for bit
     modes: tuple[Mode, ...] = (Mode.WALK, Mode.FLY)  # locomotion modes the path may use
     refine: bool = True  # shortcut and locally optimise A*'s roadmap path (mmplan.refine); false: the paper's raw path
     refine_min_step_m: float = Field(0.05, gt=0)  # m, refinement stops below this step (smaller: better paths, slower)
+    refine_max_checks: int = Field(20000, strict=True, ge=0)  # edge checks refinement may spend per path (deterministic budget)
+    # s, optional wall-clock cap on refinement; the only setting under which a seed may not fix the path
+    refine_time_s: Optional[float] = Field(None, strict=True, gt=0)
+    # rounds of improvement after the first path: samples near the path and the boxes it grazes, re-query
+    improve: int = Field(2, strict=True, ge=0, le=100)
+    improve_samples: int = Field(150, strict=True, ge=1, le=1_000_000)  # new nodes per improvement round
+
+    @field_validator("radius", "walk_density_per_m2", "fly_density_per_m3", "refine_min_step_m", "refine_time_s")
+    @classmethod
+    def _finite(cls, v):
+        if v is not None and not math.isfinite(v):
+            raise ValueError("must be a finite number")
+        return v
 
     @field_validator("modes")
     @classmethod

@@ -23,18 +23,19 @@ from __future__ import annotations
 
 import gc
 import math
+import resource
 import time
 from collections import deque
+from dataclasses import dataclass
 from typing import Iterable, Optional
 
 import numpy as np
 import ompl.base as ob
-import ompl.geometric as og
 import ompl.util as ou
 from scipy.spatial import cKDTree
 from tqdm import tqdm
 
-from mmplan.config import CostConfig, Experiment, PlannerConfig, PoseConfig, RobotConfig, WorldConfig
+from mmplan.config import AUTO, CostConfig, Experiment, PlannerConfig, PoseConfig, RobotConfig, WorldConfig
 from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_weights_J, path_energy
 from mmplan.costs.objective import EnergyObjective
 from mmplan.errors import ConfigError, WorldError
@@ -42,17 +43,11 @@ from mmplan.modes import Mode
 from mmplan.refine import PathRefiner, RefineSettings
 from mmplan.result import NO_PATH, SOLVED, PlanResult, Roadmap, Waypoint
 from mmplan.statespaces.robot import RobotShape
-from mmplan.statespaces.sampler import NodeSet, NodeSetSampler, draw_nodes
-from mmplan.statespaces.space import NON_POSITION_DISTANCE_MAX, make_state_space, read_mode, read_position, write_state
-from mmplan.statespaces.validity import (
-    EdgeTable,
-    MultiModalMotionValidator,
-    WorldValidityChecker,
-    batch_edge_validity,
-    state_rejection,
-    transform_clearance,
-)
-from mmplan.world import World
+from mmplan.statespaces.sampler import NodeFeed, NodeSet, draw_nodes
+from mmplan.statespaces.setup import prm_planner, space_information
+from mmplan.statespaces.space import NON_POSITION_DISTANCE_MAX, read_mode, read_position, write_state
+from mmplan.statespaces.validity import EdgeTable, batch_edge_validity, state_is_valid, state_rejection, transform_clearance
+from mmplan.world import World, overlapping_pairs
 
 ou.setLogLevel(ou.LOG_ERROR)
 
@@ -85,112 +80,172 @@ class MultiModalPlanner:
         self.batch_edges = batch_edges
         self._given_nodes = nodes
         self.timing_s: dict[str, float] = {}
+        self._incumbents: dict[tuple, tuple] = {}
         self._built = False
 
     @staticmethod
     def from_experiment(experiment: Experiment, batch_edges: bool = True) -> "MultiModalPlanner":
         return MultiModalPlanner(experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name, batch_edges)
 
+    # ------------------------------------------------------------------ sizes
+    def node_counts(self) -> tuple[int, int]:
+        """(N_w, N_f): the configured counts, ``auto`` resolved from the densities and the world."""
+        return resolve_node_counts(self.config, self.world, self.shape)
+
+    def estimate(self) -> "BuildEstimate":
+        """Candidate edges, peak memory and build time of the roadmap, before building it."""
+        n_walk, n_fly = (0, 0) if self._given_nodes is not None else self.node_counts()
+        if self._given_nodes is not None:
+            n_walk, n_fly = self._given_nodes.count(Mode.WALK), self._given_nodes.count(Mode.FLY)
+        return estimate_build(self.world, self.shape, n_walk, n_fly, self.config.radius)
+
+    def _check_size(self) -> None:
+        est = self.estimate()
+        available = available_memory_bytes()
+        too_big = est.memory_bytes > available
+        too_long = est.time_s > MAX_BUILD_S
+        if not (too_big or too_long):
+            return
+        c = self.config
+        fields = []
+        for mode, count, density in ((Mode.WALK, c.walk_nodes, "walk_density_per_m2"), (Mode.FLY, c.fly_nodes, "fly_density_per_m3")):
+            n = est.n_walk if mode is Mode.WALK else est.n_fly
+            if n:
+                fields.append(f"planner.{density} = {getattr(c, density)} ({n} {mode.value} nodes)" if count == AUTO else f"planner.{mode.value}_nodes = {count}")
+        limit = (
+            f"{est.memory_bytes / 1e9:.1f} GB of memory ({available / 1e9:.1f} GB available)"
+            if too_big
+            else f"about {est.time_s:.0f} s to build (limit {MAX_BUILD_S:.0f} s)"
+        )
+        raise ConfigError(
+            f"{', '.join(fields)}: the roadmap would have about {est.candidate_edges:.3g} candidate edges and need {limit};"
+            " lower the node counts or planner.radius, or force the build (force=True, --force)"
+        )
+
     # ------------------------------------------------------------------ build
-    def build(self, progress: bool = False) -> "MultiModalPlanner":
+    def build(self, progress: bool = False, force: bool = False) -> "MultiModalPlanner":
         """Draw the nodes, decide their edges and let OMPL's PRM build the roadmap (once).
 
+        Refuses (ConfigError naming the field) a roadmap whose estimated memory exceeds what is
+        available or whose estimated build time exceeds MAX_BUILD_S, unless ``force``.
         ``progress`` shows a bar of milestones added (on stderr) while PRM runs."""
         if self._built:
             return self
+        if not force:
+            self._check_size()
+        for stage in ("sampling", "neighbours", "state_checks", "motion_checks", "costs"):
+            self.timing_s[stage] = 0.0
         t = time.perf_counter()
         if self._given_nodes is not None:
             drawn = self._given_nodes
         else:
             # Draw both node sets whatever the modes, so a flight-only baseline
             # flies over exactly the multi-modal planner's fly nodes.
+            n_walk, n_fly = self.node_counts()
             rng = np.random.default_rng(self.config.seed)
-            drawn = draw_nodes(self.world, self.shape, self.config.walk_nodes, self.config.fly_nodes, rng)
+            drawn = draw_nodes(self.world, self.shape, n_walk, n_fly, rng)
         keep = np.isin(drawn.modes, [m.index for m in self.modes])
         self.nodes = NodeSet(drawn.positions_m[keep], drawn.yaws_rad[keep], drawn.modes[keep], drawn.surface_ids[keep], drawn.attempts)
         self.timing_s["sampling"] = time.perf_counter() - t
 
-        t = time.perf_counter()
-        p = self.nodes.positions_m
-        search_radius = self.config.radius + NON_POSITION_DISTANCE_MAX
-        self._tree = cKDTree(p) if len(p) else None
-        pairs = self._tree.query_pairs(search_radius, output_type="ndarray") if len(p) > 1 else np.zeros((0, 2), np.int64)
-        # PRM links a new milestone to its k nearest earlier ones: k must cover the R-ball.
-        later = np.maximum(pairs[:, 0], pairs[:, 1]) if len(pairs) else np.zeros(0, np.int64)
-        self._k_build = int(np.bincount(later).max()) if len(later) else 1
-        self.timing_s["neighbours"] = time.perf_counter() - t
+        # Every state PRM's graph holds, in the order PRM added it: roadmap nodes and query states.
+        self._graph = _GraphStates()
+        self._node_edges: list[np.ndarray] = []
+        self.table = EdgeTable(np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, bool), np.zeros(0))
+        self._feed = NodeFeed(self.nodes)
+        self._space, self._si, self._validator = space_information(self.world, self.shape, self.config.radius, self.modes, self.table, self._feed)
+        self._objective = EnergyObjective(self._si, self.energy, self.table)
+        self._prm = prm_planner(self._si, self._objective)
+        k_next = self._add_states(self.nodes.positions_m, self.nodes.modes, self.nodes.surface_ids, is_node=True)
 
         t = time.perf_counter()
-        walk = self.nodes.modes == Mode.WALK.index
-        can_transform = np.ones(len(p), dtype=bool)
-        if Mode.FLY in self.modes and np.any(walk):
-            can_transform[walk] = transform_clearance(self.world, self.shape, p[walk])
-        self.timing_s["state_checks"] = time.perf_counter() - t
-
-        t = time.perf_counter()
-        if self.batch_edges:
-            valid = batch_edge_validity(
-                self.world, self.shape, self.config.radius, self.modes, p, self.nodes.modes, self.nodes.surface_ids, can_transform, pairs
-            )
-        self.timing_s["motion_checks"] = time.perf_counter() - t
-        t = time.perf_counter()
-        if self.batch_edges:
-            weights = edge_weights_J(self.energy, p[pairs[:, 0]], self.nodes.modes[pairs[:, 0]], p[pairs[:, 1]], self.nodes.modes[pairs[:, 1]])
-            self.table = EdgeTable(p, pairs, valid, weights)
-        else:
-            self.table = EdgeTable(np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, bool), np.zeros(0))
-        self.timing_s["costs"] = time.perf_counter() - t
-
-        t = time.perf_counter()
-        self._setup_ompl()
-        n = len(self.nodes)
-        prm = self._prm
-        with tqdm(total=n, desc="roadmap", unit="node", disable=not progress, leave=False, mininterval=0.25) as bar:
-
-            def done() -> bool:
-                count = prm.milestoneCount()
-                bar.update(count - bar.n)
-                return count >= n
-
-            prm.growRoadmapPtc(ob.PlannerTerminationCondition(done))
+        self._grow(k_next, progress)
         self.timing_s["ompl_roadmap"] = time.perf_counter() - t
         self.timing_s["roadmap"] = sum(self.timing_s[k] for k in ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "ompl_roadmap"))
-        self.edges = pairs[valid] if self.batch_edges else self._edges_from_ompl()
-        self._roadmap = Roadmap(p.copy(), self.nodes.modes.copy(), self.edges.copy())
         self._built = True
         return self
 
-    def _setup_ompl(self) -> None:
-        space = make_state_space(self.world)
-        si = ob.SpaceInformation(space)
-        si.setStateValidityChecker(WorldValidityChecker(si, self.world, self.shape))
-        self._validator = MultiModalMotionValidator(si, self.world, self.shape, self.config.radius, self.modes, self.table)
-        si.setMotionValidator(self._validator)
-        nodes = self.nodes
-        si.setValidStateSamplerAllocator(lambda si_: NodeSetSampler(si_, nodes))
-        si.setup()
-        self._objective = EnergyObjective(si, self.energy, self.table)
-        pdef = ob.ProblemDefinition(si)
-        pdef.setOptimizationObjective(self._objective)
-        prm = og.PRM(si)
-        prm.setProblemDefinition(pdef)
-        prm.setMaxNearestNeighbors(max(self._k_build, 1))
-        prm.setup()
-        self._space, self._si, self._prm = space, si, prm
+    def _add_states(self, positions: np.ndarray, modes: np.ndarray, surface_ids: np.ndarray, is_node: bool) -> np.ndarray:
+        """Screen the candidate edges of new graph states against every state PRM holds.
+
+        Returns, per new state, how many earlier states lie within R (plus the
+        distance's non-positional part): the k that PRM's k-nearest strategy
+        needs for that state, so each milestone tries exactly its R-ball."""
+        g = self._graph
+        n0 = len(g)
+        t = time.perf_counter()
+        walk = modes == Mode.WALK.index
+        can_transform = np.ones(len(positions), dtype=bool)
+        if Mode.FLY in self.modes and np.any(walk):
+            can_transform[walk] = transform_clearance(self.world, self.shape, positions[walk])
+        g.append(positions, modes, surface_ids, can_transform, is_node)
+        self.timing_s["state_checks"] += time.perf_counter() - t
+
+        t = time.perf_counter()
+        p = g.positions_m
+        reach = self.config.radius + NON_POSITION_DISTANCE_MAX
+        pairs = cKDTree(p).query_pairs(reach, output_type="ndarray") if len(p) > 1 else np.zeros((0, 2), np.int64)
+        pairs = pairs[pairs[:, 1] >= n0] if len(pairs) else pairs.reshape(-1, 2)  # query_pairs gives i < j
+        k_next = np.bincount(pairs[:, 1] - n0, minlength=len(positions)) if len(pairs) else np.zeros(len(positions), np.int64)
+        self.timing_s["neighbours"] += time.perf_counter() - t
+        if not self.batch_edges:
+            return k_next
+
+        t = time.perf_counter()
+        valid = batch_edge_validity(self.world, self.shape, self.config.radius, self.modes, p, g.modes, g.surface_ids, g.can_transform, pairs)
+        self.timing_s["motion_checks"] += time.perf_counter() - t
+        t = time.perf_counter()
+        ok = pairs[valid]
+        weights = edge_weights_J(self.energy, p[ok[:, 0]], g.modes[ok[:, 0]], p[ok[:, 1]], g.modes[ok[:, 1]])
+        self.table.extend(positions, ok, np.ones(len(ok), bool), weights)
+        both_nodes = g.is_node[ok[:, 0]] & g.is_node[ok[:, 1]]
+        self._node_edges.append(g.node_index[ok[both_nodes]])
+        self.timing_s["costs"] += time.perf_counter() - t
+        return k_next
+
+    def _grow(self, k_next: np.ndarray, progress: bool = False) -> None:
+        """Let PRM add the feed's next ``len(k_next)`` milestones, each trying its own R-ball."""
+        prm = self._prm
+        base = prm.milestoneCount()
+        n = len(k_next)
+        current = [0]
+        with tqdm(total=n, desc="roadmap", unit="node", disable=not progress, leave=False, mininterval=0.25) as bar:
+
+            def done() -> bool:
+                count = prm.milestoneCount() - base
+                if progress:
+                    bar.update(count - bar.n)
+                if count >= n:
+                    return True
+                k = max(int(k_next[count]), 1)
+                if k != current[0]:
+                    prm.setMaxNearestNeighbors(k)
+                    current[0] = k
+                return False
+
+            prm.growRoadmapPtc(ob.PlannerTerminationCondition(done))
+
+    @property
+    def edges(self) -> np.ndarray:
+        """Undirected roadmap edges (i, j) in node indices (query states left out)."""
+        self.build()
+        if not self.batch_edges:
+            return self._edges_from_ompl()
+        return np.concatenate(self._node_edges).reshape(-1, 2) if self._node_edges else np.zeros((0, 2), np.int64)
 
     def _edges_from_ompl(self) -> np.ndarray:
-        """Undirected edges (i, j), i < j, of PRM's graph, in node-set indices."""
+        """Undirected edges (i, j), i < j, of PRM's graph between roadmap nodes, in node-set indices."""
         pd = ob.PlannerData(self._si)
         self._prm.getPlannerData(pd)
         index = {tuple(map(float, q)): i for i, q in enumerate(self.nodes.positions_m)}
-        ids = [index[read_position(pd.getVertex(v).getState())] for v in range(pd.numVertices())]
-        edges = {tuple(sorted((ids[v], ids[u]))) for v in range(pd.numVertices()) for u in pd.getEdges(v)}
+        ids = [index.get(read_position(pd.getVertex(v).getState())) for v in range(pd.numVertices())]
+        edges = {tuple(sorted((ids[v], ids[u]))) for v in range(pd.numVertices()) for u in pd.getEdges(v) if ids[v] is not None and ids[u] is not None}
         return np.array(sorted(edges), dtype=np.int64).reshape(-1, 2)
 
     @property
     def roadmap(self) -> Roadmap:
         self.build()
-        return self._roadmap
+        return Roadmap(self.nodes.positions_m.copy(), self.nodes.modes.copy(), self.edges.copy())
 
     @property
     def space_information(self) -> ob.SpaceInformation:
@@ -227,18 +282,76 @@ class MultiModalPlanner:
             raise ConfigError(f"{field}.mode = fly, but planner.modes = [{', '.join(m.value for m in self.modes)}]")
 
     def query(self, start: PoseConfig, goal: PoseConfig) -> PlanResult:
-        """Energy-optimal path from start to goal on the roadmap (A* with the energy heuristic)."""
+        """Energy-optimal path from start to goal on the roadmap (A* with the energy heuristic),
+        refined, then improved for ``planner.improve`` rounds (samples near the path and the
+        boxes it grazes join the roadmap, which is queried again)."""
         self.check_query_state(start, "start")
         self.check_query_state(goal, "goal")
         self.build()
+        if tuple(start.position) == tuple(goal.position) and start.mode is goal.mode:
+            timing = dict(self.timing_s, query=0.0, refine=0.0, improve=0.0, total=self.timing_s["roadmap"])
+            waypoints = (Waypoint(np.array(start.position, float), start.yaw, start.mode), Waypoint(np.array(goal.position, float), goal.yaw, goal.mode))
+            return self._solved(waypoints, timing, 0.0, 0.0, ())
         t = time.perf_counter()
-        k = self._k_build
-        if self._tree is not None:
-            reach = self.config.radius + NON_POSITION_DISTANCE_MAX
-            for pose in (start, goal):
-                k = max(k, len(self._tree.query_ball_point(pose.position, reach)) + 2)
-        if k != self._prm.getMaxNearestNeighbors():
-            self._prm.setMaxNearestNeighbors(k)
+        found = self._astar(start, goal)
+        query_s = time.perf_counter() - t
+        if isinstance(found, PlanResult):
+            return found
+        positions, modes, weight_J = found
+        roadmap_energy_J = path_energy(self.energy, positions, modes).total_J
+        t = time.perf_counter()
+        positions, modes = self._refine(positions, modes)
+        refine_s = time.perf_counter() - t
+        best = (path_energy(self.energy, positions, modes).total_J, positions, modes)
+        # the best path found so far for this start and goal: asking again never makes it worse
+        key = (tuple(start.position), start.mode, tuple(goal.position), goal.mode)
+        known = self._incumbents.get(key)
+        if known is not None and known[0] < best[0]:
+            best = known
+        rounds = [{"round": 0, "energy_J": best[0], "nodes": len(self.nodes), "time_s": query_s + refine_s}]
+        t_improve = time.perf_counter()
+        for round_index in range(1, self.config.improve + 1):
+            t = time.perf_counter()
+            extra = improvement_nodes(self.world, self.shape, best[1], best[2], self.config, round_index)
+            if len(extra):
+                self._feed.extend(extra)
+                self.nodes = self._feed.nodes
+                k_next = self._add_states(extra.positions_m, extra.modes, extra.surface_ids, is_node=True)
+                self._grow(k_next)
+            found = self._astar(start, goal)
+            if not isinstance(found, PlanResult):
+                p, m, weight_J = found
+                roadmap_energy_J = path_energy(self.energy, p, m).total_J
+                p, m = self._refine(p, m)
+                energy = path_energy(self.energy, p, m).total_J
+                if energy < best[0]:
+                    best = (energy, p, m)
+            rounds.append({"round": round_index, "energy_J": best[0], "nodes": len(self.nodes), "time_s": time.perf_counter() - t})
+        improve_s = time.perf_counter() - t_improve
+        self._incumbents[key] = best
+        timing = dict(self.timing_s, query=query_s, refine=refine_s, improve=improve_s, total=self.timing_s["roadmap"] + query_s + refine_s + improve_s)
+        waypoints = self._waypoints(best[1], best[2], start, goal)
+        return self._solved(waypoints, timing, weight_J, roadmap_energy_J, tuple(rounds))
+
+    def _refine(self, positions: np.ndarray, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if not self.config.refine:
+            return positions, modes
+        c = self.config
+        settings = RefineSettings(min_step_m=c.refine_min_step_m, max_checks=c.refine_max_checks, time_s=c.refine_time_s)
+        return PathRefiner(self.world, self.shape, self.energy, self.modes, settings).refine(positions, modes)
+
+    def _astar(self, start: PoseConfig, goal: PoseConfig):
+        """PRM's A* from start to goal: (positions, modes, Σ weights), or the no-path PlanResult.
+
+        Start and goal join PRM's graph (they stay there, as PRM keeps them); their candidate
+        edges are screened in one vectorised pass like the roadmap's."""
+        t = time.perf_counter()
+        q = np.array([start.position, goal.position], dtype=float)
+        qm = np.array([start.mode.index, goal.mode.index], dtype=np.int64)
+        r = self.shape.walk.turn_radius_m
+        qs = np.array([self.world.surface_under(p, r).surface_id if m == Mode.WALK.index else -1 for p, m in zip(q, qm)], dtype=np.int64)
+        k_next = self._add_states(q, qm, qs, is_node=False)
+        self._prm.setMaxNearestNeighbors(max(int(k_next.max()), 1))
         pdef = ob.ProblemDefinition(self._si)
         pdef.setOptimizationObjective(self._objective)
         s = self._space.allocState()
@@ -253,25 +366,17 @@ class MultiModalPlanner:
         states = []
         if path is not None:
             states = [(read_position(path.getState(i)), read_mode(path.getState(i))) for i in range(path.getStateCount())]
-        query_s = time.perf_counter() - t
         if not reached:
-            timing = dict(self.timing_s, query=query_s, refine=0.0, total=self.timing_s["roadmap"] + query_s)
-            result = self._no_path(pdef, start, goal, states, timing)
+            query_s = time.perf_counter() - t
+            timing = dict(self.timing_s, query=query_s, refine=0.0, improve=0.0, total=self.timing_s["roadmap"] + query_s)
+            result = self._no_path(start, goal, timing)
             self._prm.clearQuery()
             return result
-        self._prm.clearQuery()
         weight_J = float(path.cost(self._objective).value())
-        t = time.perf_counter()
+        self._prm.clearQuery()
         positions = np.array([p for p, _ in states])
         modes = np.array([m.index for _, m in states])
-        roadmap_energy_J = path_energy(self.energy, positions, modes).total_J
-        if self.config.refine:
-            settings = RefineSettings(min_step_m=self.config.refine_min_step_m)
-            positions, modes = PathRefiner(self.world, self.shape, self.energy, self.modes, settings).refine(positions, modes)
-        refine_s = time.perf_counter() - t
-        timing = dict(self.timing_s, query=query_s, refine=refine_s, total=self.timing_s["roadmap"] + query_s + refine_s)
-        waypoints = self._waypoints(positions, modes, start, goal)
-        return self._solved(waypoints, timing, weight_J, roadmap_energy_J)
+        return positions, modes, weight_J
 
     def _waypoints(self, positions: np.ndarray, modes: np.ndarray, start: PoseConfig, goal: PoseConfig) -> tuple[Waypoint, ...]:
         pts = [np.array(p, dtype=float) for p in positions]
@@ -287,7 +392,7 @@ class MultiModalPlanner:
 
     def _common(self) -> dict:
         return dict(
-            roadmap=self._roadmap,
+            roadmap=self.roadmap,
             cost_model=self.energy.to_dict(),
             robot={**self.shape.to_dict(), "safety_margin_m": self.world.margin_m},
             seed=self.config.seed,
@@ -295,7 +400,7 @@ class MultiModalPlanner:
             experiment=self.name,
         )
 
-    def _solved(self, waypoints, timing, weight_J: float, roadmap_energy_J: float) -> PlanResult:
+    def _solved(self, waypoints, timing, weight_J: float, roadmap_energy_J: float, rounds: tuple) -> PlanResult:
         positions = np.array([w.position for w in waypoints])
         modes = np.array([w.mode.index for w in waypoints])
         breakdown = path_energy(self.energy, positions, modes)
@@ -308,10 +413,22 @@ class MultiModalPlanner:
             timing_s=timing,
             roadmap_weight_J=weight_J,
             roadmap_energy_J=roadmap_energy_J,
+            improvement=rounds,
             **self._common(),
         )
 
-    def _no_path(self, pdef, start, goal, states, timing) -> PlanResult:
+    def _raise_hint(self) -> str:
+        """Which setting to raise when no path is found: the node counts or densities in use, and R."""
+        c = self.config
+        hints = []
+        if Mode.WALK in self.modes:
+            hints.append(f"planner.walk_density_per_m2 (now {c.walk_density_per_m2:g})" if c.walk_nodes == AUTO else f"planner.walk_nodes (now {c.walk_nodes})")
+        if Mode.FLY in self.modes:
+            hints.append(f"planner.fly_density_per_m3 (now {c.fly_density_per_m3:g})" if c.fly_nodes == AUTO else f"planner.fly_nodes (now {c.fly_nodes})")
+        hints.append(f"planner.radius (now {c.radius:g} m)")
+        return "raise " + ", ".join(hints[:-1]) + " or " + hints[-1] + ", or try another planner.seed"
+
+    def _no_path(self, start, goal, timing) -> PlanResult:
         reach = self._reachable_from_start()
         walk = sum(1 for m in reach.values() if m is Mode.WALK)
         fly = len(reach) - walk
@@ -321,7 +438,7 @@ class MultiModalPlanner:
         message = (
             f"no path: from the start the roadmap reaches {len(reach)} nodes ({walk} walk, {fly} fly); "
             f"the closest is {gap:.2f} m from the goal, at [{', '.join(f'{v:.2f}' for v in closest)}] "
-            f"(modes: {', '.join(m.value for m in self.modes)}; try more nodes, a larger radius or another seed)"
+            f"(modes: {', '.join(m.value for m in self.modes)}; {self._raise_hint()})"
         )
         return PlanResult(
             status=NO_PATH,
@@ -356,10 +473,184 @@ class MultiModalPlanner:
         return out
 
 
-def plan(experiment: Experiment, modes: Optional[Iterable[Mode]] = None, progress: bool = False) -> PlanResult:
+class _GraphStates:
+    """Every state PRM's graph holds, in insertion order (roadmap nodes and query states)."""
+
+    def __init__(self):
+        self.positions_m = np.zeros((0, 3))
+        self.modes = np.zeros(0, np.int64)
+        self.surface_ids = np.zeros(0, np.int64)
+        self.can_transform = np.zeros(0, bool)
+        self.is_node = np.zeros(0, bool)
+        self.node_index = np.zeros(0, np.int64)  # index in the roadmap's node set (-1 for query states)
+        self._n_nodes = 0
+
+    def __len__(self) -> int:
+        return len(self.positions_m)
+
+    def append(self, positions, modes, surface_ids, can_transform, is_node: bool) -> None:
+        n = len(positions)
+        self.positions_m = np.concatenate([self.positions_m, np.asarray(positions, float).reshape(-1, 3)])
+        self.modes = np.concatenate([self.modes, modes])
+        self.surface_ids = np.concatenate([self.surface_ids, surface_ids])
+        self.can_transform = np.concatenate([self.can_transform, can_transform])
+        self.is_node = np.concatenate([self.is_node, np.full(n, is_node)])
+        index = np.arange(self._n_nodes, self._n_nodes + n) if is_node else np.full(n, -1)
+        self.node_index = np.concatenate([self.node_index, index])
+        if is_node:
+            self._n_nodes += n
+
+
+# ---------------------------------------------------------------------- sizes before building
+MAX_BUILD_S = 1800.0  # s, estimated build times beyond this are refused (unless forced)
+# Measured on the 50 x 50 x 10 m site (benchmarks/scaling.py): bytes and seconds per candidate edge
+# and per node, with headroom; the fixed part is what the process holds before building.
+BYTES_PER_CANDIDATE_EDGE = 1200.0
+BYTES_PER_NODE = 20_000.0
+SECONDS_PER_CANDIDATE_EDGE = 25e-6
+SECONDS_PER_NODE = 2e-4
+
+
+@dataclass(frozen=True)
+class BuildEstimate:
+    n_walk: int
+    n_fly: int
+    candidate_edges: float
+    memory_bytes: float
+    time_s: float
+
+
+def resolve_node_counts(config: PlannerConfig, world: World, shape: RobotShape) -> tuple[int, int]:
+    """(N_w, N_f): a given count as given; ``auto`` = density x walkable area / free volume, rounded."""
+    n_walk = config.walk_nodes
+    if n_walk == AUTO:
+        n_walk = int(round(config.walk_density_per_m2 * world.walkable_area_m2(shape.walk.turn_radius_m)))
+    n_fly = config.fly_nodes
+    if n_fly == AUTO:
+        n_fly = int(round(config.fly_density_per_m3 * world.free_volume_m3()))
+    return int(n_walk), int(n_fly)
+
+
+def estimate_build(world: World, shape: RobotShape, n_walk: int, n_fly: int, radius_m: float) -> BuildEstimate:
+    """Candidate edges from the R-ball's share of the walkable area and free volume, then memory and time."""
+    area = max(world.walkable_area_m2(shape.walk.turn_radius_m), 1e-9)
+    volume = max(world.free_volume_m3(), 1e-9)
+    disc = min(1.0, math.pi * radius_m**2 / area)
+    ball = min(1.0, 4.0 / 3.0 * math.pi * radius_m**3 / volume)
+    pairs = 0.5 * n_walk * n_walk * disc + 0.5 * n_fly * n_fly * ball + float(n_walk) * n_fly * 0.5 * ball
+    n = n_walk + n_fly
+    return BuildEstimate(
+        n_walk, n_fly, pairs,
+        memory_bytes=BYTES_PER_CANDIDATE_EDGE * pairs + BYTES_PER_NODE * n,
+        time_s=SECONDS_PER_CANDIDATE_EDGE * pairs + SECONDS_PER_NODE * n,
+    )
+
+
+def available_memory_bytes() -> float:
+    """What this process may still allocate: the smaller of MemAvailable and its address-space limit."""
+    available = math.inf
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    available = float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY:
+        used = 0.0
+        try:
+            with open("/proc/self/status") as f:
+                for line in f:
+                    if line.startswith("VmSize:"):
+                        used = float(line.split()[1]) * 1024
+        except OSError:
+            pass
+        available = min(available, soft - used)
+    return max(available, 0.0)
+
+
+# ---------------------------------------------------------------------- improvement samples
+def improvement_nodes(world: World, shape: RobotShape, positions: np.ndarray, modes: np.ndarray, config: PlannerConfig, round_index: int) -> NodeSet:
+    """Valid nodes near the incumbent path and near the boxes it grazes (seeded by seed and round).
+
+    Two thirds are drawn along the path (uniform in arc length, Gaussian offsets of σ = R/4
+    halving each round; walk segments give walk nodes on their surface, the rest fly nodes);
+    one third just outside the (inflated) boxes within R/4 of the path: above their tops and
+    beside their sides, where the optimum grazes them."""
+    rng = np.random.default_rng([config.seed, round_index])
+    sigma = config.radius / 4.0 / 2 ** (round_index - 1)
+    n = config.improve_samples
+    n_path = (2 * n) // 3
+    walk_r = shape.walk.turn_radius_m
+    seg_a, seg_b = positions[:-1], positions[1:]
+    seg_walk = (modes[:-1] == Mode.WALK.index) & (modes[1:] == Mode.WALK.index)
+    length = np.linalg.norm(seg_b - seg_a, axis=1)
+    candidates: list[tuple[np.ndarray, Mode]] = []
+    if length.sum() > 0:
+        seg = rng.choice(len(length), size=n_path, p=length / length.sum())
+        frac = rng.uniform(size=n_path)
+        noise = rng.normal(0.0, sigma, size=(n_path, 3))
+        for s, f, d in zip(seg, frac, noise):
+            p = seg_a[s] + f * (seg_b[s] - seg_a[s])
+            if seg_walk[s]:
+                candidates.append((p + np.array([d[0], d[1], 0.0]), Mode.WALK))
+            else:
+                candidates.append((p + d, Mode.FLY))
+    lo = world.box_center_m - world.box_half_m
+    hi = world.box_center_m + world.box_half_m
+    graze = config.radius / 4.0
+    seg_lo = np.minimum(seg_a, seg_b) - graze
+    seg_hi = np.maximum(seg_a, seg_b) + np.array([graze, graze, graze + shape.fly.top_m])
+    _, near = overlapping_pairs(seg_lo, seg_hi, lo, hi)
+    near = np.unique(near)
+    if len(near):
+        for _ in range(n - n_path):
+            k = near[rng.integers(len(near))]
+            gap = rng.uniform(0.01, sigma)
+            p = rng.uniform(lo[k], hi[k])
+            side = rng.integers(5)  # top, -x, +x, -y, +y
+            if side == 0:
+                p[2] = hi[k, 2] + gap
+            else:
+                axis, upper = (side - 1) // 2, (side - 1) % 2
+                reach = shape.fly.turn_radius_m + gap
+                p[axis] = hi[k, axis] + reach if upper else lo[k, axis] - reach
+                p[2] = rng.uniform(max(lo[k, 2], world.bounds_min_m[2]), hi[k, 2] + shape.fly.top_m)
+            candidates.append((p, Mode.FLY))
+            ground = p.copy()
+            ground[2] = world.bounds_min_m[2]
+            if side != 0:
+                ground[axis] = hi[k, axis] + walk_r + gap if upper else lo[k, axis] - walk_r - gap
+            candidates.append((ground, Mode.WALK))
+    keep_p, keep_m, keep_s = [], [], []
+    for p, mode in candidates:
+        if mode not in config.modes:
+            continue
+        if mode is Mode.WALK:
+            surface = world.surface_under(p, walk_r, tol_m=1e-6)
+            if surface is None or not state_is_valid(world, shape, p, mode):
+                continue
+            keep_s.append(surface.surface_id)
+        else:
+            if not state_is_valid(world, shape, p, mode):
+                continue
+            keep_s.append(-1)
+        keep_p.append(p)
+        keep_m.append(mode.index)
+    count = len(keep_p)
+    return NodeSet(
+        np.array(keep_p, float).reshape(-1, 3), rng.uniform(-np.pi, np.pi, size=count), np.array(keep_m, np.int64), np.array(keep_s, np.int64), len(candidates)
+    )
+
+
+def plan(
+    experiment: Experiment, modes: Optional[Iterable[Mode]] = None, progress: bool = False, force: bool = False
+) -> PlanResult:
     """Build a roadmap for the experiment and answer its start/goal query.
 
     ``modes`` overrides ``experiment.planner.modes`` (e.g. ``[Mode.FLY]`` for the flight-only baseline).
+    ``force`` builds a roadmap even when its estimated memory or time is over the limit.
     """
     if modes is not None:
         experiment = experiment.model_copy(update={"planner": experiment.planner.model_copy(update={"modes": tuple(modes)})})
@@ -367,7 +658,7 @@ def plan(experiment: Experiment, modes: Optional[Iterable[Mode]] = None, progres
     try:
         planner.check_query_state(experiment.start, "start")
         planner.check_query_state(experiment.goal, "goal")
-        planner.build(progress=progress)
+        planner.build(progress=progress, force=force)
         return planner.query(experiment.start, experiment.goal)
     finally:
         del planner

@@ -18,13 +18,16 @@ construction, not here) and the path's directed energy strictly falls:
    ``min_step_m``.  Diagonal steps matter: near an obstacle's edge an
    axis-aligned step is often blocked where a diagonal one is free.
 
-Both are deterministic.
+Both are deterministic.  A budget bounds the work: ``max_checks`` edge checks
+per path (deterministic), and optionally a wall-clock cap ``time_s``.
 """
 
 from __future__ import annotations
 
 import itertools
+import time
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -45,6 +48,18 @@ class RefineSettings:
     initial_step_m: float = 0.5
     min_step_m: float = 0.05
     max_sweeps: int = 200
+    max_checks: int = 20000  # edge checks per path: the deterministic budget
+    time_s: Optional[float] = None  # wall-clock cap on top (a seed then no longer fixes the result)
+
+
+class _Budget:
+    def __init__(self, settings: RefineSettings):
+        self.checks_left = settings.max_checks
+        self.deadline = None if settings.time_s is None else time.perf_counter() + settings.time_s
+
+    @property
+    def spent(self) -> bool:
+        return self.checks_left <= 0 or (self.deadline is not None and time.perf_counter() > self.deadline)
 
 
 class PathRefiner:
@@ -54,9 +69,18 @@ class PathRefiner:
         self._energy = energy
         self._modes = tuple(modes)
         self._settings = settings
+        self._budget = _Budget(settings)
+
+    @property
+    def checks_left(self) -> int:
+        return self._budget.checks_left
 
     def _edge_ok(self, p_a, m_a: int, p_b, m_b: int) -> bool:
-        """Every waypoint the refiner keeps is a valid state, so only the edge itself needs checking."""
+        """Every waypoint the refiner keeps is a valid state, so only the edge itself needs checking.
+        A spent budget answers no: the path then stays as it is."""
+        if self._budget.spent:
+            return False
+        self._budget.checks_left -= 1
         return (
             edge_rejection(
                 self._world, self._shape, np.inf, self._modes, p_a, Mode.from_index(m_a), p_b, Mode.from_index(m_b),
@@ -89,7 +113,7 @@ class PathRefiner:
         p = p.copy()
         step = self._settings.initial_step_m
         sweeps = 0
-        while step >= self._settings.min_step_m and sweeps < self._settings.max_sweeps and len(p) > 2:
+        while step >= self._settings.min_step_m and sweeps < self._settings.max_sweeps and len(p) > 2 and not self._budget.spent:
             sweeps += 1
             improved = False
             for k in range(1, len(p) - 1):
@@ -121,7 +145,10 @@ class PathRefiner:
         )
 
     def refine(self, positions_m: np.ndarray, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A valid path of no more energy, with the same start, goal and mode sequence (runs may merge)."""
+        """A valid path of no more energy, with the same start, goal and mode sequence (runs may merge).
+
+        Stops early, with the best path so far, once ``max_checks`` edge checks (or ``time_s``) are spent."""
+        self._budget = _Budget(self._settings)
         p = np.asarray(positions_m, dtype=float).copy()
         m = np.asarray(modes).copy()
         p, m = self.shortcut(p, m)

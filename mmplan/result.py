@@ -82,6 +82,7 @@ class PlanResult:
     experiment: str = ""
     roadmap_weight_J: float = float("nan")  # Σ of PRM's symmetric edge weights along A*'s roadmap path
     roadmap_energy_J: float = float("nan")  # directed energy of A*'s roadmap path, before refinement
+    improvement: tuple = ()  # per round (0: the first path): {"round", "energy_J", "nodes", "time_s"}
     extra: dict = field(default_factory=dict)
 
     @property
@@ -132,6 +133,7 @@ class PlanResult:
             "robot": self.robot,
             "modes": [m.value for m in self.modes],
             "seed": self.seed,
+            "improvement": [dict(r) for r in self.improvement],
             **({"extra": self.extra} if self.extra else {}),
         }
 

@@ -49,9 +49,19 @@ class World:
 
     ``margin_m`` inflates every box for collision checking — sideways and
     downwards, and upwards too unless its top is walkable — so a path keeps
-    that clearance from obstacles while standing on and landing on platform
-    tops stays possible.  Walkable surfaces keep their true extents.
+    that clearance from obstacles.  A walkable box keeps its top where it is,
+    so standing and landing on it stay possible, and gets a rim instead: its
+    side inflation (a band ``margin_m`` wide around its top) rises
+    ``margin_m`` above the top, so a flight onto the platform clears its edge
+    by the margin too.  The rim is four extra collision boxes after the
+    configured ones (``box_source`` maps every collision box to its
+    configured box).  Walkable surfaces keep their true extents.
     """
+
+    @staticmethod
+    def from_experiment(experiment) -> "World":
+        """The world of an experiment, inflated by its robot's safety margin."""
+        return World(experiment.world, experiment.robot.safety_margin_m)
 
     def __init__(self, config: WorldConfig, margin_m: float = 0.0):
         self.config = config
@@ -63,6 +73,25 @@ class World:
         self.box_walkable = np.array([b.walkable for b in config.boxes], dtype=bool)
         lo = center - half - self.margin_m
         hi = center + half + np.where(self.box_walkable[:, None], [self.margin_m, self.margin_m, 0.0], self.margin_m)
+        source = list(range(len(lo)))
+        rims_lo, rims_hi = [], []
+        if self.margin_m > 0:
+            for i in np.flatnonzero(self.box_walkable):
+                top, m = hi[i, 2], self.margin_m
+                (x0, y0), (x1, y1) = lo[i, :2], hi[i, :2]
+                for rlo, rhi in (
+                    ((x0, y0, top), (x0 + m, y1, top + m)),
+                    ((x1 - m, y0, top), (x1, y1, top + m)),
+                    ((x0 + m, y0, top), (x1 - m, y0 + m, top + m)),
+                    ((x0 + m, y1 - m, top), (x1 - m, y1, top + m)),
+                ):
+                    rims_lo.append(rlo)
+                    rims_hi.append(rhi)
+                    source.append(int(i))
+        if rims_lo:
+            lo = np.vstack([lo, rims_lo])
+            hi = np.vstack([hi, rims_hi])
+        self.box_source = np.array(source, dtype=np.int64)
         self.box_center_m = (lo + hi) / 2.0
         self.box_half_m = (hi - lo) / 2.0
         ground = Surface(
@@ -111,12 +140,33 @@ class World:
                 return surface
         return None
 
+    def walkable_area_m2(self, turn_radius_m: float) -> float:
+        """Area walk nodes can stand on: every surface shrunk by the turn radius, less the
+        footprints of the boxes standing on the ground (overlaps counted twice)."""
+        area = sum(s.area_m2(turn_radius_m) for s in self.surfaces)
+        ground_z = self.bounds_min_m[2]
+        for b in self.config.boxes:
+            if b.center[2] - b.size[2] / 2 <= ground_z + 1e-9:
+                area -= b.size[0] * b.size[1]
+        return max(area, 0.0)
+
+    def free_volume_m3(self) -> float:
+        """Bounds volume less the boxes' (true, clipped to the bounds) volumes; overlaps counted twice."""
+        center = np.array([b.center for b in self.config.boxes], dtype=float).reshape(-1, 3)
+        half = np.array([b.size for b in self.config.boxes], dtype=float).reshape(-1, 3) / 2
+        lo = np.maximum(center - half, self.bounds_min_m)
+        hi = np.minimum(center + half, self.bounds_max_m)
+        boxes = float(np.prod(np.clip(hi - lo, 0.0, None), axis=1).sum())
+        return max(float(np.prod(self.bounds_max_m - self.bounds_min_m)) - boxes, 0.0)
+
     def box_label(self, index: int) -> str:
+        """Name of a collision box (a rim is named after its walkable box)."""
+        index = int(self.box_source[index])
         name = self.config.boxes[index].name
         return f"box {index} ({name})" if name else f"box {index}"
 
     def boxes_overlapping_cylinder(self, xy_m, radius_m: float, z_lo_m: float, z_hi_m: float) -> list[int]:
-        """Indices of boxes an upright cylinder overlaps (for messages; fcl decides validity)."""
+        """Collision-box indices an upright cylinder overlaps (for messages; fcl decides validity)."""
         if self.n_boxes == 0:
             return []
         lo = self.box_center_m - self.box_half_m

@@ -82,25 +82,47 @@ def draw_nodes(world: World, shape: RobotShape, n_walk: int, n_fly: int, rng: np
     )
 
 
-class NodeSetSampler(ob.ValidStateSampler):
-    """OMPL ValidStateSampler that hands out a pre-drawn NodeSet, then reports exhaustion."""
+class NodeFeed:
+    """The node set PRM takes its milestones from, in order; ``extend`` appends more (improvement rounds).
 
-    def __init__(self, si: ob.SpaceInformation, nodes: NodeSet):
-        super().__init__(si)
-        self.setName("mm_prm_nodes")
-        self._nodes = nodes
-        self._next = 0
+    Shared by every sampler OMPL allocates (PRM re-allocates its sampler whenever it is set up
+    again), so the sequence never restarts."""
+
+    def __init__(self, nodes: NodeSet):
+        self.nodes = nodes
+        self.next = 0
+
+    def extend(self, more: NodeSet) -> None:
+        n = self.nodes
+        self.nodes = NodeSet(
+            np.concatenate([n.positions_m, more.positions_m]),
+            np.concatenate([n.yaws_rad, more.yaws_rad]),
+            np.concatenate([n.modes, more.modes]),
+            np.concatenate([n.surface_ids, more.surface_ids]),
+            n.attempts + more.attempts,
+        )
 
     @property
     def exhausted(self) -> bool:
-        return self._next >= len(self._nodes)
+        return self.next >= len(self.nodes)
+
+
+class NodeSetSampler(ob.ValidStateSampler):
+    """OMPL ValidStateSampler that hands out a NodeFeed's nodes in order, then reports exhaustion."""
+
+    def __init__(self, si: ob.SpaceInformation, feed: NodeFeed):
+        super().__init__(si)
+        self.setName("mm_prm_nodes")
+        self._feed = feed
 
     def sample(self, state) -> bool:
-        if self.exhausted:
+        feed = self._feed
+        if feed.exhausted:
             return False
-        i = self._next
-        self._next += 1
-        write_state(state, self._nodes.positions_m[i], self._nodes.yaws_rad[i], Mode.from_index(self._nodes.modes[i]))
+        i = feed.next
+        feed.next += 1
+        n = feed.nodes
+        write_state(state, n.positions_m[i], n.yaws_rad[i], Mode.from_index(n.modes[i]))
         return True
 
     def sampleNear(self, state, near, distance) -> bool:

@@ -80,7 +80,7 @@ def state_rejection(world: World, shape: RobotShape, p_m, mode: Mode) -> Optiona
             f"at least {r:.2f} m inside its edges; surface heights: {', '.join(f'{h:g}' for h in heights)} m)"
         )
     hits = world.boxes_overlapping_cylinder(p, r, p[2] + body.clearance_m, p[2] + body.top_m)
-    where = ", ".join(world.box_label(i) for i in hits) or "a box"
+    where = ", ".join(dict.fromkeys(world.box_label(i) for i in hits)) or "a box"
     return f"in collision: the {mode.value} body overlaps {where}"
 
 
@@ -243,19 +243,34 @@ class MultiModalMotionValidator(ob.MotionValidator):
 
 
 class EdgeTable:
-    """Validity and weight of every candidate edge among the drawn roadmap nodes.
+    """Validity and weight of every candidate edge among known states (roadmap nodes, query states).
 
-    Nodes are keyed by their exact base position (continuous random draws
+    States are keyed by their exact base position (continuous random draws
     never coincide); ``lookup`` returns None for a pair it does not know.
+    ``extend`` adds states (query states, improvement samples) and their
+    screened candidate edges.
     """
 
     def __init__(self, positions_m: np.ndarray, pairs: np.ndarray, valid: np.ndarray, weights_J: np.ndarray):
-        self._index = {tuple(map(float, p)): i for i, p in enumerate(positions_m)}
+        self._index: dict[tuple, int] = {}
         self._valid: dict[tuple[int, int], float] = {}
-        for (i, j), v, w in zip(pairs.tolist(), valid.tolist(), weights_J.tolist()):
+        self._canon: list[int] = []  # id of each added state: its own, or the first one at its position
+        self.n_nodes = 0
+        self.extend(positions_m, pairs, valid, weights_J)
+
+    def extend(self, positions_m: np.ndarray, pairs: np.ndarray, valid: np.ndarray, weights_J: np.ndarray) -> None:
+        """Add states ``positions_m`` (ids n_nodes, n_nodes + 1, ...; ``pairs`` index that numbering).
+
+        A position already known keeps its first id; pairs naming the new one are stored under it."""
+        for p in positions_m:
+            key = tuple(map(float, p))
+            self._canon.append(self._index.setdefault(key, len(self._canon)))
+        self.n_nodes = len(self._canon)
+        canon = self._canon
+        for (i, j), v, w in zip(np.asarray(pairs).tolist(), np.asarray(valid).tolist(), np.asarray(weights_J).tolist()):
             if v:
-                self._valid[(i, j) if i < j else (j, i)] = w
-        self.n_nodes = len(positions_m)
+                a, b = canon[i], canon[j]
+                self._valid[(a, b) if a < b else (b, a)] = w
 
     def _key(self, pa, pb) -> Optional[tuple[int, int]]:
         i = self._index.get(pa)

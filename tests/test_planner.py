@@ -128,6 +128,6 @@ def test_fcl_in_the_callbacks_gives_the_same_roadmap_and_path(minimal_experiment
     slow = MultiModalPlanner.from_experiment(e, batch_edges=False).build()
     as_set = lambda edges: {tuple(sorted(e)) for e in edges.tolist()}
     assert len(fast.edges) > 500 and as_set(fast.edges) == as_set(slow.edges)
-    assert slow.motion_checks["table"] == 0 and slow.motion_checks["fcl"] > 1000
+    assert slow.motion_checks["table"] == 0 and slow.motion_checks["fcl"] >= len(slow.edges)  # every edge decided by fcl
     a, b = fast.query(e.start, e.goal), slow.query(e.start, e.goal)
     assert a.status == b.status and a.energy_J == b.energy_J

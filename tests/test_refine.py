@@ -36,4 +36,4 @@ def test_refined_plan_is_deterministic_and_reported(minimal_experiment):
     assert a.energy_J == b.energy_J and [w.position.tolist() for w in a.waypoints] == [w.position.tolist() for w in b.waypoints]
     assert a.energy_J < a.roadmap_energy_J
     assert a.to_dict()["roadmap_path_energy_J"] == a.roadmap_energy_J
-    assert a.timing_s["total"] == pytest.approx(a.timing_s["roadmap"] + a.timing_s["query"] + a.timing_s["refine"])
+    assert a.timing_s["total"] == pytest.approx(a.timing_s["roadmap"] + a.timing_s["query"] + a.timing_s["refine"] + a.timing_s["improve"])

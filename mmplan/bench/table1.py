@@ -100,7 +100,8 @@ def run_grid(experiment: Experiment, spacing_m: float = PAPER_SPACING_M, z_max_m
     shape = RobotShape.from_config(experiment.robot)
     nodes = grid_nodes(world, shape, spacing_m, z_max_m, experiment.planner.modes)
     nodes_s = time.perf_counter() - t
-    config = experiment.planner.model_copy(update={"radius": grid_radius_m(spacing_m)})
+    # the grid is the paper's baseline: its lattice, no improvement samples added to it
+    config = experiment.planner.model_copy(update={"radius": grid_radius_m(spacing_m), "improve": 0})
     planner = MultiModalPlanner(experiment.world, experiment.robot, experiment.costs, config, f"{experiment.name} grid", nodes=nodes)
     try:
         result = planner.query(experiment.start, experiment.goal)

@@ -63,7 +63,7 @@ def test_grid_is_26_connected_in_free_space():
     )
     world, shape = _world(exp)
     nodes = grid_nodes(world, shape, 0.5, modes=(Mode.FLY,))
-    config = exp.planner.model_copy(update={"radius": grid_radius_m(0.5), "modes": (Mode.FLY,)})
+    config = exp.planner.model_copy(update={"radius": grid_radius_m(0.5), "modes": (Mode.FLY,), "improve": 0})
     planner = MultiModalPlanner(exp.world, exp.robot, exp.costs, config, nodes=nodes).build()
     degree = np.bincount(planner.edges.ravel(), minlength=len(nodes))
     centre = np.flatnonzero(np.all(nodes.positions_m == [2.0, 2.0, 2.0], axis=1))[0]
@@ -77,7 +77,7 @@ def test_grid_path_energy_equals_breakdown_and_is_graph_optimal(small_experiment
     world, shape = _world(exp)
     nodes = grid_nodes(world, shape, 0.25)
     # the raw A* path: refinement would leave the lattice
-    config = exp.planner.model_copy(update={"radius": grid_radius_m(0.25), "refine": False})
+    config = exp.planner.model_copy(update={"radius": grid_radius_m(0.25), "refine": False, "improve": 0})
     planner = MultiModalPlanner(exp.world, exp.robot, exp.costs, config, nodes=nodes).build()
     result = planner.query(exp.start, exp.goal)
     assert result.solved
