@@ -183,10 +183,8 @@ class MultiModalPlanner:
 
         t = time.perf_counter()
         p = g.positions_m
-        reach = self.config.radius + NON_POSITION_DISTANCE_MAX
-        pairs = cKDTree(p).query_pairs(reach, output_type="ndarray") if len(p) > 1 else np.zeros((0, 2), np.int64)
-        pairs = pairs[pairs[:, 1] >= n0] if len(pairs) else pairs.reshape(-1, 2)  # query_pairs gives i < j
-        k_next = np.bincount(pairs[:, 1] - n0, minlength=len(positions)) if len(pairs) else np.zeros(len(positions), np.int64)
+        pairs = _pairs_with_new(p, n0, self.config.radius + NON_POSITION_DISTANCE_MAX)
+        k_next = np.bincount(pairs[:, 1] - n0, minlength=len(positions))
         self.timing_s["neighbours"] += time.perf_counter() - t
         if not self.batch_edges:
             return k_next
@@ -471,6 +469,24 @@ class MultiModalPlanner:
             st = pd.getVertex(v).getState()
             out[read_position(st)] = read_mode(st)
         return out
+
+
+def _pairs_with_new(p: np.ndarray, n0: int, reach_m: float) -> np.ndarray:
+    """(m, 2) pairs (i, j), i < j, j >= n0, of points ``p`` within ``reach_m``: the new points
+    p[n0:] against every earlier one (a ball query per new point) and against each other."""
+    new = p[n0:]
+    out = [np.zeros((0, 2), np.int64)]
+    if len(new) > 1:
+        out.append(cKDTree(new).query_pairs(reach_m, output_type="ndarray").astype(np.int64) + n0)
+    if n0 > 0 and len(new):
+        hits = cKDTree(new).query_ball_tree(cKDTree(p[:n0]), reach_m) if len(new) > 64 else cKDTree(p[:n0]).query_ball_point(new, reach_m)
+        counts = np.array([len(h) for h in hits], dtype=np.int64)
+        if counts.sum():
+            earlier = np.concatenate([np.asarray(h, dtype=np.int64) for h in hits if len(h)])
+            out.append(np.stack([earlier, np.repeat(np.arange(n0, len(p), dtype=np.int64), counts)], axis=1))
+    pairs = np.concatenate(out)
+    # PRM adds states in index order: sort by the later end, then the earlier one (a fixed order)
+    return pairs[np.lexsort((pairs[:, 0], pairs[:, 1]))]
 
 
 class _GraphStates:

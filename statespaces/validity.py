@@ -266,11 +266,10 @@ class EdgeTable:
             key = tuple(map(float, p))
             self._canon.append(self._index.setdefault(key, len(self._canon)))
         self.n_nodes = len(self._canon)
-        canon = self._canon
-        for (i, j), v, w in zip(np.asarray(pairs).tolist(), np.asarray(valid).tolist(), np.asarray(weights_J).tolist()):
-            if v:
-                a, b = canon[i], canon[j]
-                self._valid[(a, b) if a < b else (b, a)] = w
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)[np.asarray(valid, dtype=bool)]
+        canon = np.asarray(self._canon, dtype=np.int64)[pairs] if len(pairs) else pairs
+        lo, hi = np.minimum(canon[:, 0], canon[:, 1]), np.maximum(canon[:, 0], canon[:, 1])
+        self._valid.update(zip(zip(lo.tolist(), hi.tolist()), np.asarray(weights_J, dtype=float)[np.asarray(valid, dtype=bool)].tolist()))
 
     def _key(self, pa, pb) -> Optional[tuple[int, int]]:
         i = self._index.get(pa)
