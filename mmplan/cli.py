@@ -77,7 +77,7 @@ def cmd_plan(args) -> int:
     from mmplan.planner import plan
 
     experiment = _experiment(args)
-    result = plan(experiment, progress=sys.stderr.isatty())
+    result = plan(experiment, progress=sys.stderr.isatty(), roadmap=args.roadmap)
     if args.json:
         result.write_json(args.json)
     print(format_plan(result, experiment))
@@ -301,6 +301,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="FILE", help="write the result as JSON")
     p.add_argument("--modes", help="walk, fly or walk,fly (default: the experiment's planner.modes)")
     p.set_defaults(func=cmd_plan)
+    from mmplan.cli_roadmap import add_plan_arguments, register as register_roadmap
+
+    add_plan_arguments(p)
+    register_roadmap(sub, experiment_args)
 
     p = sub.add_parser("compare", help="multi-modal against flight-only and walking-only, side by side")
     experiment_args(p)

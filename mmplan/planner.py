@@ -27,6 +27,7 @@ import resource
 import time
 from collections import deque
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Iterable, Optional
 
 import numpy as np
@@ -41,6 +42,7 @@ from mmplan.costs.objective import EnergyObjective
 from mmplan.errors import ConfigError, WorldError
 from mmplan.modes import Mode
 from mmplan.refine import PathRefiner, RefineSettings
+from mmplan.roadmap_file import RoadmapFile, load_roadmap
 from mmplan.result import NO_PATH, SOLVED, PlanResult, Roadmap, Waypoint
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.sampler import NodeFeed, NodeSet, draw_nodes
@@ -66,11 +68,13 @@ class MultiModalPlanner:
         name: str = "",
         batch_edges: bool = True,
         nodes: Optional[NodeSet] = None,
+        edges: Optional[np.ndarray] = None,
     ):
         """``batch_edges=False`` decides every roadmap edge inside OMPL's callbacks with fcl
         instead of the vectorised pass: the same roadmap, slower (a baseline and a cross-check).
         ``nodes`` replaces the random draw with a given node set (e.g. a uniform grid); its
-        nodes must be valid states (``state_rejection`` is None)."""
+        nodes must be valid states (``state_rejection`` is None).  ``edges`` (with ``nodes``,
+        from a saved roadmap) are the valid edges among them: their checks are skipped."""
         self.world = World(world, robot.safety_margin_m)
         self.shape = RobotShape.from_config(robot)
         self.energy = EnergyModel.from_config(costs)
@@ -79,6 +83,7 @@ class MultiModalPlanner:
         self.modes = tuple(planner.modes)
         self.batch_edges = batch_edges
         self._given_nodes = nodes
+        self._given_edges = None if edges is None else np.asarray(edges, dtype=np.int64).reshape(-1, 2)
         self.timing_s: dict[str, float] = {}
         self._incumbents: dict[tuple, tuple] = {}
         self._built = False
@@ -86,6 +91,16 @@ class MultiModalPlanner:
     @staticmethod
     def from_experiment(experiment: Experiment, batch_edges: bool = True) -> "MultiModalPlanner":
         return MultiModalPlanner(experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name, batch_edges)
+
+    @staticmethod
+    def from_roadmap(roadmap: RoadmapFile, experiment: Optional[Experiment] = None) -> "MultiModalPlanner":
+        """A planner on a saved roadmap, for ``experiment`` (default: the one it was built from);
+        ConfigError if the roadmap was built for another world, robot, costs, radius or modes."""
+        experiment = roadmap.experiment if experiment is None else experiment
+        roadmap.check_matches(experiment)
+        return MultiModalPlanner(
+            experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name, nodes=roadmap.nodes, edges=roadmap.edges
+        )
 
     # ------------------------------------------------------------------ sizes
     def node_counts(self) -> tuple[int, int]:
@@ -163,6 +178,8 @@ class MultiModalPlanner:
         self.timing_s["ompl_roadmap"] = time.perf_counter() - t
         self.timing_s["roadmap"] = sum(self.timing_s[k] for k in ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "ompl_roadmap"))
         self._built = True
+        # what results report as the roadmap: the one built (improvement rounds add to the planner's graph)
+        self._built_roadmap = self.roadmap
         return self
 
     def _add_states(self, positions: np.ndarray, modes: np.ndarray, surface_ids: np.ndarray, is_node: bool) -> np.ndarray:
@@ -190,7 +207,13 @@ class MultiModalPlanner:
             return k_next
 
         t = time.perf_counter()
-        valid = batch_edge_validity(self.world, self.shape, self.config.radius, self.modes, p, g.modes, g.surface_ids, g.can_transform, pairs)
+        if is_node and n0 == 0 and self._given_edges is not None:
+            # a saved roadmap: its edges are the valid candidates
+            n = len(p)
+            known = np.sort(self._given_edges, axis=1)
+            valid = np.isin(pairs[:, 0] * n + pairs[:, 1], known[:, 0] * n + known[:, 1])
+        else:
+            valid = batch_edge_validity(self.world, self.shape, self.config.radius, self.modes, p, g.modes, g.surface_ids, g.can_transform, pairs)
         self.timing_s["motion_checks"] += time.perf_counter() - t
         t = time.perf_counter()
         ok = pairs[valid]
@@ -242,6 +265,7 @@ class MultiModalPlanner:
 
     @property
     def roadmap(self) -> Roadmap:
+        """The planner's graph now: the built roadmap plus any improvement nodes."""
         self.build()
         return Roadmap(self.nodes.positions_m.copy(), self.nodes.modes.copy(), self.edges.copy())
 
@@ -390,7 +414,7 @@ class MultiModalPlanner:
 
     def _common(self) -> dict:
         return dict(
-            roadmap=self.roadmap,
+            roadmap=self._built_roadmap,
             cost_model=self.energy.to_dict(),
             robot={**self.shape.to_dict(), "safety_margin_m": self.world.margin_m},
             seed=self.config.seed,
@@ -661,16 +685,23 @@ def improvement_nodes(world: World, shape: RobotShape, positions: np.ndarray, mo
 
 
 def plan(
-    experiment: Experiment, modes: Optional[Iterable[Mode]] = None, progress: bool = False, force: bool = False
+    experiment: Experiment,
+    modes: Optional[Iterable[Mode]] = None,
+    progress: bool = False,
+    force: bool = False,
+    roadmap: Optional[str | Path] = None,
 ) -> PlanResult:
-    """Build a roadmap for the experiment and answer its start/goal query.
+    """Build a roadmap for the experiment (or load the saved ``roadmap`` file) and answer its start/goal query.
 
     ``modes`` overrides ``experiment.planner.modes`` (e.g. ``[Mode.FLY]`` for the flight-only baseline).
     ``force`` builds a roadmap even when its estimated memory or time is over the limit.
     """
     if modes is not None:
         experiment = experiment.model_copy(update={"planner": experiment.planner.model_copy(update={"modes": tuple(modes)})})
-    planner = MultiModalPlanner.from_experiment(experiment)
+    if roadmap is not None:
+        planner = MultiModalPlanner.from_roadmap(load_roadmap(roadmap), experiment)
+    else:
+        planner = MultiModalPlanner.from_experiment(experiment)
     try:
         planner.check_query_state(experiment.start, "start")
         planner.check_query_state(experiment.goal, "goal")

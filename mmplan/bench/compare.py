@@ -59,9 +59,10 @@ from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 from mmplan.planner import MultiModalPlanner
 from mmplan.statespaces.robot import RobotShape
-from mmplan.statespaces.sampler import NodeSet, NodeSetSampler, draw_nodes
-from mmplan.statespaces.space import make_state_space, read_mode, read_position, write_state
-from mmplan.statespaces.validity import EdgeTable, MultiModalMotionValidator, WorldValidityChecker
+from mmplan.statespaces.sampler import NodeFeed, NodeSet, draw_nodes
+from mmplan.statespaces.setup import prm_planner, space_information
+from mmplan.statespaces.space import read_mode, read_position, write_state
+from mmplan.statespaces.validity import EdgeTable
 from mmplan.world import World
 
 PLANNERS = ("mm_prm", "mm_prm_refined", "mm_prm_fcl", "mm_prm_fly", "prm_star", "rrt_star", "bit_star")
@@ -95,8 +96,8 @@ class Run:
     walk_m: float
     fly_m: float
     transitions: int
-    graph_states: int
-    graph_motions: int
+    graph_states: Optional[int]  # None: not read (BIT*)
+    graph_motions: Optional[int]
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -108,16 +109,8 @@ def _world_diagonal_m(world: World) -> float:
 
 def _setup_si(world: World, shape: RobotShape, modes: Sequence[Mode], nodes: Optional[NodeSet]):
     """SpaceInformation with our checker and a motion validator without a length limit (fcl per edge)."""
-    space = make_state_space(world)
-    si = ob.SpaceInformation(space)
-    si.setStateValidityChecker(WorldValidityChecker(si, world, shape))
     empty = EdgeTable(np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, bool), np.zeros(0))
-    validator = MultiModalMotionValidator(si, world, shape, _world_diagonal_m(world) + 1.0, tuple(modes), empty)
-    si.setMotionValidator(validator)
-    if nodes is not None:
-        si.setValidStateSamplerAllocator(lambda si_: NodeSetSampler(si_, nodes))
-    si.setup()
-    return space, si, validator
+    return space_information(world, shape, _world_diagonal_m(world) + 1.0, modes, empty, None if nodes is None else NodeFeed(nodes))
 
 
 def _pdef(space, si, objective, experiment: Experiment) -> ob.ProblemDefinition:
@@ -132,9 +125,13 @@ def _pdef(space, si, objective, experiment: Experiment) -> ob.ProblemDefinition:
 
 def _path_run(name: str, seed: int, model: EnergyModel, pdef, objective, elapsed_s: float, cpu_s: float, status: int, planner) -> Run:
     exact = pdef.hasExactSolution() or (pdef.hasSolution() and pdef.getSolutionDifference() <= 1e-9)
-    pd = ob.PlannerData(planner.getSpaceInformation())
-    planner.getPlannerData(pd)
-    states, motions = int(pd.numVertices()), int(pd.numEdges())
+    states = motions = None
+    if not isinstance(planner, og.BITstar):
+        # BIT*'s getPlannerData keeps its SpaceInformation alive for good in OMPL 2.0.1 (nanobind
+        # then prints some 200 lines of leak warnings at exit), so its graph size is not read
+        pd = ob.PlannerData(planner.getSpaceInformation())
+        planner.getPlannerData(pd)
+        states, motions = int(pd.numVertices()), int(pd.numEdges())
     if not exact:
         return Run(name, seed, elapsed_s, cpu_s, False, status, math.nan, math.nan, 0.0, 0.0, 0, states, motions)
     path = pdef.getSolutionPath()
@@ -148,7 +145,9 @@ def _path_run(name: str, seed: int, model: EnergyModel, pdef, objective, elapsed
 def run_mm_prm(
     experiment: Experiment, seed: int, modes: Sequence[Mode] = (Mode.WALK, Mode.FLY), batch_edges: bool = True, refine: bool = False
 ) -> Run:
-    exp = experiment.model_copy(update={"planner": experiment.planner.model_copy(update={"seed": seed, "modes": tuple(modes), "refine": refine})})
+    # unrefined: the raw A* path on the paper's roadmap (no improvement rounds either)
+    settings = {"seed": seed, "modes": tuple(modes), "refine": refine} if refine else {"seed": seed, "modes": tuple(modes), "refine": False, "improve": 0}
+    exp = experiment.model_copy(update={"planner": experiment.planner.model_copy(update=settings)})
     name = ("mm_prm" if batch_edges else "mm_prm_fcl") if Mode.WALK in modes else "mm_prm_fly"
     if refine:
         name += "_refined"
@@ -167,18 +166,14 @@ def run_mm_prm(
 
 
 def _run_prm_star(experiment: Experiment, seed: int, time_s: float) -> Run:
-    world = World(experiment.world, experiment.robot.safety_margin_m)
+    world = World.from_experiment(experiment)
     shape = RobotShape.from_config(experiment.robot)
     model = EnergyModel.from_config(experiment.costs)
     t, cpu = time.perf_counter(), time.process_time()
     nodes = draw_nodes(world, shape, experiment.planner.walk_nodes, experiment.planner.fly_nodes, np.random.default_rng(seed))
     space, si, _ = _setup_si(world, shape, (Mode.WALK, Mode.FLY), nodes)
     objective = EnergyObjective(si, model)
-    build_pdef = ob.ProblemDefinition(si)
-    build_pdef.setOptimizationObjective(objective)
-    prm = og.PRMstar(si)
-    prm.setProblemDefinition(build_pdef)
-    prm.setup()
+    prm = prm_planner(si, objective, star=True)
     n = len(nodes)
     prm.growRoadmapPtc(ob.PlannerTerminationCondition(lambda: prm.milestoneCount() >= n))
     pdef = _pdef(space, si, objective, experiment)
@@ -189,7 +184,7 @@ def _run_prm_star(experiment: Experiment, seed: int, time_s: float) -> Run:
 
 
 def _run_sampling_planner(name: str, make: Callable, experiment: Experiment, seed: int, time_s: float) -> Run:
-    world = World(experiment.world, experiment.robot.safety_margin_m)
+    world = World.from_experiment(experiment)
     shape = RobotShape.from_config(experiment.robot)
     model = EnergyModel.from_config(experiment.costs)
     space, si, _ = _setup_si(world, shape, (Mode.WALK, Mode.FLY), None)
@@ -352,8 +347,8 @@ _PROPERTIES = (
     ("walk length m", "REAL", lambda r: f"{r.walk_m:.6f}"),
     ("fly length m", "REAL", lambda r: f"{r.fly_m:.6f}"),
     ("transitions", "INTEGER", lambda r: str(r.transitions)),
-    ("graph states", "INTEGER", lambda r: str(r.graph_states)),
-    ("graph motions", "INTEGER", lambda r: str(r.graph_motions)),
+    ("graph states", "INTEGER", lambda r: "" if r.graph_states is None else str(r.graph_states)),
+    ("graph motions", "INTEGER", lambda r: "" if r.graph_motions is None else str(r.graph_motions)),
     ("seed", "INTEGER", lambda r: str(r.seed)),
 )
 

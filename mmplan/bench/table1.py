@@ -96,7 +96,7 @@ def run_mm_prm(experiment: Experiment) -> tuple[MethodRun, PlanResult]:
 def run_grid(experiment: Experiment, spacing_m: float = PAPER_SPACING_M, z_max_m: Optional[float] = None) -> tuple[MethodRun, PlanResult]:
     """The uniform grid: every valid lattice node, 26-connected, same checks, energy and A*."""
     t, cpu = time.perf_counter(), time.process_time()
-    world = World(experiment.world, experiment.robot.safety_margin_m)
+    world = World.from_experiment(experiment)
     shape = RobotShape.from_config(experiment.robot)
     nodes = grid_nodes(world, shape, spacing_m, z_max_m, experiment.planner.modes)
     nodes_s = time.perf_counter() - t
