@@ -122,13 +122,14 @@ class MultiModalPlanner:
         if not (too_big or too_long):
             return
         c = self.config
-        fields = []
+        fields = []  # the setting(s) behind the size: the larger node count, and the other if comparable
+        largest = max(est.n_walk, est.n_fly)
         for mode, count, density in ((Mode.WALK, c.walk_nodes, "walk_density_per_m2"), (Mode.FLY, c.fly_nodes, "fly_density_per_m3")):
             n = est.n_walk if mode is Mode.WALK else est.n_fly
-            if n:
+            if n and n >= largest / 2:
                 fields.append(f"planner.{density} = {getattr(c, density)} ({n} {mode.value} nodes)" if count == AUTO else f"planner.{mode.value}_nodes = {count}")
         limit = (
-            f"{est.memory_bytes / 1e9:.1f} GB of memory ({available / 1e9:.1f} GB available)"
+            f"{est.memory_bytes / 1e9:.3g} GB of memory ({available / 1e9:.3g} GB available)"
             if too_big
             else f"about {est.time_s:.0f} s to build (limit {MAX_BUILD_S:.0f} s)"
         )
@@ -545,7 +546,7 @@ class _GraphStates:
 MAX_BUILD_S = 1800.0  # s, estimated build times beyond this are refused (unless forced)
 # Measured on the 50 x 50 x 10 m site (benchmarks/scaling.py): bytes and seconds per candidate edge
 # and per node, with headroom; the fixed part is what the process holds before building.
-BYTES_PER_CANDIDATE_EDGE = 1200.0
+BYTES_PER_CANDIDATE_EDGE = 800.0
 BYTES_PER_NODE = 20_000.0
 SECONDS_PER_CANDIDATE_EDGE = 25e-6
 SECONDS_PER_NODE = 2e-4
