@@ -277,10 +277,13 @@ def overlapping_pairs(lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray, box_hi
     slot = np.repeat(first - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
     box = box_owner[slot]
     key = np.repeat(item_key, count)
-    overlap = np.all((lo[item] < box_hi[box]) & (hi[item] > box_lo[box]), axis=1)
-    item, box, key = item[overlap], box[overlap], key[overlap]
-    corner = np.floor((np.maximum(lo[item, :2], box_lo[box, :2]) - origin) / cell).astype(np.int64)
-    once = corner[:, 0] * ny + corner[:, 1] == key
+    # axis by axis, so that each test runs on what the previous one kept
+    for axis in (2, 0, 1):
+        keep = (lo[item, axis] < box_hi[box, axis]) & (hi[item, axis] > box_lo[box, axis])
+        item, box, key = item[keep], box[keep], key[keep]
+    corner_x = np.floor((np.maximum(lo[item, 0], box_lo[box, 0]) - origin[0]) / cell).astype(np.int64)
+    corner_y = np.floor((np.maximum(lo[item, 1], box_lo[box, 1]) - origin[1]) / cell).astype(np.int64)
+    once = corner_x * ny + corner_y == key
     return item[once], box[once]
 
 
