@@ -20,6 +20,7 @@ class EnergyObjective(ob.OptimizationObjective):
         super().__init__(si)
         self._model = model
         self._table = table
+        self._heuristic: dict[tuple, float] = {}
 
     def stateCost(self, state) -> ob.Cost:
         return ob.Cost(0.0)
@@ -37,4 +38,13 @@ class EnergyObjective(ob.OptimizationObjective):
         return ob.Cost(float(w[0]))
 
     def motionCostHeuristic(self, s1, s2) -> ob.Cost:
-        return ob.Cost(heuristic_J(self._model, read_position(s1), read_mode(s1).index, read_position(s2), read_mode(s2).index))
+        # A* asks again and again for the same states; a state's position fixes its mode among
+        # the planner's states, so (position, goal position) is the key
+        pa, pb = read_position(s1), read_position(s2)
+        h = self._heuristic.get((pa, pb))
+        if h is None:
+            h = self._heuristic[(pa, pb)] = heuristic_J(self._model, pa, read_mode(s1).index, pb, read_mode(s2).index)
+        return ob.Cost(h)
+
+    def clear_heuristic_cache(self) -> None:
+        self._heuristic.clear()

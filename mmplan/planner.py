@@ -375,6 +375,7 @@ class MultiModalPlanner:
         qs = np.array([self.world.surface_under(p, r).surface_id if m == Mode.WALK.index else -1 for p, m in zip(q, qm)], dtype=np.int64)
         k_next = self._add_states(q, qm, qs, is_node=False)
         self._prm.setMaxNearestNeighbors(max(int(k_next.max()), 1))
+        self._objective.clear_heuristic_cache()
         pdef = ob.ProblemDefinition(self._si)
         pdef.setOptimizationObjective(self._objective)
         s = self._space.allocState()
