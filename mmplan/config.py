@@ -102,7 +102,7 @@ class PlannerConfig(_Model):
     # s, optional wall-clock cap on refinement; the only setting under which a seed may not fix the path
     refine_time_s: Optional[float] = Field(None, strict=True, gt=0)
     # rounds of improvement after the first path: samples near the path and the boxes it grazes, re-query
-    improve: int = Field(2, strict=True, ge=0, le=100)
+    improve: int = Field(4, strict=True, ge=0, le=100)
     improve_samples: int = Field(150, strict=True, ge=1, le=1_000_000)  # new nodes per improvement round
 
     @field_validator("radius", "walk_density_per_m2", "fly_density_per_m3", "refine_min_step_m", "refine_time_s")

@@ -613,15 +613,16 @@ def available_memory_bytes() -> float:
 
 
 # ---------------------------------------------------------------------- improvement samples
+MIN_IMPROVE_SIGMA_M = 0.1  # m, the spread of improvement samples stops halving here
 def improvement_nodes(world: World, shape: RobotShape, positions: np.ndarray, modes: np.ndarray, config: PlannerConfig, round_index: int) -> NodeSet:
     """Valid nodes near the incumbent path and near the boxes it grazes (seeded by seed and round).
 
     Two thirds are drawn along the path (uniform in arc length, Gaussian offsets of σ = R/4
-    halving each round; walk segments give walk nodes on their surface, the rest fly nodes);
+    halving each round down to MIN_IMPROVE_SIGMA_M; walk segments give walk nodes on their surface, the rest fly nodes);
     one third just outside the (inflated) boxes within R/4 of the path: above their tops and
     beside their sides, where the optimum grazes them."""
     rng = np.random.default_rng([config.seed, round_index])
-    sigma = config.radius / 4.0 / 2 ** (round_index - 1)
+    sigma = max(config.radius / 4.0 / 2 ** (round_index - 1), MIN_IMPROVE_SIGMA_M)
     n = config.improve_samples
     n_path = (2 * n) // 3
     walk_r = shape.walk.turn_radius_m
