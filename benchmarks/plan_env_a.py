@@ -5,8 +5,10 @@
 Prints nodes, edges, where the build time goes, the query time, and the
 ratio against a baseline run in the same process: the same roadmap with every
 edge decided inside OMPL's motion-validator callback by fcl (no vectorised
-pre-pass).  The paper's implementation took 12.1 s for 500 nodes and 30,920
-edges (Table I).
+pre-pass).  The paper's parameters (N_w = N_f = 300, R = 4 m, as env A's file
+sets them) are run with refinement and without improvement rounds; the
+planner's defaults (improvement rounds on) are timed too.  The paper's
+implementation took 12.1 s for 500 nodes and 30,920 edges (Table I).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 from mmplan import load_experiment  # noqa: E402
 from mmplan.planner import MultiModalPlanner  # noqa: E402
 
-STAGES = ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "ompl_roadmap", "query", "refine")
+STAGES = ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "ompl_roadmap", "query", "refine", "improve")
 
 
 def run_once(experiment, batch_edges: bool):
@@ -42,7 +44,8 @@ def main() -> int:
     parser.add_argument("experiment", nargs="?", default=str(ROOT / "configs" / "env_a.yaml"))
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    experiment = load_experiment(args.experiment)
+    defaults = load_experiment(args.experiment)
+    experiment = defaults.model_copy(update={"planner": defaults.planner.model_copy(update={"improve": 0})})
     run_once(experiment, True)  # warm-up: imports, fcl and OMPL first-use costs
     runs = [run_once(experiment, True) for _ in range(args.repeats)]
     baseline = run_once(experiment, False)
@@ -61,6 +64,7 @@ def main() -> int:
         "ompl_roadmap": f"OMPL PRM growRoadmap ({r0['checks']['table']} checkMotion + motionCost callbacks)",
         "query": "query: connect start/goal (fcl) + A*",
         "refine": "path refinement (shortcuts + compass search)",
+        "improve": "improvement rounds (none at the paper's parameters)",
     }
     for k in STAGES:
         print(f"  {labels[k]:62s} {med[k] * 1e3:8.1f} ms  {100 * med[k] / med['total']:5.1f}%")
@@ -69,7 +73,11 @@ def main() -> int:
           f" same energy: {baseline['energy'] == r0['energy']}")
     print(f"speed-up over the baseline: {baseline['total'] / med['total']:.1f}x")
     print(f"against the paper's 12.1 s (500 nodes, 30,920 edges): {12.1 / med['total']:.0f}x less time here (different machine and graph)")
-    print(f"target < 0.6 s: {'met' if med['total'] < 0.6 else 'NOT met'}")
+    print(f"target <= 0.3 s: {'met' if med['total'] <= 0.3 else 'NOT met'}")
+    improved = [run_once(defaults, True) for _ in range(args.repeats)]
+    med_i = statistics.median(r["total"] for r in improved)
+    print(f"with the defaults ({defaults.planner.improve} improvement rounds of {defaults.planner.improve_samples} samples):"
+          f" {improved[0]['energy']:.1f} J, total {med_i:.3f} s (median of {args.repeats})")
     return 0
 
 
