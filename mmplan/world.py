@@ -6,6 +6,7 @@ an exact vectorised sweep test — and nothing about OMPL or costs.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -216,7 +217,15 @@ def swept_boxes_collide(
     reach = float(np.hypot(half_length_m, half_width_m)) + _BOUND_PAD_M
     lo = np.minimum(a_m, b_m) + np.array([-reach, -reach, z_bottom_m - _BOUND_PAD_M])
     hi = np.maximum(a_m, b_m) + np.array([reach, reach, z_bottom_m + height_m + _BOUND_PAD_M])
-    edge, box = overlapping_pairs(lo, hi, world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m)
+    box_lo, box_hi = world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m
+    if len(a_m) == 1:
+        # one edge (path refinement asks one at a time): plain floats beat numpy's per-call overhead
+        a, b = a_m[0].tolist(), b_m[0].tolist()
+        near = np.flatnonzero(np.all((lo[0] < box_hi) & (hi[0] > box_lo), axis=1))
+        oc, oh = world.box_center_m[near].tolist(), world.box_half_m[near].tolist()
+        out[0] = any(_swept_one(a, b, c, h, half_length_m, half_width_m, z_bottom_m, height_m) for c, h in zip(oc, oh))
+        return out
+    edge, box = overlapping_pairs(lo, hi, box_lo, box_hi)
     for start in range(0, len(edge), chunk):
         e, k = edge[start : start + chunk], box[start : start + chunk]
         hit = _swept_pairs(a_m[e], b_m[e], world.box_center_m[k], world.box_half_m[k], half_length_m, half_width_m, z_bottom_m, height_m)
@@ -285,6 +294,41 @@ def overlapping_pairs(lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray, box_hi
     corner_y = np.floor((np.maximum(lo[item, 1], box_lo[box, 1]) - origin[1]) / cell).astype(np.int64)
     once = corner_x * ny + corner_y == key
     return item[once], box[once]
+
+
+def _swept_one(a, b, o, oh, half_l, half_w, z_bottom, height) -> bool:
+    """``_swept_pairs`` for one edge and one box in plain floats, operation for operation the same."""
+    dx, dy, dz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    norm = math.hypot(dx, dy)
+    if norm > 1e-9:
+        ux, uy = dx / max(norm, 1e-300), dy / max(norm, 1e-300)
+    else:
+        ux, uy = 1.0, 0.0
+    wx, wy = -uy, ux
+    t_enter, t_exit = 0.0, 1.0
+    for nx, ny in ((1.0, 0.0), (-1.0, -0.0), (0.0, 1.0), (-0.0, -1.0), (ux, uy), (-ux, -uy), (wx, wy), (-wx, -wy)):
+        h = (nx * o[0] + ny * o[1]) + (abs(nx) * oh[0] + abs(ny) * oh[1]) + (abs(nx * ux + ny * uy) * half_l + abs(nx * wx + ny * wy) * half_w)
+        slack = h - (nx * a[0] + ny * a[1])
+        n_d = nx * dx + ny * dy
+        if abs(n_d) < 1e-12:
+            if slack <= 0:
+                return False
+        elif n_d < 0:
+            t_enter = max(t_enter, slack / n_d)
+        else:
+            t_exit = min(t_exit, slack / n_d)
+    z_hi = o[2] + oh[2] - z_bottom
+    z_lo = o[2] - oh[2] - z_bottom - height
+    for c, n_a, n_d in ((z_hi, a[2], dz), (-z_lo, -a[2], -dz)):
+        slack = c - n_a
+        if abs(n_d) < 1e-12:
+            if slack <= 0:
+                return False
+        elif n_d < 0:
+            t_enter = max(t_enter, slack / n_d)
+        else:
+            t_exit = min(t_exit, slack / n_d)
+    return t_enter < t_exit
 
 
 def _swept_pairs(a, b, oc3, oh3, half_l, half_w, z_bottom, height):

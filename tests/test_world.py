@@ -88,3 +88,16 @@ def test_broad_phase_finds_every_overlapping_pair_once():
     brute = np.all((lo[:, None] < box_hi[None]) & (hi[:, None] > box_lo[None]), axis=2)
     assert len(item) == np.count_nonzero(brute) > 100  # each pair once
     assert set(zip(item.tolist(), box.tolist())) == set(zip(*map(np.ndarray.tolist, np.nonzero(brute))))
+
+
+def test_one_edge_at_a_time_gives_the_batch_answers():
+    rng = np.random.default_rng(1)
+    boxes = [{"center": list(rng.uniform(0, 20, 3)), "size": list(rng.uniform(0.5, 4, 3)), "walkable": bool(rng.uniform() < 0.3)} for _ in range(30)]
+    w = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [20, 20, 8]}, "boxes": boxes}), 0.25)
+    a = rng.uniform(0, 20, (3000, 3))
+    b = a + rng.normal(0, 2, (3000, 3))
+    b[::7, :2] = a[::7, :2]  # vertical edges
+    b[::11, 2] = a[::11, 2]  # level edges
+    batch = swept_boxes_collide(w, a, b, 0.45, 0.45, 0.02, 0.3)
+    one = [swept_boxes_collide(w, a[i : i + 1], b[i : i + 1], 0.45, 0.45, 0.02, 0.3)[0] for i in range(len(a))]
+    assert 0.05 < batch.mean() < 0.95 and batch.tolist() == one
