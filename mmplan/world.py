@@ -64,7 +64,7 @@ class World:
         """The world of an experiment, inflated by its robot's safety margin."""
         return World(experiment.world, experiment.robot.safety_margin_m)
 
-    def __init__(self, config: WorldConfig, margin_m: float = 0.0):
+    def __init__(self, config: WorldConfig, margin_m: float):
         self.config = config
         self.margin_m = float(margin_m)
         self.bounds_min_m = np.array(config.bounds.min, dtype=float)

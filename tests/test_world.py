@@ -17,7 +17,7 @@ WORLD = WorldConfig.model_validate(
 
 
 def test_surfaces_are_ground_and_platform_tops():
-    w = World(WORLD)
+    w = World(WORLD, 0.0)
     assert [s.surface_id for s in w.surfaces] == [GROUND_SURFACE_ID, 1]
     top = w.surfaces[1]
     assert top.z_m == 2.0 and top.xy_min == (15.0, 15.0) and top.xy_max == (19.0, 19.0)
@@ -28,7 +28,7 @@ def test_surfaces_are_ground_and_platform_tops():
 
 
 def test_sweep_cases_by_hand():
-    w = World(WORLD)
+    w = World(WORLD, 0.0)
     a = np.array([[2, 10, 0], [2, 10, 5], [2, 2, 0], [10, 3.9, 0], [10, 3.7, 0], [5, 12, 4.0], [5, 12, 4.0]])
     b = np.array([[18, 10, 0], [18, 10, 5], [2, 18, 0], [10, 3.9, 3], [10, 3.7, 3], [5, 18, 4.0], [5, 18, 3.4]])
     # walking box 0.6 x 0.4 x 0.45 with 0.02 m clearance
@@ -42,7 +42,7 @@ def test_sweep_cases_by_hand():
 
 
 def test_touching_is_not_a_collision():
-    w = World(WORLD)
+    w = World(WORLD, 0.0)
     # body bottom exactly on the platform top
     a = np.array([[16, 16, 2.0]])
     b = np.array([[18, 18, 2.0]])
@@ -51,7 +51,7 @@ def test_touching_is_not_a_collision():
 
 
 def test_boxes_overlapping_a_cylinder_are_named():
-    w = World(WORLD)
+    w = World(WORLD, 0.0)
     assert w.boxes_overlapping_cylinder([10.8, 10], 0.35, 0.0, 0.5) == [0]
     assert w.boxes_overlapping_cylinder([11.0, 10], 0.45, 0.0, 0.5) == []
     assert w.boxes_overlapping_cylinder([5, 15], 0.3, 4.0, 4.6) == [2]
@@ -59,7 +59,7 @@ def test_boxes_overlapping_a_cylinder_are_named():
 
 
 def test_world_without_boxes_never_collides():
-    w = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}}))
+    w = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}}), 0.0)
     assert not swept_boxes_collide(w, np.zeros((3, 3)), np.ones((3, 3)), 0.3, 0.2, 0.0, 0.5).any()
     assert len(w.surfaces) == 1
 
@@ -72,7 +72,7 @@ def test_safety_margin_inflates_obstacles_but_not_walkable_tops():
     assert w.surfaces[1].z_m == 2.0 and w.surfaces[1].xy_min == (15.0, 15.0)  # surfaces keep true extents
     # a path that grazes the wall's top by 0.1 m is fine without a margin and rejected with it
     a, b = np.array([[8.0, 10, 3.98]]), np.array([[12.0, 10, 3.98]])
-    assert not swept_boxes_collide(World(WORLD), a, b, 0.45, 0.45, 0.02, 0.3)[0]
+    assert not swept_boxes_collide(World(WORLD, 0.0), a, b, 0.45, 0.45, 0.02, 0.3)[0]
     assert swept_boxes_collide(w, a, b, 0.45, 0.45, 0.02, 0.3)[0]
 
 

@@ -17,7 +17,7 @@ from mmplan.world import World
 
 
 def _world(exp):
-    return World(exp.world), RobotShape.from_config(exp.robot)
+    return World.from_experiment(exp), RobotShape.from_config(exp.robot)
 
 
 def test_grid_nodes_valid_on_lattice_and_on_their_surfaces(small_experiment):

@@ -16,7 +16,8 @@ WORLD = World(
                 {"center": [15, 5, 1], "size": [8, 8, 2], "walkable": True},
             ],
         }
-    )
+    ),
+    0.0,
 )
 SHAPE = RobotShape.from_config(RobotConfig())
 

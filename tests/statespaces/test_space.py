@@ -9,7 +9,7 @@ from mmplan.modes import Mode
 from mmplan.statespaces.space import NON_POSITION_DISTANCE_MAX, make_state_space, read_state, write_state
 from mmplan.world import World
 
-WORLD = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [20, 20, 8]}}))
+WORLD = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [20, 20, 8]}}), 0.0)
 
 
 def test_ompl_sanity_checks_pass():

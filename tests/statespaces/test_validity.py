@@ -20,28 +20,33 @@ WORLD = World(
                 {"center": [3, 3, 0.4], "size": [2, 1, 0.8], "walkable": True},
             ],
         }
-    )
+    ),
+    0.0,
 )
+# the planner's default margin: obstacles inflated, walkable boxes with their rims
+WORLD_MARGIN = World(WORLD.config, RobotConfig().safety_margin_m)
 SHAPE = RobotShape.from_config(RobotConfig())
 BOTH = (Mode.WALK, Mode.FLY)
 
 
-def _candidates(seed=0, radius=4.0):
-    nodes = draw_nodes(WORLD, SHAPE, 150, 150, np.random.default_rng(seed))
+def _candidates(world, seed=0, radius=4.0):
+    nodes = draw_nodes(world, SHAPE, 150, 150, np.random.default_rng(seed))
     pairs = cKDTree(nodes.positions_m).query_pairs(radius + 0.5, output_type="ndarray")
     walk = nodes.modes == Mode.WALK.index
     can = np.ones(len(nodes), bool)
-    can[walk] = transform_clearance(WORLD, SHAPE, nodes.positions_m[walk])
+    can[walk] = transform_clearance(world, SHAPE, nodes.positions_m[walk])
     return nodes, pairs, can
 
 
+@pytest.mark.parametrize("margin", [False, True])
 @pytest.mark.parametrize("modes", [BOTH, (Mode.FLY,), (Mode.WALK,)])
-def test_batch_agrees_with_fcl_on_every_candidate_edge(modes):
-    nodes, pairs, can = _candidates()
-    batch = batch_edge_validity(WORLD, SHAPE, 4.0, modes, nodes.positions_m, nodes.modes, nodes.surface_ids, can, pairs)
+def test_batch_agrees_with_fcl_on_every_candidate_edge(modes, margin):
+    world = WORLD_MARGIN if margin else WORLD
+    nodes, pairs, can = _candidates(world)
+    batch = batch_edge_validity(world, SHAPE, 4.0, modes, nodes.positions_m, nodes.modes, nodes.surface_ids, can, pairs)
     single = np.array(
         [
-            edge_rejection(WORLD, SHAPE, 4.0, modes, nodes.positions_m[i], Mode.from_index(nodes.modes[i]), nodes.positions_m[j], Mode.from_index(nodes.modes[j])) is None
+            edge_rejection(world, SHAPE, 4.0, modes, nodes.positions_m[i], Mode.from_index(nodes.modes[i]), nodes.positions_m[j], Mode.from_index(nodes.modes[j])) is None
             for i, j in pairs
         ]
     )
@@ -52,7 +57,7 @@ def test_batch_agrees_with_fcl_on_every_candidate_edge(modes):
     # the one-edge vectorised path (used by path refinement) gives the same answers
     some = pairs[:: max(1, len(pairs) // 400)]
     one_by_one = [
-        edge_rejection(WORLD, SHAPE, 4.0, modes, nodes.positions_m[i], Mode.from_index(nodes.modes[i]), nodes.positions_m[j], Mode.from_index(nodes.modes[j]), sweep_with_fcl=False) is None
+        edge_rejection(world, SHAPE, 4.0, modes, nodes.positions_m[i], Mode.from_index(nodes.modes[i]), nodes.positions_m[j], Mode.from_index(nodes.modes[j]), sweep_with_fcl=False) is None
         for i, j in some
     ]
     assert one_by_one == single[:: max(1, len(pairs) // 400)].tolist()
