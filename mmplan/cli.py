@@ -66,7 +66,7 @@ def format_plan(result, experiment: Experiment) -> str:
         f" + transitions {b.transition_J:.1f} ({b.transitions})"
     )
     lines.append(f"distance: walk {b.walk_m:.2f} m, fly {b.fly_m:.2f} m")
-    if experiment.planner.refine:
+    if experiment.planner.refine and r.roadmap_energy_J > 0:  # 0: goal = start
         lines.append(f"A* path on the roadmap: {r.roadmap_energy_J:.1f} J before refinement ({100 * (1 - r.energy_J / r.roadmap_energy_J):.1f}% saved)")
     t = r.timing_s
     lines.append(f"timing: roadmap {t['roadmap']:.3f} s, query {t['query']:.3f} s, refine {t['refine']:.3f} s, total {t['total']:.3f} s")

@@ -134,3 +134,12 @@ def test_walkable_box_sides_are_inflated_but_its_top_stays_walkable():
     landing = edge_rejection(world, shape, 4.0, (Mode.WALK, Mode.FLY), [17.0, 17.0, 2.6], Mode.FLY, [17.0, 17.0, 2.0], Mode.WALK)
     assert landing is None
     assert world.box_label(len(config.world.boxes)) == "box 1"  # a rim is named after its platform
+
+
+def test_cli_goal_equal_to_start_and_a_roadmap_too_big(tmp_path):
+    cli = [sys.executable, "-m", "mmplan.cli", "plan", str(CONFIGS / "env_a.yaml")]
+    same = subprocess.run([*cli, "--set", "goal.position=[2,2,0]", "--set", "planner.improve=0"], capture_output=True, text=True, timeout=300)
+    assert same.returncode == 0 and "energy: 0.0 J" in same.stdout, same.stderr
+    huge = subprocess.run([*cli, "--set", "planner.walk_nodes=1000000000", "--json", str(tmp_path / "p.json")], capture_output=True, text=True, timeout=300)
+    assert huge.returncode == 2 and huge.stderr.count("\n") == 1 and "planner.walk_nodes = 1000000000" in huge.stderr
+    assert not (tmp_path / "p.json").exists()
