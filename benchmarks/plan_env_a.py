@@ -29,11 +29,11 @@ STAGES = ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "o
 
 
 def run_once(experiment, batch_edges: bool):
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), time.process_time()
     planner = MultiModalPlanner.from_experiment(experiment, batch_edges=batch_edges).build()
     result = planner.query(experiment.start, experiment.goal)
-    wall = time.perf_counter() - t
-    out = dict(result.timing_s, wall=wall, energy=result.energy_J, nodes=result.roadmap.n_nodes, edges=result.roadmap.n_edges, checks=planner.motion_checks)
+    wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+    out = dict(result.timing_s, wall=wall, cpu=cpu, energy=result.energy_J, nodes=result.roadmap.n_nodes, edges=result.roadmap.n_edges, checks=planner.motion_checks)
     del planner
     gc.collect()
     return out
@@ -49,7 +49,7 @@ def main() -> int:
     run_once(experiment, True)  # warm-up: imports, fcl and OMPL first-use costs
     runs = [run_once(experiment, True) for _ in range(args.repeats)]
     baseline = run_once(experiment, False)
-    med = {k: statistics.median(r[k] for r in runs) for k in STAGES + ("roadmap", "total", "wall")}
+    med = {k: statistics.median(r[k] for r in runs) for k in STAGES + ("roadmap", "total", "wall", "cpu")}
     r0 = runs[0]
     p = experiment.planner
     print(f"{experiment.name}: N_w = {p.walk_nodes}, N_f = {p.fly_nodes}, R = {p.radius:g} m, seed {p.seed}")
@@ -69,15 +69,17 @@ def main() -> int:
     for k in STAGES:
         print(f"  {labels[k]:62s} {med[k] * 1e3:8.1f} ms  {100 * med[k] / med['total']:5.1f}%")
     print(f"  {'total (build + query + refinement)':62s} {med['total'] * 1e3:8.1f} ms")
+    print(f"  {'process CPU time of the same (what other load hardly changes)':62s} {med['cpu'] * 1e3:8.1f} ms")
     print(f"baseline, fcl inside OMPL's callbacks ({baseline['checks']['fcl']} fcl edge checks): {baseline['total']:.2f} s,"
           f" same energy: {baseline['energy'] == r0['energy']}")
     print(f"speed-up over the baseline: {baseline['total'] / med['total']:.1f}x")
     print(f"against the paper's 12.1 s (500 nodes, 30,920 edges): {12.1 / med['total']:.0f}x less time here (different machine and graph)")
-    print(f"target <= 0.3 s: {'met' if med['total'] <= 0.3 else 'NOT met'}")
+    print(f"target <= 0.3 s: {'met' if med['total'] <= 0.3 else 'NOT met'} in wall time, {'met' if med['cpu'] <= 0.3 else 'NOT met'} in CPU time")
     improved = [run_once(defaults, True) for _ in range(args.repeats)]
     med_i = statistics.median(r["total"] for r in improved)
+    cpu_i = statistics.median(r["cpu"] for r in improved)
     print(f"with the defaults ({defaults.planner.improve} improvement rounds of {defaults.planner.improve_samples} samples):"
-          f" {improved[0]['energy']:.1f} J, total {med_i:.3f} s (median of {args.repeats})")
+          f" {improved[0]['energy']:.1f} J, total {med_i:.3f} s, CPU {cpu_i:.3f} s (median of {args.repeats})")
     return 0
 
 
