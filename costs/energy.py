@@ -30,6 +30,15 @@ WALK = Mode.WALK.index
 FLY = Mode.FLY.index
 
 
+def edge_walks(mode_a, mode_b):
+    """The one rule for an edge's locomotion: it walks only if both ends walk (else it flies).
+
+    Mode indices, scalars or numpy arrays (then elementwise)."""
+    if isinstance(mode_a, np.ndarray) or isinstance(mode_b, np.ndarray):
+        return (np.asarray(mode_a) == WALK) & (np.asarray(mode_b) == WALK)
+    return mode_a == WALK and mode_b == WALK
+
+
 @dataclass(frozen=True)
 class EnergyModel:
     """Per-metre and per-event coefficients derived from a CostConfig."""
@@ -92,7 +101,7 @@ def edge_weights_J(model: EnergyModel, p_a_m: np.ndarray, mode_a: np.ndarray, p_
     mode_b = np.asarray(mode_b).reshape(-1)
     d = np.linalg.norm(p_b_m - p_a_m, axis=1)
     dz = np.abs(p_b_m[:, 2] - p_a_m[:, 2])
-    walking = (mode_a == WALK) & (mode_b == WALK)
+    walking = edge_walks(mode_a, mode_b)
     changes = mode_a != mode_b
     flight = model.fly_J_per_m * d + 0.5 * model.weight_N * dz
     return np.where(walking, model.walk_J_per_m * d, flight) + np.where(changes, model.transition_J, 0.0)
@@ -106,7 +115,7 @@ def path_energy(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) 
         return EnergyBreakdown(0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0)
     d = np.linalg.norm(np.diff(p, axis=0), axis=1)
     dz = np.diff(p[:, 2])
-    walking = (m[:-1] == WALK) & (m[1:] == WALK)
+    walking = edge_walks(m[:-1], m[1:])
     transitions = int(np.count_nonzero(m[:-1] != m[1:]))
     walk_m = float(d[walking].sum())
     fly_m = float(d[~walking].sum())
@@ -125,7 +134,7 @@ def edge_energy_J(model: EnergyModel, p_a_m, mode_a: int, p_b_m, mode_b: int) ->
     """Directed energy of one edge a → b, the scalar twin of ``path_energy`` for hot loops."""
     dx, dy, dz = (float(p_b_m[0]) - float(p_a_m[0]), float(p_b_m[1]) - float(p_a_m[1]), float(p_b_m[2]) - float(p_a_m[2]))
     d = math.sqrt(dx * dx + dy * dy + dz * dz)
-    if mode_a == WALK and mode_b == WALK:
+    if edge_walks(mode_a, mode_b):
         return model.walk_J_per_m * d
     energy = model.fly_J_per_m * d + model.weight_N * max(dz, 0.0)
     return energy + (model.transition_J if mode_a != mode_b else 0.0)

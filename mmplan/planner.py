@@ -37,7 +37,7 @@ from scipy.spatial import cKDTree
 from tqdm import tqdm
 
 from mmplan.config import AUTO, CostConfig, Experiment, PlannerConfig, PoseConfig, RobotConfig, WorldConfig
-from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_weights_J, path_energy
+from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_walks, edge_weights_J, path_energy
 from mmplan.costs.objective import EnergyObjective
 from mmplan.errors import ConfigError, WorldError
 from mmplan.modes import Mode
@@ -627,7 +627,7 @@ def improvement_nodes(world: World, shape: RobotShape, positions: np.ndarray, mo
     n_path = (2 * n) // 3
     walk_r = shape.walk.turn_radius_m
     seg_a, seg_b = positions[:-1], positions[1:]
-    seg_walk = (modes[:-1] == Mode.WALK.index) & (modes[1:] == Mode.WALK.index)
+    seg_walk = edge_walks(modes[:-1], modes[1:])
     length = np.linalg.norm(seg_b - seg_a, axis=1)
     candidates: list[tuple[np.ndarray, Mode]] = []
     if length.sum() > 0:

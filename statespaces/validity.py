@@ -27,6 +27,7 @@ import numpy as np
 import ompl.base as ob
 from scipy.spatial import ConvexHull
 
+from mmplan.costs.energy import edge_walks
 from mmplan.modes import Mode
 from mmplan.world import World, swept_boxes_collide
 from mmplan.statespaces.robot import BodyBox, RobotShape
@@ -108,7 +109,7 @@ def _swept_hull_object(body: BodyBox, a: np.ndarray, b: np.ndarray) -> fcl.Colli
 
 def edge_mode(mode_a: Mode, mode_b: Mode) -> Mode:
     """The locomotion an edge uses: walk only between two walk states."""
-    return Mode.WALK if (mode_a is Mode.WALK and mode_b is Mode.WALK) else Mode.FLY
+    return Mode.WALK if edge_walks(mode_a.index, mode_b.index) else Mode.FLY
 
 
 def edge_rejection(
@@ -187,7 +188,7 @@ def batch_edge_validity(
     within = np.linalg.norm(b - a, axis=1) <= radius_m
     walk_a = modes[ia] == Mode.WALK.index
     walk_b = modes[ib] == Mode.WALK.index
-    is_walk_edge = walk_a & walk_b
+    is_walk_edge = edge_walks(modes[ia], modes[ib])
     ok = within.copy()
     ok &= np.where(is_walk_edge, Mode.WALK in allowed, Mode.FLY in allowed)
     ok &= ~is_walk_edge | (surface_ids[ia] == surface_ids[ib])
