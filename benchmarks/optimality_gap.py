@@ -3,7 +3,9 @@
     python benchmarks/optimality_gap.py [--worlds env_a,env_b,env_c,gen0,...] [--json FILE]
 
 Worlds: the shipped env A, B, C and generated ones (``genK``: ``benchmarks/site_world.py`` at seed
-100 + K, 20 x 20 x 8 m with 8 boxes, 30% walkable; seeds the planner was not tuned on).  Per world:
+100 + K, 20 x 20 x 8 m with 8 boxes, 30% walkable).  gen0-gen4 were looked at when the default
+``planner.refine_min_step_m`` was chosen; gen5-gen9 (the default ``--worlds``) were not used for
+any tuning.  Per world:
 
 - defaults: what a user gets without touching a knob (``auto`` node counts, refinement, improvement);
 - paper raw: N_w = N_f = 300, R = 4 m, no refinement, no improvement (the paper's A* path);
@@ -47,7 +49,7 @@ def with_planner(e, **update):
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--worlds", default="env_a,env_b,env_c,gen0,gen1,gen2,gen3,gen4")
+    parser.add_argument("--worlds", default="env_a,env_b,env_c,gen5,gen6,gen7,gen8,gen9")
     parser.add_argument("--json", metavar="FILE")
     args = parser.parse_args()
     rows = []

@@ -97,7 +97,7 @@ class PlannerConfig(_Model):
     seed: int = Field(0, ge=0)  # seeds the node sampler; same seed, same path, bit for bit
     modes: tuple[Mode, ...] = (Mode.WALK, Mode.FLY)  # locomotion modes the path may use
     refine: bool = True  # shortcut and locally optimise A*'s roadmap path (mmplan.refine); false: the paper's raw path
-    refine_min_step_m: float = Field(0.05, gt=0)  # m, refinement stops below this step (smaller: better paths, slower)
+    refine_min_step_m: float = Field(0.02, gt=0)  # m, refinement stops below this step (smaller: better paths, slower)
     refine_max_checks: int = Field(20000, strict=True, ge=0)  # edge checks refinement may spend per path (deterministic budget)
     # s, optional wall-clock cap on refinement; the only setting under which a seed may not fix the path
     refine_time_s: Optional[float] = Field(None, strict=True, gt=0)

@@ -51,7 +51,7 @@ def test_plan_writes_a_complete_json(env, tmp_path):
     assert total == pytest.approx(d["energy_J"], rel=1e-9)
     # collision-free and mode-consistent, judged from the JSON against the experiment's world
     e = load_experiment(CONFIGS / f"{env}.yaml")
-    world, shape = World(e.world), RobotShape.from_config(e.robot)
+    world, shape = World.from_experiment(e), RobotShape.from_config(e.robot)
     assert d["waypoints"][0]["position"] == list(e.start.position) and d["waypoints"][-1]["position"] == list(e.goal.position)
     for a, b in zip(d["waypoints"][:-1], d["waypoints"][1:]):
         assert edge_rejection(world, shape, np.inf, (Mode.WALK, Mode.FLY), a["position"], Mode(a["mode"]), b["position"], Mode(b["mode"])) is None

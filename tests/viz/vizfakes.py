@@ -22,7 +22,7 @@ VIZ_WORLD = {
     },
     "start": {"position": [2, 3, 0], "mode": "walk"},
     "goal": {"position": [16, 16, 1.5], "mode": "walk"},
-    "planner": {"walk_nodes": 60, "fly_nodes": 60, "radius": 5.0, "seed": 1, "refine": False},
+    "planner": {"walk_nodes": 60, "fly_nodes": 60, "radius": 5.0, "seed": 1, "refine": False, "improve": 0},
 }
 
 # walk along x, take off in place, fly over the wall, land on the platform, walk to the goal
