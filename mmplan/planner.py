@@ -4,15 +4,18 @@
 (multi-query PRM); ``plan(experiment)`` is the one-shot convenience.
 
 How the pieces meet OMPL's PRM:
-- the node set is drawn up front (``draw_nodes``) and handed to PRM through a
-  ValidStateSampler; PRM adds each node as a milestone and tries every
-  earlier node within R (k-nearest with k large enough to cover the R-ball,
-  plus a motion validator that rejects edges longer than R — the bindings
-  expose no radius strategy);
+- the node set is drawn up front (``draw_nodes``; counts from densities with
+  ``auto``) and handed to PRM through a ValidStateSampler; PRM adds each node
+  as a milestone and tries every earlier node within R: the bindings expose
+  no radius strategy, so PRM's k-nearest k is set before each milestone (from
+  the terminating condition) to the number of earlier nodes within R, and the
+  motion validator rejects pairs never screened (longer than R);
 - every candidate edge among drawn nodes is decided in one vectorised pass
   (``batch_edge_validity``, ``edge_weights_J``) before PRM runs, so its
-  motion validator and objective answer from a table; start and goal
-  connections go through fcl;
+  motion validator and objective answer from a table; start and goal are
+  screened the same way when a query adds them to the graph;
+- after the first path, improvement rounds add nodes near it (``improvement_nodes``)
+  the same way and query again;
 - the query runs PRM's own A* with ``motionCostHeuristic``.  PRM.solve with a
   Python objective deadlocks unless it is given an always-terminating
   condition, under which PRM connects start and goal and returns A*'s path as
