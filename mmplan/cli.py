@@ -92,7 +92,7 @@ def format_plan(result, experiment: Experiment) -> str:
         f" + transitions {b.transition_J:.1f} ({b.transitions})"
     )
     lines.append(f"distance: walk {b.walk_m:.2f} m, fly {b.fly_m:.2f} m")
-    if experiment.planner.refine and r.roadmap_energy_J > 0:
+    if experiment.planner.refine and r.roadmap_energy_J > 0:  # 0: goal = start
         lines.append(f"A* path on the roadmap: {r.roadmap_energy_J:.1f} J before refinement ({100 * (1 - r.energy_J / r.roadmap_energy_J):.1f}% saved)")
     t = r.timing_s
     lines.append(f"timing: roadmap {t['roadmap']:.3f} s, query {t['query']:.3f} s, refine {t['refine']:.3f} s, total {t['total']:.3f} s")
@@ -103,7 +103,7 @@ def cmd_plan(args) -> int:
     experiment = _experiment(args)
     if args.json is not None:
         check_output_file(args.json, "--json")
-    result = _plan(experiment, args, progress=sys.stderr.isatty())
+    result = _plan(experiment, args, progress=sys.stderr.isatty(), roadmap=args.roadmap)
     if args.json is not None:
         result.write_json(args.json)
     print(format_plan(result, experiment))
@@ -365,6 +365,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="FILE", help="write the result as JSON")
     p.add_argument("--modes", help="walk, fly or walk,fly (default: the experiment's planner.modes)")
     p.set_defaults(func=cmd_plan)
+    from mmplan.cli_roadmap import add_plan_arguments, register as register_roadmap
+
+    add_plan_arguments(p)
+    register_roadmap(sub, experiment_args)
 
     p = sub.add_parser("compare", help="multi-modal against flight-only and walking-only, side by side")
     experiment_args(p)

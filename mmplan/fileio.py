@@ -108,6 +108,14 @@ def check_output_dir(path: Any, option: str) -> Path:
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` atomically; returns the path."""
+    return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path.
+
+    A symlink is followed (the link stays); a device or FIFO is written through, never replaced;
+    a regular file keeps its permissions (a new one gets the umask's)."""
     target = Path(path)
     real = Path(os.path.realpath(target))
     try:
@@ -115,14 +123,14 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     except FileNotFoundError:
         info = None
     if info is not None and not stat.S_ISREG(info.st_mode) and not stat.S_ISDIR(info.st_mode):
-        with open(real, "w", encoding="utf-8") as f:  # a device or FIFO: never replace the node
-            f.write(text)
+        with open(real, "wb") as f:  # a device or FIFO: never replace the node
+            f.write(data)
         return target
     fd, tmp = tempfile.mkstemp(prefix=f".{real.name}.", suffix=".tmp", dir=real.parent)
     try:
         os.fchmod(fd, stat.S_IMODE(info.st_mode) if info is not None else _mode_of_new_file())
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, real)
@@ -169,3 +177,4 @@ def to_json(data: Any) -> str:
 def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
     """Write ``data`` as indented, strictly valid JSON (see ``to_json``) atomically."""
     return write_text_atomic(path, to_json(data))
+

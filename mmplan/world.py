@@ -6,6 +6,7 @@ an exact vectorised sweep test — and nothing about OMPL or costs.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -49,11 +50,21 @@ class World:
 
     ``margin_m`` inflates every box for collision checking — sideways and
     downwards, and upwards too unless its top is walkable — so a path keeps
-    that clearance from obstacles while standing on and landing on platform
-    tops stays possible.  Walkable surfaces keep their true extents.
+    that clearance from obstacles.  A walkable box keeps its top where it is,
+    so standing and landing on it stay possible, and gets a rim instead: its
+    side inflation (a band ``margin_m`` wide around its top) rises
+    ``margin_m`` above the top, so a flight onto the platform clears its edge
+    by the margin too.  The rim is four extra collision boxes after the
+    configured ones (``box_source`` maps every collision box to its
+    configured box).  Walkable surfaces keep their true extents.
     """
 
-    def __init__(self, config: WorldConfig, margin_m: float = 0.0):
+    @staticmethod
+    def from_experiment(experiment) -> "World":
+        """The world of an experiment, inflated by its robot's safety margin."""
+        return World(experiment.world, experiment.robot.safety_margin_m)
+
+    def __init__(self, config: WorldConfig, margin_m: float):
         self.config = config
         self.margin_m = float(margin_m)
         self.bounds_min_m = np.array(config.bounds.min, dtype=float)
@@ -63,6 +74,25 @@ class World:
         self.box_walkable = np.array([b.walkable for b in config.boxes], dtype=bool)
         lo = center - half - self.margin_m
         hi = center + half + np.where(self.box_walkable[:, None], [self.margin_m, self.margin_m, 0.0], self.margin_m)
+        source = list(range(len(lo)))
+        rims_lo, rims_hi = [], []
+        if self.margin_m > 0:
+            for i in np.flatnonzero(self.box_walkable):
+                top, m = hi[i, 2], self.margin_m
+                (x0, y0), (x1, y1) = lo[i, :2], hi[i, :2]
+                for rlo, rhi in (
+                    ((x0, y0, top), (x0 + m, y1, top + m)),
+                    ((x1 - m, y0, top), (x1, y1, top + m)),
+                    ((x0 + m, y0, top), (x1 - m, y0 + m, top + m)),
+                    ((x0 + m, y1 - m, top), (x1 - m, y1, top + m)),
+                ):
+                    rims_lo.append(rlo)
+                    rims_hi.append(rhi)
+                    source.append(int(i))
+        if rims_lo:
+            lo = np.vstack([lo, rims_lo])
+            hi = np.vstack([hi, rims_hi])
+        self.box_source = np.array(source, dtype=np.int64)
         self.box_center_m = (lo + hi) / 2.0
         self.box_half_m = (hi - lo) / 2.0
         ground = Surface(
@@ -111,12 +141,33 @@ class World:
                 return surface
         return None
 
+    def walkable_area_m2(self, turn_radius_m: float) -> float:
+        """Area walk nodes can stand on: every surface shrunk by the turn radius, less the
+        footprints of the boxes standing on the ground (overlaps counted twice)."""
+        area = sum(s.area_m2(turn_radius_m) for s in self.surfaces)
+        ground_z = self.bounds_min_m[2]
+        for b in self.config.boxes:
+            if b.center[2] - b.size[2] / 2 <= ground_z + 1e-9:
+                area -= b.size[0] * b.size[1]
+        return max(area, 0.0)
+
+    def free_volume_m3(self) -> float:
+        """Bounds volume less the boxes' (true, clipped to the bounds) volumes; overlaps counted twice."""
+        center = np.array([b.center for b in self.config.boxes], dtype=float).reshape(-1, 3)
+        half = np.array([b.size for b in self.config.boxes], dtype=float).reshape(-1, 3) / 2
+        lo = np.maximum(center - half, self.bounds_min_m)
+        hi = np.minimum(center + half, self.bounds_max_m)
+        boxes = float(np.prod(np.clip(hi - lo, 0.0, None), axis=1).sum())
+        return max(float(np.prod(self.bounds_max_m - self.bounds_min_m)) - boxes, 0.0)
+
     def box_label(self, index: int) -> str:
+        """Name of a collision box (a rim is named after its walkable box)."""
+        index = int(self.box_source[index])
         name = self.config.boxes[index].name
         return f"box {index} ({name})" if name else f"box {index}"
 
     def boxes_overlapping_cylinder(self, xy_m, radius_m: float, z_lo_m: float, z_hi_m: float) -> list[int]:
-        """Indices of boxes an upright cylinder overlaps (for messages; fcl decides validity)."""
+        """Collision-box indices an upright cylinder overlaps (for messages; fcl decides validity)."""
         if self.n_boxes == 0:
             return []
         lo = self.box_center_m - self.box_half_m
@@ -135,9 +186,9 @@ def swept_boxes_collide(
     half_width_m: float,
     z_bottom_m: float,
     height_m: float,
-    chunk: int = 8192,
+    chunk: int = 65536,
 ) -> np.ndarray:
-    """Exact test of a translating, heading-aligned robot box against every world box.
+    """Exact test of a translating, heading-aligned robot box against the world's boxes.
 
     The robot box has half extents (half_length, half_width) about its base
     point, its long axis along the edge's horizontal direction
@@ -152,6 +203,10 @@ def swept_boxes_collide(
     ten half-spaces gives the answer; only overlap of positive length (open
     interiors) counts, so touching is not a collision.
 
+    Broad phase: only (edge, box) pairs whose axis-aligned bounds overlap reach
+    the exact test (``overlapping_pairs``); the robot's bound uses its
+    turn radius, which contains the rotated body, so no hit is lost.
+
     ``a_m``, ``b_m``: (m, 3) base points.  Returns (m,) bool.
     """
     a_m = np.asarray(a_m, dtype=float).reshape(-1, 3)
@@ -159,13 +214,125 @@ def swept_boxes_collide(
     out = np.zeros(len(a_m), dtype=bool)
     if world.n_boxes == 0 or len(a_m) == 0:
         return out
-    for start in range(0, len(a_m), chunk):
-        sl = slice(start, start + chunk)
-        out[sl] = _swept_chunk(world, a_m[sl], b_m[sl], half_length_m, half_width_m, z_bottom_m, height_m)
+    reach = float(np.hypot(half_length_m, half_width_m)) + _BOUND_PAD_M
+    lo = np.minimum(a_m, b_m) + np.array([-reach, -reach, z_bottom_m - _BOUND_PAD_M])
+    hi = np.maximum(a_m, b_m) + np.array([reach, reach, z_bottom_m + height_m + _BOUND_PAD_M])
+    box_lo, box_hi = world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m
+    if len(a_m) == 1:
+        # one edge (path refinement asks one at a time): plain floats beat numpy's per-call overhead
+        a, b = a_m[0].tolist(), b_m[0].tolist()
+        near = np.flatnonzero(np.all((lo[0] < box_hi) & (hi[0] > box_lo), axis=1))
+        oc, oh = world.box_center_m[near].tolist(), world.box_half_m[near].tolist()
+        out[0] = any(_swept_one(a, b, c, h, half_length_m, half_width_m, z_bottom_m, height_m) for c, h in zip(oc, oh))
+        return out
+    edge, box = overlapping_pairs(lo, hi, box_lo, box_hi)
+    for start in range(0, len(edge), chunk):
+        e, k = edge[start : start + chunk], box[start : start + chunk]
+        hit = _swept_pairs(a_m[e], b_m[e], world.box_center_m[k], world.box_half_m[k], half_length_m, half_width_m, z_bottom_m, height_m)
+        out[e[hit]] = True
     return out
 
 
-def _swept_chunk(world, a, b, half_l, half_w, z_bottom, height):
+# Bounds are padded by this much so that rounding never drops a pair the exact test would call a hit.
+_BOUND_PAD_M = 1e-6
+# Below this many (item, box) combinations every combination is tested; the grid costs more than it saves.
+_DENSE_PAIRS = 4096
+
+
+def overlapping_pairs(lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(item, box) index pairs whose axis-aligned bounds overlap with positive volume, each pair once.
+
+    A uniform grid over x-y: every item and every box is listed in the cells
+    its bounds cover, and a pair is reported in the cell holding the lower
+    corner of the two bounds' intersection, so it is found exactly once.
+    Cells are as wide as the items' median x-y extent, so an item covers a
+    few cells whatever the world's size.
+    """
+    m, k = len(lo), len(box_lo)
+    if m == 0 or k == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if m * k <= _DENSE_PAIRS:
+        item, box = np.repeat(np.arange(m), k), np.tile(np.arange(k), m)
+        keep = np.all((lo[item] < box_hi[box]) & (hi[item] > box_lo[box]), axis=1)
+        return item[keep], box[keep]
+    cell = max(float(np.median(np.max(hi[:, :2] - lo[:, :2], axis=1))), 1e-3)
+    origin = np.minimum(lo[:, :2].min(axis=0), box_lo[:, :2].min(axis=0))
+
+    def cells(l, h):
+        c0 = np.floor((l[:, :2] - origin) / cell).astype(np.int64)
+        c1 = np.floor((h[:, :2] - origin) / cell).astype(np.int64)
+        return c0, c1
+
+    i0, i1 = cells(lo, hi)
+    b0, b1 = cells(box_lo, box_hi)
+    ny = int(max(i1[:, 1].max(), b1[:, 1].max())) + 1
+
+    def expand(c0, c1):
+        nx, nyy = c1[:, 0] - c0[:, 0] + 1, c1[:, 1] - c0[:, 1] + 1
+        count = nx * nyy
+        owner = np.repeat(np.arange(len(c0)), count)
+        offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        cx = c0[owner, 0] + offset % nx[owner]
+        cy = c0[owner, 1] + offset // nx[owner]
+        return owner, cx * ny + cy
+
+    box_owner, box_key = expand(b0, b1)
+    order = np.argsort(box_key, kind="stable")
+    box_owner, box_key = box_owner[order], box_key[order]
+    item_owner, item_key = expand(i0, i1)
+    first = np.searchsorted(box_key, item_key, side="left")
+    count = np.searchsorted(box_key, item_key, side="right") - first
+    item = np.repeat(item_owner, count)
+    slot = np.repeat(first - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
+    box = box_owner[slot]
+    key = np.repeat(item_key, count)
+    # axis by axis, so that each test runs on what the previous one kept
+    for axis in (2, 0, 1):
+        keep = (lo[item, axis] < box_hi[box, axis]) & (hi[item, axis] > box_lo[box, axis])
+        item, box, key = item[keep], box[keep], key[keep]
+    corner_x = np.floor((np.maximum(lo[item, 0], box_lo[box, 0]) - origin[0]) / cell).astype(np.int64)
+    corner_y = np.floor((np.maximum(lo[item, 1], box_lo[box, 1]) - origin[1]) / cell).astype(np.int64)
+    once = corner_x * ny + corner_y == key
+    return item[once], box[once]
+
+
+def _swept_one(a, b, o, oh, half_l, half_w, z_bottom, height) -> bool:
+    """``_swept_pairs`` for one edge and one box in plain floats, operation for operation the same."""
+    dx, dy, dz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    norm = math.hypot(dx, dy)
+    if norm > 1e-9:
+        ux, uy = dx / max(norm, 1e-300), dy / max(norm, 1e-300)
+    else:
+        ux, uy = 1.0, 0.0
+    wx, wy = -uy, ux
+    t_enter, t_exit = 0.0, 1.0
+    for nx, ny in ((1.0, 0.0), (-1.0, -0.0), (0.0, 1.0), (-0.0, -1.0), (ux, uy), (-ux, -uy), (wx, wy), (-wx, -wy)):
+        h = (nx * o[0] + ny * o[1]) + (abs(nx) * oh[0] + abs(ny) * oh[1]) + (abs(nx * ux + ny * uy) * half_l + abs(nx * wx + ny * wy) * half_w)
+        slack = h - (nx * a[0] + ny * a[1])
+        n_d = nx * dx + ny * dy
+        if abs(n_d) < 1e-12:
+            if slack <= 0:
+                return False
+        elif n_d < 0:
+            t_enter = max(t_enter, slack / n_d)
+        else:
+            t_exit = min(t_exit, slack / n_d)
+    z_hi = o[2] + oh[2] - z_bottom
+    z_lo = o[2] - oh[2] - z_bottom - height
+    for c, n_a, n_d in ((z_hi, a[2], dz), (-z_lo, -a[2], -dz)):
+        slack = c - n_a
+        if abs(n_d) < 1e-12:
+            if slack <= 0:
+                return False
+        elif n_d < 0:
+            t_enter = max(t_enter, slack / n_d)
+        else:
+            t_exit = min(t_exit, slack / n_d)
+    return t_enter < t_exit
+
+
+def _swept_pairs(a, b, oc3, oh3, half_l, half_w, z_bottom, height):
+    """The exact sweep test of edge a → b against box (oc3, oh3), row by row: (p,) bool."""
     d = b - a
     dxy = d[:, :2]
     norm = np.hypot(dxy[:, 0], dxy[:, 1])
@@ -173,31 +340,26 @@ def _swept_chunk(world, a, b, half_l, half_w, z_bottom, height):
     w = np.stack([-u[:, 1], u[:, 0]], axis=1)
     ex = np.broadcast_to(np.array([1.0, 0.0]), u.shape)
     ey = np.broadcast_to(np.array([0.0, 1.0]), u.shape)
-    normals = np.stack([ex, -ex, ey, -ey, u, -u, w, -w], axis=1)  # (m, 8, 2)
-    oc = world.box_center_m[:, :2]  # (k, 2)
-    oh = world.box_half_m[:, :2]
+    normals = np.stack([ex, -ex, ey, -ey, u, -u, w, -w], axis=1)  # (p, 8, 2)
+    oc, oh = oc3[:, :2], oh3[:, :2]
     # support of the obstacle rectangle plus the rotated robot rectangle
-    n_dot_o = np.einsum("mpj,kj->mkp", normals, oc)  # (m, k, 8)
-    rect = np.abs(normals[..., 0])[:, None, :] * oh[None, :, 0, None] + np.abs(normals[..., 1])[:, None, :] * oh[None, :, 1, None]
+    n_dot_o = np.einsum("mpj,mj->mp", normals, oc)
+    rect = np.abs(normals[..., 0]) * oh[:, 0, None] + np.abs(normals[..., 1]) * oh[:, 1, None]
     robot = np.abs(np.einsum("mpj,mj->mp", normals, u)) * half_l + np.abs(np.einsum("mpj,mj->mp", normals, w)) * half_w
-    h = n_dot_o + rect + robot[:, None, :]  # (m, k, 8)
-    n_dot_a = np.einsum("mpj,mj->mp", normals, a[:, :2])[:, None, :]
-    n_dot_d = np.einsum("mpj,mj->mp", normals, dxy)[:, None, :]
-    m, k = len(a), world.n_boxes
-    z_lo = np.broadcast_to(world.box_center_m[:, 2] - world.box_half_m[:, 2] - z_bottom - height, (m, k))
-    z_hi = np.broadcast_to(world.box_center_m[:, 2] + world.box_half_m[:, 2] - z_bottom, (m, k))
-    a_z = np.broadcast_to(a[:, 2:3], (m, k))
-    d_z = np.broadcast_to(d[:, 2:3], (m, k))
+    h = n_dot_o + rect + robot  # (p, 8)
+    n_dot_a = np.einsum("mpj,mj->mp", normals, a[:, :2])
+    n_dot_d = np.einsum("mpj,mj->mp", normals, dxy)
+    z_lo = oc3[:, 2] - oh3[:, 2] - z_bottom - height
+    z_hi = oc3[:, 2] + oh3[:, 2] - z_bottom
     # half-spaces n·p < c: the eight xy ones, then z < z_hi and -z < -z_lo
-    nA = np.concatenate([np.broadcast_to(n_dot_a, (m, k, 8)), a_z[..., None], -a_z[..., None]], axis=2)
-    nD = np.concatenate([np.broadcast_to(n_dot_d, (m, k, 8)), d_z[..., None], -d_z[..., None]], axis=2)
-    c = np.concatenate([h, z_hi[..., None], -z_lo[..., None]], axis=2)
+    nA = np.concatenate([n_dot_a, a[:, 2:3], -a[:, 2:3]], axis=1)
+    nD = np.concatenate([n_dot_d, d[:, 2:3], -d[:, 2:3]], axis=1)
+    c = np.concatenate([h, z_hi[:, None], -z_lo[:, None]], axis=1)
     slack = c - nA  # > 0 where the start point satisfies the half-space
     parallel = np.abs(nD) < 1e-12
     with np.errstate(divide="ignore", invalid="ignore"):
         t = slack / nD
-    t_enter = np.max(np.where(~parallel & (nD < 0), t, 0.0), axis=2)
-    t_exit = np.min(np.where(~parallel & (nD > 0), t, 1.0), axis=2)
-    blocked_parallel = np.any(parallel & (slack <= 0), axis=2)
-    hit = (t_enter < t_exit) & ~blocked_parallel
-    return np.any(hit, axis=1)
+    t_enter = np.max(np.where(~parallel & (nD < 0), t, 0.0), axis=1)
+    t_exit = np.min(np.where(~parallel & (nD > 0), t, 1.0), axis=1)
+    blocked_parallel = np.any(parallel & (slack <= 0), axis=1)
+    return (t_enter < t_exit) & ~blocked_parallel

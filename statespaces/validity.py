@@ -27,6 +27,7 @@ import numpy as np
 import ompl.base as ob
 from scipy.spatial import ConvexHull
 
+from mmplan.costs.energy import edge_walks
 from mmplan.modes import Mode
 from mmplan.world import World, swept_boxes_collide
 from mmplan.statespaces.robot import BodyBox, RobotShape
@@ -80,7 +81,7 @@ def state_rejection(world: World, shape: RobotShape, p_m, mode: Mode) -> Optiona
             f"at least {r:.2f} m inside its edges; surface heights: {', '.join(f'{h:g}' for h in heights)} m)"
         )
     hits = world.boxes_overlapping_cylinder(p, r, p[2] + body.clearance_m, p[2] + body.top_m)
-    where = ", ".join(world.box_label(i) for i in hits) or "a box"
+    where = ", ".join(dict.fromkeys(world.box_label(i) for i in hits)) or "a box"
     return f"in collision: the {mode.value} body overlaps {where}"
 
 
@@ -108,7 +109,7 @@ def _swept_hull_object(body: BodyBox, a: np.ndarray, b: np.ndarray) -> fcl.Colli
 
 def edge_mode(mode_a: Mode, mode_b: Mode) -> Mode:
     """The locomotion an edge uses: walk only between two walk states."""
-    return Mode.WALK if (mode_a is Mode.WALK and mode_b is Mode.WALK) else Mode.FLY
+    return Mode.WALK if edge_walks(mode_a.index, mode_b.index) else Mode.FLY
 
 
 def edge_rejection(
@@ -187,7 +188,7 @@ def batch_edge_validity(
     within = np.linalg.norm(b - a, axis=1) <= radius_m
     walk_a = modes[ia] == Mode.WALK.index
     walk_b = modes[ib] == Mode.WALK.index
-    is_walk_edge = walk_a & walk_b
+    is_walk_edge = edge_walks(modes[ia], modes[ib])
     ok = within.copy()
     ok &= np.where(is_walk_edge, Mode.WALK in allowed, Mode.FLY in allowed)
     ok &= ~is_walk_edge | (surface_ids[ia] == surface_ids[ib])
@@ -243,19 +244,33 @@ class MultiModalMotionValidator(ob.MotionValidator):
 
 
 class EdgeTable:
-    """Validity and weight of every candidate edge among the drawn roadmap nodes.
+    """Validity and weight of every candidate edge among known states (roadmap nodes, query states).
 
-    Nodes are keyed by their exact base position (continuous random draws
+    States are keyed by their exact base position (continuous random draws
     never coincide); ``lookup`` returns None for a pair it does not know.
+    ``extend`` adds states (query states, improvement samples) and their
+    screened candidate edges.
     """
 
     def __init__(self, positions_m: np.ndarray, pairs: np.ndarray, valid: np.ndarray, weights_J: np.ndarray):
-        self._index = {tuple(map(float, p)): i for i, p in enumerate(positions_m)}
+        self._index: dict[tuple, int] = {}
         self._valid: dict[tuple[int, int], float] = {}
-        for (i, j), v, w in zip(pairs.tolist(), valid.tolist(), weights_J.tolist()):
-            if v:
-                self._valid[(i, j) if i < j else (j, i)] = w
-        self.n_nodes = len(positions_m)
+        self._canon: list[int] = []  # id of each added state: its own, or the first one at its position
+        self.n_nodes = 0
+        self.extend(positions_m, pairs, valid, weights_J)
+
+    def extend(self, positions_m: np.ndarray, pairs: np.ndarray, valid: np.ndarray, weights_J: np.ndarray) -> None:
+        """Add states ``positions_m`` (ids n_nodes, n_nodes + 1, ...; ``pairs`` index that numbering).
+
+        A position already known keeps its first id; pairs naming the new one are stored under it."""
+        for p in positions_m:
+            key = tuple(map(float, p))
+            self._canon.append(self._index.setdefault(key, len(self._canon)))
+        self.n_nodes = len(self._canon)
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)[np.asarray(valid, dtype=bool)]
+        canon = np.asarray(self._canon, dtype=np.int64)[pairs] if len(pairs) else pairs
+        lo, hi = np.minimum(canon[:, 0], canon[:, 1]), np.maximum(canon[:, 0], canon[:, 1])
+        self._valid.update(zip(zip(lo.tolist(), hi.tolist()), np.asarray(weights_J, dtype=float)[np.asarray(valid, dtype=bool)].tolist()))
 
     def _key(self, pa, pb) -> Optional[tuple[int, int]]:
         i = self._index.get(pa)

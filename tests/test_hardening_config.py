@@ -84,8 +84,8 @@ def test_values_that_make_energies_or_geometry_degenerate_are_refused(override, 
 @pytest.mark.parametrize(
     "override, expected",
     [
-        ("planner.walk_nodes=true", "planner.walk_nodes = True: Input should be a valid integer"),
-        ("planner.walk_nodes='300'", "planner.walk_nodes = '300': Input should be a valid integer"),
+        ("planner.walk_nodes=true", "planner.walk_nodes = True: must be a whole number of nodes or 'auto'"),
+        ("planner.walk_nodes='300'", "planner.walk_nodes = '300': must be a whole number of nodes or 'auto'"),
         ("planner.seed=1.5", "planner.seed = 1.5"),
         ("planner.refine='off'", "planner.refine = 'off': Input should be a valid boolean"),
         ("planner.radius='4'", "planner.radius = '4'"),
