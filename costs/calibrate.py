@@ -36,6 +36,7 @@ import yaml
 from mmplan.config_model import ModelConfig
 from mmplan.config_power import PowerModelConfig
 from mmplan.errors import ConfigError, ModelError
+from mmplan.fileio import write_text_atomic
 from mmplan.sim import gait as gaits
 from mmplan.sim import power_model as pm
 from mmplan.sim.rom import ReducedOrderModel
@@ -293,8 +294,7 @@ def write_cost_table(report: CalibrationReport, path: Union[str, Path]) -> Path:
     values["power_model"] = report.power_model.model_dump(mode="json")  # a table is only valid with the power it integrated
     path.parent.mkdir(parents=True, exist_ok=True)
     header = "# Planner energy costs calibrated from the reduced-order model (mmplan costs calibrate).\n"
-    path.write_text(header + yaml.safe_dump(values, sort_keys=False, width=1000))
-    return path
+    return write_text_atomic(path, header + yaml.safe_dump(values, sort_keys=False, width=1000))
 
 
 def format_report(report: CalibrationReport) -> str:

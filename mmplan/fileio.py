@@ -150,6 +150,15 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
     return target
 
 
+def write_figure_atomic(fig: Any, path: str | os.PathLike, **savefig_kwargs: Any) -> Path:
+    """Save a matplotlib figure to ``path`` atomically (rendered in memory, then written whole)."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, **savefig_kwargs)
+    return write_bytes_atomic(path, buf.getvalue())
+
+
 def _json_default(value: Any) -> Any:
     if hasattr(value, "tolist"):  # numpy scalars and arrays
         return value.tolist()

@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from mmplan.fileio import write_figure_atomic  # noqa: E402
 from mmplan.modes import Mode  # noqa: E402
 from mmplan.sim.state_machine import PHASES, SimWaypoint  # noqa: E402
 
@@ -93,7 +94,7 @@ def make_figures(
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, markerscale=2)
     ax.set_title("Trajectory: simulated base point (by phase) vs plan")
     p = out_dir / "trajectory_3d.png"
-    fig.savefig(p, dpi=120, bbox_inches="tight")
+    write_figure_atomic(fig, p, dpi=120, bbox_inches="tight", format="png")
     plt.close(fig)
     files["trajectory_3d"] = str(p)
 
@@ -120,7 +121,7 @@ def make_figures(
     fig.suptitle("Position states, heading and mode timeline", y=0.995)
     fig.subplots_adjust(top=0.88)
     p = out_dir / "states.png"
-    fig.savefig(p, dpi=120, bbox_inches="tight")
+    write_figure_atomic(fig, p, dpi=120, bbox_inches="tight", format="png")
     plt.close(fig)
     files["states"] = str(p)
 
@@ -137,7 +138,7 @@ def make_figures(
     fig.subplots_adjust(top=0.83)
     axs[-1].set_xlabel("time [s]")
     p = out_dir / "friction.png"
-    fig.savefig(p, dpi=120, bbox_inches="tight")
+    write_figure_atomic(fig, p, dpi=120, bbox_inches="tight", format="png")
     plt.close(fig)
     files["friction"] = str(p)
 
@@ -153,7 +154,7 @@ def make_figures(
     ax.legend(fontsize=8)
     ax.set_title("Energy consumed vs planned")
     p = out_dir / "energy.png"
-    fig.savefig(p, dpi=120, bbox_inches="tight")
+    write_figure_atomic(fig, p, dpi=120, bbox_inches="tight", format="png")
     plt.close(fig)
     files["energy"] = str(p)
     return files
@@ -181,6 +182,6 @@ def make_ablation_figure(runs: Sequence[tuple[str, dict]], path) -> str:
     axs[1].set_ylabel("max stance-foot slip [m/s]")
     axs[1].set_xlabel("time [s]")
     axs[0].set_title("Reference-governor ablation: the gait's stance feet (100 Hz samples)")
-    fig.savefig(path, dpi=120, bbox_inches="tight")
+    write_figure_atomic(fig, path, dpi=120, bbox_inches="tight", format="png")
     plt.close(fig)
     return str(path)

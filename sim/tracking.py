@@ -29,7 +29,7 @@ A violation is a margin below ``-cone_tolerance_N``.
 
 from __future__ import annotations
 
-import json
+import io
 import math
 import sys
 import time
@@ -44,6 +44,7 @@ from mmplan.config_model import ModelConfig
 from mmplan.config_power import PowerModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.errors import MmplanError, ModelError
+from mmplan.fileio import write_bytes_atomic, write_json_atomic
 from mmplan.modes import Mode
 from mmplan.result import PlanResult
 from mmplan.sim.energy_budget import budget_summary, energy_budget, explain
@@ -83,7 +84,9 @@ class TrajectoryRecord:
     def save_npz(self, path: Path) -> None:
         arrays = {k: v for k, v in asdict(self).items() if isinstance(v, np.ndarray)}
         arrays["phase_names"] = np.array([p.value for p in PHASES])
-        np.savez_compressed(path, **arrays)
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        write_bytes_atomic(path, buf.getvalue())
 
 
 @dataclass
@@ -118,10 +121,7 @@ class SimulationReport:
         return asdict(self)
 
     def write_json(self, path: Path) -> None:
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=2, default=float) + "\n")
-        tmp.replace(path)
+        write_json_atomic(path, self.to_dict())
 
 
 def surfaces_of_world(world) -> tuple[Surface, ...]:

@@ -69,7 +69,7 @@ def test_tracking_report_keys_phases_and_the_zero_line(monkeypatch, tmp_path):
     record = SimpleNamespace(t_s=t, base_W=base, phase=phase, x=np.zeros((n, 12)), cone_margin_N=np.ones((n, 4)), energy_J=t)
     wps = [SimWaypoint(np.zeros(3), 0.0, Mode.WALK), SimWaypoint(np.ones(3), 0.0, Mode.FLY)]
     boxes = (np.array([[5, 2, 0.5], [8, 7, 0.25]]), np.array([[0.5, 1, 0.5], [1, 1, 0.25]]), np.array([False, True]))
-    report.make_figures(record, wps, boxes, tmp_path, 10.0)
+    report.make_figures(record, wps, boxes, tmp_path, 10.0, power_model="mechanical")
     trajectory, states, friction = closed[:3]
     texts = _legend_texts(trajectory)
     assert {"simulated: walk", "simulated: to_air", "simulated: fly", "plan", "obstacle (edges)", "walkable platform (edges)"} <= set(texts)

@@ -16,6 +16,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Iterable, Optional, Sequence
 
+from mmplan.fileio import write_figure_atomic
+
 TOLERANCE = 0.01
 
 
@@ -187,7 +189,7 @@ def plot_study(study: Study, out_dir: Path) -> list[Path]:
         ax.legend(fontsize=8)
         fig.tight_layout()
         path = out_dir / name
-        fig.savefig(path)
+        write_figure_atomic(fig, path, format="png")
         plt.close(fig)
         paths.append(path)
     return paths

@@ -23,6 +23,7 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
 from mmplan.config import Experiment
 from mmplan.errors import MmplanError
+from mmplan.fileio import write_figure_atomic
 from mmplan.modes import Mode
 from mmplan.viz import scene as sc
 
@@ -104,7 +105,7 @@ def _draw_start_goal(ax: Any, experiment: Experiment) -> None:
 def _save(fig: Figure, path: str | os.PathLike) -> Path:
     out = Path(path)
     try:
-        fig.savefig(out, dpi=DPI, format="png")
+        write_figure_atomic(fig, out, dpi=DPI, format="png")
     except OSError as exc:
         raise MmplanError(f"{out}: cannot write ({exc.strerror})") from None
     return out
