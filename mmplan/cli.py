@@ -95,7 +95,8 @@ def format_plan(result, experiment: Experiment) -> str:
     if experiment.planner.refine and r.roadmap_energy_J > 0:  # 0: goal = start
         lines.append(f"A* path on the roadmap: {r.roadmap_energy_J:.1f} J before refinement ({100 * (1 - r.energy_J / r.roadmap_energy_J):.1f}% saved)")
     t = r.timing_s
-    lines.append(f"timing: roadmap {t['roadmap']:.3f} s, query {t['query']:.3f} s, refine {t['refine']:.3f} s, total {t['total']:.3f} s")
+    improve = f", improve {t['improve']:.3f} s ({len(r.improvement) - 1} rounds)" if len(r.improvement) > 1 else ""
+    lines.append(f"timing: roadmap {t['roadmap']:.3f} s, query {t['query']:.3f} s, refine {t['refine']:.3f} s{improve}, total {t['total']:.3f} s")
     return "\n".join(lines)
 
 
