@@ -19,11 +19,17 @@ from mmplan.config import experiment_from_dict
 from mmplan.modes import Mode
 from mmplan.viz import robot as rb
 from mmplan.viz import scene as sc
-from mmplan.viz.render import find_chromium, screenshot_html
+from mmplan.viz.render import Browser, find_chromium, screenshot_html
 
 from vizfakes import VIZ_WORLD, make_waypoints
 
 pytestmark = pytest.mark.skipif(find_chromium() is None, reason="chromium is not installed (apt-get install chromium)")
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with Browser() as shared:  # one browser renders every page of this module
+        yield shared
 
 
 def _rgb(png: Path) -> np.ndarray:
@@ -44,14 +50,14 @@ def _mask_body(img: np.ndarray) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def planned_page(tmp_path_factory):
+def planned_page(tmp_path_factory, browser):
     experiment = experiment_from_dict(VIZ_WORLD, "viz_world.yaml")
     result = mmplan.plan(experiment)
     assert result.status == "solved"
     assert {w.mode for w in result.waypoints} == {Mode.WALK, Mode.FLY}
     out = tmp_path_factory.mktemp("page")
     html = viz.view(experiment, result, html_path=out / "scene.html")
-    png = screenshot_html(html, out / "scene.png")
+    png = browser.screenshot(html, out / "scene.png")
     return experiment, result, png
 
 
@@ -93,7 +99,7 @@ def _start_marker(img: np.ndarray) -> np.ndarray:
     return (r < 40) & (g > 80) & (np.abs(g - b) < 12)
 
 
-def test_animation_moves_the_robot_along_the_path(tmp_path):
+def test_animation_moves_the_robot_along_the_path(tmp_path, browser):
     # a page whose whole 16 m walk plays within a second; paused, the robot stands at the start marker
     experiment = experiment_from_dict(VIZ_WORLD, "fast.yaml", overrides=["costs.walk_speed_mps=40"])
     waypoints = make_waypoints((((2.0, 3.0, 0.0), Mode.WALK), ((18.0, 3.0, 0.0), Mode.WALK)))
@@ -106,7 +112,7 @@ def test_animation_moves_the_robot_along_the_path(tmp_path):
         with viz.MeshcatSession() as session:
             sc.draw_scene(session.vis, spec, autoplay=autoplay)
             html.write_text(session.vis.static_html())
-        img = _rgb(screenshot_html(html, tmp_path / f"play_{autoplay}.png"))
+        img = _rgb(browser.screenshot(html, tmp_path / f"play_{autoplay}.png"))
         assert _robot_pixels(img) > 15, "robot not visible"
         robot[autoplay] = _blob_centre(_mask_body(img))
         marker[autoplay] = _blob_centre(_start_marker(img)) if autoplay else None
@@ -126,3 +132,18 @@ def test_screenshot_errors_are_one_line_mmplan_errors(tmp_path, monkeypatch):
     monkeypatch.setattr(render, "find_chromium", lambda: None)
     with pytest.raises(MmplanError, match="no chromium"):
         screenshot_html(page, tmp_path / "x.png")
+
+
+def test_a_page_that_outlasts_the_timeout_fails_cleanly_and_the_browser_recovers(tmp_path, browser):
+    page = tmp_path / "busy.html"
+    page.write_text("<html><body style='background:#00ff00'><script>setTimeout(() => { for (;;) {} }, 10)</script></body></html>")
+    from mmplan.errors import MmplanError
+
+    with Browser(timeout_s=5.0) as impatient:
+        with pytest.raises(MmplanError, match=r"did not finish the screenshot of busy.html within 5 s"):
+            impatient.screenshot(page, tmp_path / "busy.png")
+        assert not (tmp_path / "busy.png").exists()
+        page.write_text("<html><body style='background:#00ff00'></body></html>")
+        img = _rgb(impatient.screenshot(page, tmp_path / "green.png", width_px=320, height_px=200))  # a fresh browser
+    assert img.shape[:2] == (200, 320)
+    assert _mask_exact(img, 0x00FF00).all()
