@@ -100,3 +100,52 @@ def test_heuristic_stays_below_a_diagonal_flight_where_the_papers_split_does_not
     assert paper > diagonal
     assert ours <= diagonal + 1e-9
     assert ours > 0.9 * diagonal  # and it is not trivially loose
+
+
+# Tightness: the heuristic against closed-form values in hand cases (admissibility alone
+# would accept a heuristic that dropped a term).  Default costs: c_w = 200 J/m, c_f = 650 J/m,
+# m g = 43.164 N, C_t = 120 J.
+CW, CF, MG, CT = 60.0 / 0.3, 650.0, 4.4 * 9.81, 40.0 * 3.0
+CLIMB_PER_M = math.sqrt(CF**2 - CW**2)  # min over h of c_w (H - h) + c_f sqrt(h^2 + V^2) = c_w H + V sqrt(c_f^2 - c_w^2)
+
+
+def test_heuristic_closed_form_walk_to_fly_adds_one_transformation():
+    assert MODEL.walk_J_per_m == pytest.approx(CW) and MODEL.transition_J == pytest.approx(CT)
+    a = np.array([1.0, 2.0, 0.0])
+    assert heuristic_J(MODEL, a, W, a, F) == pytest.approx(CT, rel=1e-12)  # transform where it stands: the edge's own weight
+    assert heuristic_J(MODEL, a, W, a, F) == pytest.approx(edge_weights_J(MODEL, a, [W], a, [F])[0], rel=1e-12)
+    g = a + [3.0, 4.0, 0.0]
+    assert heuristic_J(MODEL, a, W, g, F) == pytest.approx(CW * 5.0 + CT, rel=1e-12)
+    assert heuristic_J(MODEL, g, F, a, W) == pytest.approx(CW * 5.0 + CT, rel=1e-12)
+    assert heuristic_J(MODEL, a, W, g, F) - heuristic_J(MODEL, a, F, g, F) == pytest.approx(CT, rel=1e-12)
+    up = a + [3.0, 4.0, 2.0]
+    assert heuristic_J(MODEL, a, W, up, F) == pytest.approx(CW * 5.0 + 2.0 * CLIMB_PER_M + 0.5 * MG * 2.0 + CT, rel=1e-12)
+
+
+def test_heuristic_closed_form_walk_between_levels_adds_two_transformations_and_the_climb():
+    z0, z1 = 0.0, 1.5
+    low, high = np.array([0.0, 0.0, z0]), np.array([6.0, 8.0, z1])
+    expected = CW * 10.0 + (z1 - z0) * CLIMB_PER_M + 0.5 * MG * (z1 - z0) + 2 * CT
+    assert heuristic_J(MODEL, low, W, high, W) == pytest.approx(expected, rel=1e-12)
+    assert heuristic_J(MODEL, high, W, low, W) == pytest.approx(expected, rel=1e-12)  # the weights are symmetric
+    assert heuristic_J(MODEL, low, W, high, W) - heuristic_J(MODEL, low, F, high, F) == pytest.approx(2 * CT, rel=1e-12)
+    above = np.array([0.0, 0.0, z1])  # straight up: no horizontal distance to walk
+    assert heuristic_J(MODEL, low, W, above, W) == pytest.approx(CF * z1 + 0.5 * MG * z1 + 2 * CT, rel=1e-12)
+    level = np.array([6.0, 8.0, z0])  # same level: one walk, no transformation, exactly the edge's weight
+    assert heuristic_J(MODEL, low, W, level, W) == pytest.approx(CW * 10.0, rel=1e-12)
+    assert heuristic_J(MODEL, low, W, level, W) == pytest.approx(edge_weights_J(MODEL, low, [W], level, [W])[0], rel=1e-12)
+
+
+def test_heuristic_closed_form_pure_flight_diagonally():
+    a, g = np.array([0.0, 0.0, 1.0]), np.array([3.0, 0.0, 5.0])  # H = 3, V = 4
+    h_fly = 4.0 * CW / CLIMB_PER_M
+    assert 0 < h_fly < 3.0  # the optimal split flies part of the horizontal distance
+    expected = CW * 3.0 + 4.0 * CLIMB_PER_M + 0.5 * MG * 4.0
+    assert heuristic_J(MODEL, a, F, g, F) == pytest.approx(expected, rel=1e-12)
+    assert heuristic_J(MODEL, a, F, g, F) == pytest.approx(CW * (3.0 - h_fly) + CF * math.hypot(h_fly, 4.0) + 0.5 * MG * 4.0, rel=1e-12)
+    assert heuristic_J(MODEL, g, F, a, F) == pytest.approx(expected, rel=1e-12)
+    # walking dearer than flying: the bound is the straight diagonal flight, i.e. that edge's weight
+    dear_walk = EnergyModel.from_config(CostConfig(walk_power_W=400.0))
+    diagonal = CF * 5.0 + 0.5 * MG * 4.0
+    assert heuristic_J(dear_walk, a, F, g, F) == pytest.approx(diagonal, rel=1e-12)
+    assert heuristic_J(dear_walk, a, F, g, F) == pytest.approx(edge_weights_J(dear_walk, a, [F], g, [F])[0], rel=1e-12)
