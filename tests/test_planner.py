@@ -9,6 +9,7 @@ from mmplan.errors import ConfigError, WorldError
 from mmplan.modes import Mode
 from mmplan.planner import MultiModalPlanner, plan
 from mmplan.statespaces.validity import edge_rejection
+from tests.energy_formula import readme_energy_J, result_waypoints
 
 
 def assert_path_is_valid(planner: MultiModalPlanner, result, experiment):
@@ -30,7 +31,9 @@ def test_shipped_environments_plan_valid_paths_that_beat_flight_only(shipped_exp
     assert result.solved, result.message
     assert_path_is_valid(planner, result, e)
     b = result.breakdown
-    assert result.energy_J == pytest.approx(b.walk_J + b.fly_J + b.climb_J + b.transition_J, rel=1e-12)
+    readme = readme_energy_J(e.costs, result_waypoints(result))  # the energy recomputed from the waypoints
+    assert result.energy_J == pytest.approx(readme["total_J"], rel=1e-9)
+    assert (b.walk_J, b.fly_J, b.climb_J, b.transition_J) == pytest.approx((readme["walk_J"], readme["fly_J"], readme["climb_J"], readme["transition_J"]), rel=1e-9, abs=1e-9)
     assert result.roadmap_energy_J == pytest.approx(result.roadmap_weight_J + weight_offset_J(planner.energy, e.start.position[2], e.goal.position[2]), rel=1e-9)
     assert result.energy_J <= result.roadmap_energy_J
     assert b.transitions >= 2 and b.fly_m > 0 and b.walk_m > 0  # each environment needs a flight phase

@@ -8,12 +8,13 @@ from scipy.sparse.csgraph import dijkstra
 from mmplan.bench.grid import grid_nodes, grid_radius_m
 from mmplan.bench.table1 import run_grid
 from mmplan.config import experiment_from_dict
-from mmplan.costs.energy import EnergyModel, edge_weights_J, path_energy, weight_offset_J
+from mmplan.costs.energy import EnergyModel, edge_weights_J, weight_offset_J
 from mmplan.modes import Mode
 from mmplan.planner import MultiModalPlanner
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.validity import edge_rejection, state_rejection
 from mmplan.world import World
+from tests.energy_formula import readme_energy_J, result_waypoints
 
 
 def _world(exp):
@@ -83,9 +84,9 @@ def test_grid_path_energy_equals_breakdown_and_is_graph_optimal(small_experiment
     assert result.solved
     model = EnergyModel.from_config(exp.costs)
     b = result.breakdown
-    assert result.energy_J == pytest.approx(b.walk_J + b.fly_J + b.climb_J + b.transition_J, rel=1e-12)
-    again = path_energy(model, result.positions(), result.mode_indices())
-    assert again.total_J == pytest.approx(result.energy_J, rel=1e-12)
+    readme = readme_energy_J(exp.costs, result_waypoints(result))  # the energy recomputed from the waypoints
+    assert result.energy_J == pytest.approx(readme["total_J"], rel=1e-9)
+    assert (b.walk_J, b.fly_J, b.climb_J, b.transition_J) == pytest.approx((readme["walk_J"], readme["fly_J"], readme["climb_J"], readme["transition_J"]), rel=1e-9, abs=1e-9)
     # the path must fly the wall: walk, then fly, then walk again
     assert b.transitions >= 2 and b.walk_m > 0 and b.fly_m > 0
     # every edge of the path is a valid lattice edge by the exact (fcl) rules
