@@ -83,7 +83,6 @@ def _commands(html: str) -> list[dict]:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(900)
 def test_run_writes_an_offline_page_of_the_simulated_run(hop_run):
     _, out, proc = hop_run
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -114,7 +113,6 @@ def test_run_writes_an_offline_page_of_the_simulated_run(hop_run):
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(900)
 def test_figures_trajectory_draws_the_tracking_figures_of_a_run(hop_run, tmp_path):
     path, out, proc = hop_run
     assert proc.returncode == 0, proc.stdout + proc.stderr
