@@ -9,8 +9,8 @@ place, so the tree stays importable and other runs are unaffected) and
 judged by a fast, targeted subset of the tests; the copy is imported
 through PYTHONPATH ahead of the editable install.  A function name after
 ``::`` restricts mutation to that function (the walking controller's RG
-constraint).  Prints killed / survived / timed-out / suspicious counts per
-module and the diff of every survivor; ``--json F`` writes them too.
+constraint).  Prints killed / survived / timed-out counts per module and
+the diff of every survivor (and of every mutant that timed out); ``--json F`` writes them too.
 docs/testing.md holds the latest results and why each survivor is harmless.
 """
 
@@ -130,9 +130,9 @@ def main(argv=None) -> int:
         r = run_module(spec)
         reports.append(r)
         c = r["counts"]
-        print(
-            f"{spec}: {c['ok_killed']} killed, {c['bad_survived']} survived, {c['bad_timeout']} timed out,"
-            f" {c['ok_suspicious']} suspicious ({r['wall_s']:.0f} s; tests: {' '.join(r['tests'])})",
+        print(  # mutmut's "suspicious": killed, but the tests took much longer than unmutated
+            f"{spec}: {c['ok_killed'] + c['ok_suspicious']} killed ({c['ok_suspicious']} slowly), {c['bad_survived']} survived,"
+            f" {c['bad_timeout']} timed out ({r['wall_s']:.0f} s; tests: {' '.join(r['tests'])})",
             flush=True,
         )
         for s in r["survivors"]:

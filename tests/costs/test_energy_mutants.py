@@ -51,6 +51,8 @@ def test_breakdown_terms_of_a_mixed_path_with_distinct_parameters():
     assert e.walk_J == pytest.approx(125.0 * 3.0) and e.fly_J == pytest.approx(300.0 * e.fly_m)
     assert e.climb_J == pytest.approx(28.5 * 3.0) and e.transition_J == pytest.approx(75.0 * 2) and e.transitions == 2
     assert e.total_J == pytest.approx(e.walk_J + e.fly_J + e.climb_J + e.transition_J)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        e.walk_J = 0.0  # a result record: PlanResult and the CLI share it
     assert e.to_dict() == dataclasses.asdict(e) and set(e.to_dict()) == {"walk_J", "fly_J", "climb_J", "transition_J", "transitions", "walk_m", "fly_m"}
     scalar = sum(edge_energy_J(MODEL, p[i], m[i], p[i + 1], m[i + 1]) for i in range(len(p) - 1))
     assert scalar == pytest.approx(e.total_J, rel=1e-12)

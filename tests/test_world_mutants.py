@@ -1,0 +1,75 @@
+"""World details the main tests leave open (written to kill mmplan/world.py's mutants).
+
+Surface areas weight where walk nodes are drawn, so a wrong area moves the
+roadmap; names appear in messages; surfaces are shared values.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from mmplan.config import WorldConfig
+from mmplan.world import GROUND_SURFACE_ID, World, swept_boxes_collide
+
+WORLD = World(
+    WorldConfig.model_validate(
+        {
+            "bounds": {"min": [0, 0, 0], "max": [20, 10, 8]},
+            "boxes": [
+                {"center": [5, 5, 1], "size": [2, 2, 2]},
+                {"center": [15, 4, 0.5], "size": [4, 3, 1], "walkable": True, "name": "deck"},
+            ],
+        }
+    )
+)
+
+
+def test_surface_areas_shrink_by_the_margin_on_every_side():
+    ground, deck = WORLD.surfaces
+    assert ground.area_m2(0.0) == pytest.approx(200.0) and ground.area_m2(1.0) == pytest.approx(18.0 * 8.0)
+    assert deck.area_m2(0.0) == pytest.approx(12.0) and deck.area_m2(0.5) == pytest.approx(3.0 * 2.0)
+    assert deck.area_m2(1.5) == 0.0 and deck.area_m2(2.5) == 0.0  # nothing left, never negative
+
+
+def test_surface_names_ids_and_extents():
+    ground, deck = WORLD.surfaces
+    assert ground.name == "ground" and ground.surface_id == GROUND_SURFACE_ID and ground.box_index is None
+    assert deck.name == "platform top of box 1" and deck.surface_id == 1 and deck.box_index == 1
+    assert deck.z_m == 1.0 and deck.xy_min == (13.0, 2.5) and deck.xy_max == (17.0, 5.5)
+    assert WORLD.box_label(1) == "box 1 (deck)" and WORLD.box_label(0) == "box 0"
+    assert WORLD.n_boxes == 2
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        deck.z_m = 0.0
+
+
+def test_contains_xy_is_inclusive_at_the_shrunk_edges():
+    _, deck = WORLD.surfaces
+    assert deck.contains_xy(13.5, 3.0, 0.5) and deck.contains_xy(16.5, 5.0, 0.5)
+    assert not deck.contains_xy(13.49, 3.0, 0.5) and not deck.contains_xy(16.51, 3.0, 0.5)
+    assert not deck.contains_xy(15.0, 2.99, 0.5) and not deck.contains_xy(15.0, 5.01, 0.5)
+    assert WORLD.surface_under(np.array([15.0, 4.0, 1.0 + 5e-7]), 0.5).surface_id == 1  # z within 1e-6 m
+    assert WORLD.surface_under(np.array([15.0, 4.0, 1.0 + 5e-6]), 0.5) is None
+
+
+def test_collides_and_the_cylinder_query_use_the_inflated_boxes():
+    import fcl
+
+    inflated = World(WORLD.config, margin_m=0.3)
+    probe = lambda x: fcl.CollisionObject(fcl.Sphere(0.1), fcl.Transform(np.array([x, 5.0, 1.0])))  # noqa: E731
+    assert WORLD.collides(probe(6.05)) and not WORLD.collides(probe(6.15))
+    assert inflated.collides(probe(6.35)) and not inflated.collides(probe(6.45))
+    assert WORLD.boxes_overlapping_cylinder([6.2, 5.0], 0.25, 0.0, 0.5) == [0]
+    assert WORLD.boxes_overlapping_cylinder([6.3, 5.0], 0.25, 0.0, 0.5) == []
+    assert WORLD.boxes_overlapping_cylinder([5.0, 5.0], 0.25, 2.1, 3.0) == []  # above it
+    assert inflated.boxes_overlapping_cylinder([5.0, 5.0], 0.25, 2.1, 3.0) == [0]
+
+
+def test_sweep_in_chunks_gives_the_same_answers():
+    rng = np.random.default_rng(3)
+    a = rng.uniform([0, 0, 0], [20, 10, 3], (500, 3))
+    b = rng.uniform([0, 0, 0], [20, 10, 3], (500, 3))
+    whole = swept_boxes_collide(WORLD, a, b, 0.3, 0.2, 0.02, 0.45)
+    assert 0.05 < whole.mean() < 0.95
+    assert np.array_equal(swept_boxes_collide(WORLD, a, b, 0.3, 0.2, 0.02, 0.45, chunk=7), whole)
+    assert swept_boxes_collide(WORLD, a[:0], b[:0], 0.3, 0.2, 0.02, 0.45).shape == (0,)
