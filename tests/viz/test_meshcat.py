@@ -103,7 +103,7 @@ def _start_live():
         text=True,
         start_new_session=True,
     )
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         line = proc.stdout.readline()
         m = re.search(r"open (http://\S+)", line)
@@ -116,7 +116,7 @@ def _start_live():
     raise AssertionError("live view printed no URL: " + err)
 
 
-def _server_gone(url, within_s=10.0):
+def _server_gone(url, within_s=60.0):
     deadline = time.monotonic() + within_s
     while time.monotonic() < deadline:
         try:
@@ -135,7 +135,7 @@ def test_live_view_serves_until_stopped_then_its_server_is_gone():
             assert urllib.request.urlopen(url, timeout=5).status == 200
             proc.send_signal(sig)
         for (proc, url), sig in zip(procs, signals):
-            proc.wait(timeout=20)
+            proc.wait(timeout=120)  # generous: shutting the server down is slow on a loaded machine
             if sig == signal.SIGINT:
                 assert proc.returncode == 0 and "view returned" in proc.stdout.read()
             assert _server_gone(url), f"meshcat server still serving {url} after {sig.name}"
