@@ -3,6 +3,7 @@
     python tools/mutation.py                      # every module below
     python tools/mutation.py costs/energy.py      # one module
     python tools/mutation.py --list               # modules and their test subsets
+    python tools/mutation.py M --resume DIR       # carry on in a kept sandbox (--keep)
 
 Each module is mutated in a throw-away copy of the work tree (never in
 place, so the tree stays importable and other runs are unaffected) and
@@ -34,9 +35,9 @@ ROOT = Path(__file__).resolve().parents[1]
 MODULES: dict[str, tuple[str, ...]] = {
     "costs/energy.py": ("tests/costs/test_energy.py", "tests/costs/test_energy_mutants.py"),
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
-    "statespaces/validity.py": ("tests/statespaces/test_validity.py", "tests/test_body_geometry.py", "tests/test_validity_mutants.py"),
+    "statespaces/validity.py": ("tests/statespaces/test_validity.py", "tests/test_body_geometry.py"),
     "mmplan/world.py": ("tests/test_world.py", "tests/statespaces/test_validity.py", "tests/test_world_mutants.py"),
-    "mmplan/refine.py": ("tests/test_refine.py", "tests/test_refine_mutants.py"),
+    "mmplan/refine.py": ("tests/test_refine.py",),
     "sim/rg.py": ("tests/sim/test_rg.py",),
     "sim/control_walk.py::_predicted_margin_fn": ("tests/sim/test_control_walk.py",),
 }
@@ -67,7 +68,7 @@ def _function_patch(box: Path, path: str, function: str) -> Path:
     source = (box / path).read_text()
     node = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, ast.FunctionDef) and n.name == function)
     lines = source.splitlines()[node.lineno - 1 : node.end_lineno]
-    hunk = [f"--- a/{path}", f"+++ b/{path}", f"@@ -{node.lineno - 1},0 +{node.lineno},{len(lines)} @@", *("+" + line for line in lines)]
+    hunk = [f"--- {path}", f"+++ {path}", f"@@ -{node.lineno - 1},0 +{node.lineno},{len(lines)} @@", *("+" + line for line in lines)]
     patch = box / f"{function}.patch"
     patch.write_text("\n".join(hunk) + "\n")
     return patch
@@ -87,10 +88,11 @@ def _results(box: Path) -> tuple[dict[str, int], list[dict]]:
     return counts, survivors
 
 
-def run_module(spec: str) -> dict:
+def run_module(spec: str, resume: Path | None = None, keep: bool = False) -> dict:
+    """Mutate ``spec`` in a fresh sandbox, or carry on in ``resume`` (mutmut skips the mutants its cache holds)."""
     path, _, function = spec.partition("::")
     tests = MODULES[spec]
-    box = _sandbox()
+    box = resume or _sandbox()
     try:
         env = dict(os.environ, PYTHONPATH=str(box) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         env.setdefault("MMPLAN_CACHE_DIR", str(Path(tempfile.gettempdir()) / "mmplan-cache-mutation"))
@@ -101,6 +103,7 @@ def run_module(spec: str) -> dict:
         args = [sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", path, "--tests-dir", "tests", "--runner", runner, "--no-progress"]
         if function:
             args += ["--use-patch-file", str(_function_patch(box, path, function))]
+        print(f"{spec}: mutating in {box}", flush=True)
         t = time.perf_counter()
         proc = subprocess.run(args, cwd=box, env=env, capture_output=True, text=True)
         wall_s = time.perf_counter() - t
@@ -109,7 +112,8 @@ def run_module(spec: str) -> dict:
         counts, survivors = _results(box)
         return {"module": spec, "tests": present, "counts": counts, "survivors": survivors, "wall_s": round(wall_s, 1)}
     finally:
-        shutil.rmtree(box, ignore_errors=True)
+        if not keep:
+            shutil.rmtree(box, ignore_errors=True)
 
 
 def main(argv=None) -> int:
@@ -117,6 +121,8 @@ def main(argv=None) -> int:
     parser.add_argument("modules", nargs="*", help=f"default: all of {', '.join(MODULES)}")
     parser.add_argument("--list", action="store_true", help="print the modules and their test subsets")
     parser.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    parser.add_argument("--keep", action="store_true", help="keep the sandbox (its .mutmut-cache holds every mutant's status)")
+    parser.add_argument("--resume", metavar="DIR", help="carry on in a kept sandbox, e.g. after an interrupted run (one module)")
     args = parser.parse_args(argv)
     if args.list:
         for spec, tests in MODULES.items():
@@ -125,9 +131,11 @@ def main(argv=None) -> int:
     unknown = [m for m in args.modules if m not in MODULES]
     if unknown:
         parser.error(f"unknown module {unknown[0]!r} (valid: {', '.join(MODULES)})")
+    if args.resume and len(args.modules) != 1:
+        parser.error("--resume takes exactly one module")
     reports = []
     for spec in args.modules or list(MODULES):
-        r = run_module(spec)
+        r = run_module(spec, Path(args.resume) if args.resume else None, keep=args.keep or bool(args.resume))
         reports.append(r)
         c = r["counts"]
         print(  # mutmut's "suspicious": killed, but the tests took much longer than unmutated
