@@ -73,3 +73,17 @@ def test_sweep_in_chunks_gives_the_same_answers():
     assert 0.05 < whole.mean() < 0.95
     assert np.array_equal(swept_boxes_collide(WORLD, a, b, 0.3, 0.2, 0.02, 0.45, chunk=7), whole)
     assert swept_boxes_collide(WORLD, a[:0], b[:0], 0.3, 0.2, 0.02, 0.45).shape == (0,)
+
+
+def test_a_narrow_platform_and_a_world_whose_bounds_do_not_start_at_zero():
+    world = World(
+        WorldConfig.model_validate(
+            {"bounds": {"min": [1, 2, 0.5], "max": [21, 12, 8]}, "boxes": [{"center": [10, 6, 1.5], "size": [2, 6, 2], "walkable": True}]}
+        )
+    )
+    ground, strip = world.surfaces
+    assert ground.xy_min == (1.0, 2.0) and ground.xy_max == (21.0, 12.0) and ground.z_m == 0.5
+    assert strip.area_m2(0.7) == pytest.approx(0.6 * 4.6)  # narrow across x, long along y
+    assert strip.area_m2(0.0) == pytest.approx(12.0)
+    assert world.surface_under(np.array([1.5, 2.5, 0.5]), 0.4).surface_id == GROUND_SURFACE_ID
+    assert world.surface_under(np.array([1.3, 2.5, 0.5]), 0.4) is None and world.surface_under(np.array([1.5, 2.3, 0.5]), 0.4) is None

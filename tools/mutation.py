@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 MODULES: dict[str, tuple[str, ...]] = {
     "costs/energy.py": ("tests/costs/test_energy.py", "tests/costs/test_energy_mutants.py"),
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
-    "statespaces/validity.py": ("tests/statespaces/test_validity.py", "tests/test_body_geometry.py"),
+    "statespaces/validity.py": ("tests/statespaces/test_validity.py", "tests/test_body_geometry.py", "tests/test_validity_mutants.py"),
     "mmplan/world.py": ("tests/test_world.py", "tests/statespaces/test_validity.py", "tests/test_world_mutants.py"),
     "mmplan/refine.py": ("tests/test_refine.py",),
     "sim/rg.py": ("tests/sim/test_rg.py",),
