@@ -85,7 +85,9 @@ def test_session_close_stops_its_server():
 
 
 LIVE = """
-import sys
+import signal, sys
+# Ctrl-C as in a terminal, even when the test run was started with SIGINT ignored (a background job)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 sys.path.insert(0, {here!r})
 from mmplan.config import experiment_from_dict
 from vizfakes import FAKE_PATH, VIZ_WORLD, make_result
