@@ -45,3 +45,20 @@ def test_the_body_stays_between_floor_and_ceiling():
     assert f"z + [{SHAPE.fly.clearance_m:.2f}, {top:.2f}] m" in message
     r = SHAPE.walk.turn_radius_m
     assert f"needs {r:.2f} m from the x/y walls" in state_rejection(WORLD, SHAPE, (1.0, 4.0, 0.5), Mode.WALK)
+
+
+def test_the_fcl_sweep_heads_the_body_along_the_edge_and_keeps_its_size_on_a_vertical_edge():
+    from mmplan.statespaces.validity import edge_rejection
+
+    both = (Mode.WALK, Mode.FLY)
+    # a wall whose face is at x = 5.5
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [6.5, 5, 2], "size": [2, 10, 4]}]}))
+    for with_fcl in (True, False):
+        # vertical climb 0.5 m from the face: the fly body reaches 0.45 m along its default heading (+x)
+        assert edge_rejection(world, SHAPE, np.inf, both, (5.0, 5.0, 1.0), Mode.FLY, (5.0, 5.0, 2.0), Mode.FLY, sweep_with_fcl=with_fcl, ends_known_valid=True) is None
+        assert edge_rejection(world, SHAPE, np.inf, both, (5.1, 5.0, 1.0), Mode.FLY, (5.1, 5.0, 2.0), Mode.FLY, sweep_with_fcl=with_fcl, ends_known_valid=True) is not None
+        # a short walk along +y, 0.25 m from the face: 0.2 m half-width across the edge clears it,
+        # a body turned across the edge (0.3 m half-length) would not
+        a, b = (5.25, 4.0, 0.0), (5.25, 4.5, 0.0)
+        assert edge_rejection(world, SHAPE, np.inf, both, a, Mode.WALK, b, Mode.WALK, sweep_with_fcl=with_fcl, ends_known_valid=True) is None
+        assert edge_rejection(world, SHAPE, np.inf, both, (5.35, 4.0, 0.0), Mode.WALK, (5.35, 4.5, 0.0), Mode.WALK, sweep_with_fcl=with_fcl, ends_known_valid=True) is not None
