@@ -62,3 +62,19 @@ def test_the_fcl_sweep_heads_the_body_along_the_edge_and_keeps_its_size_on_a_ver
         a, b = (5.25, 4.0, 0.0), (5.25, 4.5, 0.0)
         assert edge_rejection(world, SHAPE, np.inf, both, a, Mode.WALK, b, Mode.WALK, sweep_with_fcl=with_fcl, ends_known_valid=True) is None
         assert edge_rejection(world, SHAPE, np.inf, both, (5.35, 4.0, 0.0), Mode.WALK, (5.35, 4.5, 0.0), Mode.WALK, sweep_with_fcl=with_fcl, ends_known_valid=True) is not None
+
+
+def test_an_edge_is_checked_at_its_ends_and_may_be_exactly_r_long():
+    from mmplan.statespaces.validity import edge_rejection
+
+    both = (Mode.WALK, Mode.FLY)
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [5, 8, 1], "size": [2, 2, 2]}]}))
+    assert edge_rejection(world, SHAPE, 4.0, both, (2.0, 1.0, 0.0), Mode.WALK, (2.0, 5.0, 0.0), Mode.WALK) is None  # exactly R
+    assert "longer than R = 4.0 m" in edge_rejection(world, SHAPE, 4.0, both, (2.0, 1.0, 0.0), Mode.WALK, (2.0, 5.0 + TINY, 0.0), Mode.WALK)
+    inside_box = (5.0, 8.0, 0.0)
+    for a, b in (((5.0, 5.0, 0.0), inside_box), (inside_box, (5.0, 5.0, 0.0))):
+        reason = edge_rejection(world, SHAPE, np.inf, both, a, Mode.WALK, b, Mode.WALK)
+        assert reason.startswith("end state in collision"), reason
+        assert edge_rejection(world, SHAPE, np.inf, both, a, Mode.WALK, b, Mode.WALK, sweep_with_fcl=False).startswith("end state")
+    # a caller that has checked the ends itself skips them: then the sweep decides
+    assert edge_rejection(world, SHAPE, np.inf, both, (5.0, 5.0, 0.0), Mode.WALK, inside_box, Mode.WALK, ends_known_valid=True) == "swept body hits a box"
