@@ -87,3 +87,14 @@ def test_a_narrow_platform_and_a_world_whose_bounds_do_not_start_at_zero():
     assert strip.area_m2(0.0) == pytest.approx(12.0)
     assert world.surface_under(np.array([1.5, 2.5, 0.5]), 0.4).surface_id == GROUND_SURFACE_ID
     assert world.surface_under(np.array([1.3, 2.5, 0.5]), 0.4) is None and world.surface_under(np.array([1.5, 2.3, 0.5]), 0.4) is None
+
+
+def test_worlds_with_no_box_and_with_one_box():
+    import fcl
+
+    empty = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}}))
+    probe = fcl.CollisionObject(fcl.Sphere(0.5), fcl.Transform(np.array([2.5, 2.5, 1.0])))
+    assert not empty.collides(probe) and empty.boxes_overlapping_cylinder([2.5, 2.5], 1.0, 0.0, 2.0) == []
+    one = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}, "boxes": [{"center": [2.5, 2.5, 1], "size": [1, 1, 2]}]}))
+    assert one.collides(probe) and one.boxes_overlapping_cylinder([2.5, 2.5], 1.0, 0.0, 2.0) == [0]
+    assert one.surface_under(np.array([1.0, 1.0, 1.5e-6]), 0.3) is None  # beyond the 1e-6 m height tolerance
