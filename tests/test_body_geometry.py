@@ -43,7 +43,7 @@ def test_the_defaults_are_the_readmes_husky_sizes():
 def _world_with_slab(z_bottom_m: float, x_range=(0.0, 10.0)) -> World:
     """A 10 x 10 x 4 m world with one slab over the whole width, its underside at z_bottom_m."""
     slab = {"center": [sum(x_range) / 2, 5.0, z_bottom_m + 0.5], "size": [x_range[1] - x_range[0], 10.0, 1.0]}
-    return World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 4]}, "boxes": [slab]}))
+    return World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 4]}, "boxes": [slab]}), 0.0)
 
 
 @pytest.mark.parametrize("mode, z_feet_m, height_m", [(Mode.WALK, 0.0, WALK_SIZE_M[2]), (Mode.FLY, 1.0, FLY_SIZE_M[2])])

@@ -100,7 +100,8 @@ def test_bench_compare_runs_bit_star_on_the_same_objective(tmp_path, hop_yaml):
     assert set(runs) == {"mm_prm", "bit_star"}
     bit = runs["bit_star"]
     assert bit["solved"], bit
-    assert bit["fly_m"] > 0 and bit["graph_states"] > 2  # it searched, and hopped the wall
+    # it hopped the wall (its graph size is not read: BIT*'s planner data leak nanobind objects)
+    assert bit["fly_m"] > 0 and bit["graph_states"] is None
     # the same energy objective: start and goal at one height, so the objective's cost is the energy
     assert np.isfinite(bit["energy_J"]) and bit["energy_J"] == pytest.approx(bit["cost"], rel=1e-9)
     assert "BIT" in proc.stdout and "geometric_BITstar" in log.read_text()
@@ -135,7 +136,9 @@ def test_simulate_and_run_exit_1_without_a_path_and_write_only_the_plan(command,
 
 
 def test_a_reused_roadmap_answers_each_query_as_a_fresh_one():
-    e = experiment_from_dict(MINIMAL, "minimal.yaml")
+    # improve=0: improvement rounds add their nodes to the planner's roadmap, so with them a later
+    # query may see an earlier query's samples (documented); the roadmap itself is what is reused
+    e = experiment_from_dict(MINIMAL, "minimal.yaml", ["planner.improve=0"])
     queries = [
         (e.start, e.goal),
         (e.start, PoseConfig(position=(18, 3, 0), mode=Mode.WALK)),

@@ -16,7 +16,7 @@ from mmplan.world import World
 
 SHAPE = RobotShape.from_config(RobotConfig())
 # bounds not starting at zero, and different in x and y, so each wall is its own number
-WORLD = World(WorldConfig.model_validate({"bounds": {"min": [1, 2, 0.5], "max": [9, 7, 4]}}))
+WORLD = World(WorldConfig.model_validate({"bounds": {"min": [1, 2, 0.5], "max": [9, 7, 4]}}), 0.0)
 TINY = 1e-6
 
 
@@ -52,7 +52,7 @@ def test_the_fcl_sweep_heads_the_body_along_the_edge_and_keeps_its_size_on_a_ver
 
     both = (Mode.WALK, Mode.FLY)
     # a wall whose face is at x = 5.5
-    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [6.5, 5, 2], "size": [2, 10, 4]}]}))
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [6.5, 5, 2], "size": [2, 10, 4]}]}), 0.0)
     for with_fcl in (True, False):
         # vertical climb 0.5 m from the face: the fly body reaches 0.45 m along its default heading (+x)
         assert edge_rejection(world, SHAPE, np.inf, both, (5.0, 5.0, 1.0), Mode.FLY, (5.0, 5.0, 2.0), Mode.FLY, sweep_with_fcl=with_fcl, ends_known_valid=True) is None
@@ -68,7 +68,7 @@ def test_an_edge_is_checked_at_its_ends_and_may_be_exactly_r_long():
     from mmplan.statespaces.validity import edge_rejection
 
     both = (Mode.WALK, Mode.FLY)
-    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [5, 8, 1], "size": [2, 2, 2]}]}))
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [5, 8, 1], "size": [2, 2, 2]}]}), 0.0)
     assert edge_rejection(world, SHAPE, 4.0, both, (2.0, 1.0, 0.0), Mode.WALK, (2.0, 5.0, 0.0), Mode.WALK) is None  # exactly R
     assert "longer than R = 4.0 m" in edge_rejection(world, SHAPE, 4.0, both, (2.0, 1.0, 0.0), Mode.WALK, (2.0, 5.0 + TINY, 0.0), Mode.WALK)
     inside_box = (5.0, 8.0, 0.0)

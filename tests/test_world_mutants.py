@@ -21,7 +21,8 @@ WORLD = World(
                 {"center": [15, 4, 0.5], "size": [4, 3, 1], "walkable": True, "name": "deck"},
             ],
         }
-    )
+    ),
+    0.0,
 )
 
 
@@ -79,7 +80,8 @@ def test_a_narrow_platform_and_a_world_whose_bounds_do_not_start_at_zero():
     world = World(
         WorldConfig.model_validate(
             {"bounds": {"min": [1, 2, 0.5], "max": [21, 12, 8]}, "boxes": [{"center": [10, 6, 1.5], "size": [2, 6, 2], "walkable": True}]}
-        )
+        ),
+        0.0,
     )
     ground, strip = world.surfaces
     assert ground.xy_min == (1.0, 2.0) and ground.xy_max == (21.0, 12.0) and ground.z_m == 0.5
@@ -92,9 +94,9 @@ def test_a_narrow_platform_and_a_world_whose_bounds_do_not_start_at_zero():
 def test_worlds_with_no_box_and_with_one_box():
     import fcl
 
-    empty = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}}))
+    empty = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}}), 0.0)
     probe = fcl.CollisionObject(fcl.Sphere(0.5), fcl.Transform(np.array([2.5, 2.5, 1.0])))
     assert not empty.collides(probe) and empty.boxes_overlapping_cylinder([2.5, 2.5], 1.0, 0.0, 2.0) == []
-    one = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}, "boxes": [{"center": [2.5, 2.5, 1], "size": [1, 1, 2]}]}))
+    one = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}, "boxes": [{"center": [2.5, 2.5, 1], "size": [1, 1, 2]}]}), 0.0)
     assert one.collides(probe) and one.boxes_overlapping_cylinder([2.5, 2.5], 1.0, 0.0, 2.0) == [0]
     assert one.surface_under(np.array([1.0, 1.0, 1.5e-6]), 0.3) is None  # beyond the 1e-6 m height tolerance

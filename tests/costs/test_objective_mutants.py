@@ -23,7 +23,7 @@ A, B, C = (1.0, 2.0, 0.0), (4.0, 6.0, 2.0), (7.0, 1.0, 3.0)
 
 @pytest.fixture(scope="module")
 def space():
-    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}}))
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}}), 0.0)
     space = make_state_space(world)
     return space, ob.SpaceInformation(space)
 
