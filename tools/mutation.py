@@ -39,7 +39,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     "mmplan/world.py": ("tests/test_world.py", "tests/statespaces/test_validity.py", "tests/test_world_mutants.py"),
     "mmplan/refine.py": ("tests/test_refine.py",),
     "sim/rg.py": ("tests/sim/test_rg.py",),
-    "sim/control_walk.py::_predicted_margin_fn": ("tests/sim/test_control_walk.py",),
+    # the walking controller's friction constraint: the one pyramid the controller, the RG and the checks share
+    "sim/rg.py::pyramid_faces": ("tests/sim/test_control_compiled.py", "tests/sim/test_rg.py"),
 }
 # the packages setuptools maps from top-level folders (pyproject: package-dir)
 MAPPED = {"costs": "costs", "statespaces": "statespaces", "sim": "sim"}
