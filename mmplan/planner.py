@@ -591,27 +591,25 @@ def estimate_build(world: World, shape: RobotShape, n_walk: int, n_fly: int, rad
     )
 
 
-def available_memory_bytes() -> float:
-    """What this process may still allocate: the smaller of MemAvailable and its address-space limit."""
-    available = math.inf
+def _proc_kB(path: str, key: str) -> float:
+    """The ``key:`` line of a /proc status file, in bytes (inf where it cannot be read)."""
     try:
-        with open("/proc/meminfo") as f:
+        with open(path) as f:
             for line in f:
-                if line.startswith("MemAvailable:"):
-                    available = float(line.split()[1]) * 1024
+                if line.startswith(key + ":"):
+                    return float(line.split()[1]) * 1024
     except OSError:
         pass
+    return math.inf
+
+
+def available_memory_bytes() -> float:
+    """What this process may still allocate: the smaller of MemAvailable and its address-space limit."""
+    available = _proc_kB("/proc/meminfo", "MemAvailable")
     soft, _ = resource.getrlimit(resource.RLIMIT_AS)
     if soft != resource.RLIM_INFINITY:
-        used = 0.0
-        try:
-            with open("/proc/self/status") as f:
-                for line in f:
-                    if line.startswith("VmSize:"):
-                        used = float(line.split()[1]) * 1024
-        except OSError:
-            pass
-        available = min(available, soft - used)
+        used = _proc_kB("/proc/self/status", "VmSize")
+        available = min(available, soft - (0.0 if math.isinf(used) else used))
     return max(available, 0.0)
 
 
