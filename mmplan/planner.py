@@ -40,6 +40,7 @@ from scipy.spatial import cKDTree
 from tqdm import tqdm
 
 from mmplan.config import AUTO, CostConfig, Experiment, PlannerConfig, PoseConfig, RobotConfig, WorldConfig, parse_modes, require_experiment
+from mmplan.config_base import short_repr
 from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_walks, edge_weights_J, path_energy
 from mmplan.costs.objective import EnergyObjective
 from mmplan.errors import ConfigError, WorldError
@@ -93,6 +94,7 @@ class MultiModalPlanner:
 
     @staticmethod
     def from_experiment(experiment: Experiment, batch_edges: bool = True) -> "MultiModalPlanner":
+        experiment = require_experiment(experiment)
         return MultiModalPlanner(experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name, batch_edges)
 
     @staticmethod
@@ -300,6 +302,8 @@ class MultiModalPlanner:
     # ------------------------------------------------------------------ query
     def check_query_state(self, pose: PoseConfig, field: str) -> None:
         """Raise WorldError naming ``field`` if the pose cannot start or end a path."""
+        if not isinstance(pose, PoseConfig):
+            raise ConfigError(f"{field}: expected a PoseConfig, got {type(pose).__name__} {short_repr(pose)}")
         reason = state_rejection(self.world, self.shape, np.array(pose.position), pose.mode)
         if reason:
             pos = [float(v) for v in pose.position]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mmplan.costs.energy import EnergyBreakdown
+from mmplan.costs.energy import EnergyBreakdown, edge_walks
 from mmplan.fileio import write_json_atomic
 from mmplan.modes import Mode
 
@@ -100,7 +100,7 @@ class PlanResult:
         out: list[Segment] = []
         for i in range(len(self.waypoints) - 1):
             a, b = self.waypoints[i], self.waypoints[i + 1]
-            mode = Mode.WALK if a.mode is Mode.WALK and b.mode is Mode.WALK else Mode.FLY
+            mode = Mode.WALK if edge_walks(a.mode.index, b.mode.index) else Mode.FLY
             length = float(np.linalg.norm(b.position - a.position))
             if out and out[-1].mode is mode:
                 prev = out[-1]

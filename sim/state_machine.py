@@ -23,6 +23,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from mmplan.config_sim import SimulationConfig
+from mmplan.costs.energy import edge_walks
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 from mmplan.sim.control_fly import FlightController, FlightReference, PolylineReference, fly_path_points, yaw_toward
@@ -86,7 +87,7 @@ class Segment:
 def segments_of(wps: Sequence[SimWaypoint]) -> list[Segment]:
     segs: list[tuple[Mode, list[int]]] = []
     for i in range(len(wps) - 1):
-        mode = Mode.WALK if wps[i].mode is Mode.WALK and wps[i + 1].mode is Mode.WALK else Mode.FLY
+        mode = Mode.WALK if edge_walks(wps[i].mode.index, wps[i + 1].mode.index) else Mode.FLY
         if segs and segs[-1][0] is mode:
             segs[-1][1].append(i + 1)
         else:

@@ -236,6 +236,11 @@ def test_api_misuse_raises_mmplans_errors_with_the_cli_messages(tmp_path):
         mmplan.plan(e, modes=[])
     with pytest.raises(ConfigError, match=r"expected an Experiment, got str 'file.yaml' \(a path: load it first with mmplan.load_experiment\)"):
         mmplan.plan("file.yaml")
+    with pytest.raises(ConfigError, match=r"expected an Experiment, got str 'file.yaml'"):
+        mmplan.MultiModalPlanner.from_experiment("file.yaml")
+    planner = mmplan.MultiModalPlanner.from_experiment(e)
+    with pytest.raises(ConfigError, match=r"^goal: expected a PoseConfig, got tuple \(1, 2, 0\)$"):
+        planner.query(e.start, (1, 2, 0))
 
 
 def test_a_radius_that_connects_every_pair_still_plans():
