@@ -125,6 +125,7 @@ def test_fly_goal_with_walking_only_is_a_config_error(minimal_experiment):
         plan(e, modes=[Mode.WALK])
 
 
+@pytest.mark.slow  # end to end: a few to 15 s
 def test_fcl_in_the_callbacks_gives_the_same_roadmap_and_path(minimal_experiment):
     e = minimal_experiment.model_copy(update={"planner": minimal_experiment.planner.model_copy(update={"walk_nodes": 80, "fly_nodes": 80})})
     fast = MultiModalPlanner.from_experiment(e).build()

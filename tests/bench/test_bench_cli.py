@@ -29,6 +29,7 @@ def test_register_adds_the_commands():
     assert (args.spec, args.scheduler, args.workers, args.out) == ("s.yaml", "tcp://h:1", 3, "d")
 
 
+@pytest.mark.slow  # end to end: a few to 15 s
 def test_table1_then_convergence_end_to_end(tmp_path, small_yaml, write_spec, capsys):
     table = tmp_path / "t1.json"
     assert _main(["bench", "table1", str(small_yaml), "--spacing", "0.5", "--json", str(table)]) == 0

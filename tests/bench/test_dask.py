@@ -18,6 +18,7 @@ def _main(argv) -> int:
     return args.func(args)
 
 
+@pytest.mark.slow  # end to end: a few to 15 s
 def test_sweep_runs_on_a_local_dask_cluster(tmp_path, small_yaml, write_spec, capsys):
     spec = write_spec(tmp_path, small_yaml, [40, 80], 2)
     out = tmp_path / "out"

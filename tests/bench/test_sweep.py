@@ -128,6 +128,7 @@ def test_rerun_skips_finished_cells(tmp_path, small_yaml, write_spec):
     assert read_result(victim)["cell_id"][:10] in victim.name
 
 
+@pytest.mark.slow  # end to end: a few to 15 s
 def test_sweep_survives_a_killed_worker(tmp_path, small_yaml, write_spec):
     spec = write_spec(tmp_path, small_yaml, [80, 120, 160, 200], 2)
     out = tmp_path / "out"
@@ -154,6 +155,7 @@ def test_sweep_survives_a_killed_worker(tmp_path, small_yaml, write_spec):
     assert len(load_results(out)) == 8
 
 
+@pytest.mark.slow  # end to end: a few to 15 s
 def test_killed_run_loses_nothing_finished(tmp_path, small_yaml, write_spec):
     spec = write_spec(tmp_path, small_yaml, [60, 90, 120, 150, 180, 210], 2)
     out = tmp_path / "out"

@@ -23,7 +23,8 @@ from mmplan.viz.render import Browser, find_chromium, screenshot_html
 
 from vizfakes import VIZ_WORLD, make_waypoints
 
-pytestmark = pytest.mark.skipif(find_chromium() is None, reason="chromium is not installed (apt-get install chromium)")
+# a real headless browser renders every page here: end to end, and slow-marked with the runs
+pytestmark = [pytest.mark.skipif(find_chromium() is None, reason="chromium is not installed (apt-get install chromium)"), pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")
