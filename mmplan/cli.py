@@ -55,9 +55,7 @@ def _plan(experiment: Experiment, args, **kwargs):
     """mmplan.plan with the command's --force (size estimate overridden) passed through."""
     from mmplan.planner import plan
 
-    if getattr(args, "force", False):
-        kwargs["force"] = True
-    return plan(experiment, **kwargs)
+    return plan(experiment, force=args.force, **kwargs)
 
 
 def format_plan(result, experiment: Experiment) -> str:

@@ -13,6 +13,7 @@ and without creating anything.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -152,8 +153,6 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
 
 def write_figure_atomic(fig: Any, path: str | os.PathLike, **savefig_kwargs: Any) -> Path:
     """Save a matplotlib figure to ``path`` atomically (rendered in memory, then written whole)."""
-    import io
-
     buf = io.BytesIO()
     fig.savefig(buf, **savefig_kwargs)
     return write_bytes_atomic(path, buf.getvalue())
