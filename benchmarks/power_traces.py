@@ -24,6 +24,7 @@ from mmplan.sim import power_model as pm
 from mmplan.sim import state_machine as smod
 from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.rom_params import E
+from mmplan.sim.state_machine import waypoints_from_records
 from mmplan.sim.tracking import track_path
 
 MODEL = ModelConfig()
@@ -127,13 +128,15 @@ def mission():
         return xn, e
 
     rom.advance_with_energy = adv
-    wps = [
-        {"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
-        {"position": [3.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
-        {"position": [6.0, 0.0, 1.0], "yaw": 0.0, "mode": "fly"},
-        {"position": [9.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
-        {"position": [9.5, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
-    ]
+    wps = waypoints_from_records(
+        [
+            {"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
+            {"position": [3.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
+            {"position": [6.0, 0.0, 1.0], "yaw": 0.0, "mode": "fly"},
+            {"position": [9.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
+            {"position": [9.5, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
+        ]
+    )
     t0 = time.perf_counter()
     record, sm = track_path(rom, sim, wps, progress=False, compiled=False)
     wall = time.perf_counter() - t0

@@ -21,6 +21,7 @@ import numpy as np
 from mmplan.config_model import ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.rom import ReducedOrderModel
+from mmplan.sim.state_machine import waypoints_from_records
 from mmplan.sim.tracking import build_rom, track_path
 
 
@@ -73,7 +74,7 @@ def main(argv=None) -> int:
     # the tracking loop's walking controller: compiled blocks against the reference Python loop
     sim = SimulationConfig()
     walk = build_rom(cfg, sim, ((0.0, (-5.0, -5.0, 5.0, 5.0)),))
-    wps = [{"position": p, "yaw": 0.0, "mode": "walk"} for p in ([0.0, 0.0, 0.0], [1.5, 0.0, 0.0], [1.5, 1.5, 0.0])]
+    wps = waypoints_from_records([{"position": p, "yaw": 0.0, "mode": "walk"} for p in ([0.0, 0.0, 0.0], [1.5, 0.0, 0.0], [1.5, 1.5, 0.0])])
     track_path(walk, sim, wps, max_time_s=0.1)  # build or load the control library
     cpu = {}
     for compiled in (True, False):

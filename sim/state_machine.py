@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
-from typing import Any, Optional, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -60,21 +60,32 @@ class SimWaypoint:
     mode: Mode
 
 
-def as_waypoints(waypoints: Sequence[Any]) -> list[SimWaypoint]:
-    """Normalise plan waypoints (objects or dicts) to SimWaypoint."""
+def waypoints_from_records(records: Sequence[Mapping[str, Any]]) -> tuple[SimWaypoint, ...]:
+    """The one converter from plan records (``{"position", "yaw", "mode"}`` as in plan.json) to
+    typed waypoints; a missing ``yaw`` is 0 rad."""
     out = []
-    for k, w in enumerate(waypoints):
-        get = (lambda key: w[key]) if isinstance(w, dict) else (lambda key: getattr(w, key))
+    for k, w in enumerate(records):
+        if not isinstance(w, Mapping):
+            raise ConfigError(f"waypoints[{k}]: expected a mapping with position, yaw and mode, got {type(w).__name__}")
         try:
-            pos = np.asarray(get("position"), dtype=float).reshape(3)
-            yaw = float(get("yaw")) if (isinstance(w, dict) and "yaw" in w) or hasattr(w, "yaw") else 0.0
-            mode = Mode(get("mode"))
-        except (KeyError, AttributeError, ValueError, TypeError) as exc:
+            pos = np.asarray(w["position"], dtype=float).reshape(3)
+            yaw = float(w.get("yaw", 0.0))
+            mode = Mode(w["mode"])
+        except (KeyError, ValueError, TypeError) as exc:
             raise ConfigError(f"waypoints[{k}]: needs position (3 numbers), yaw and mode walk/fly ({exc})") from None
         out.append(SimWaypoint(pos, yaw, mode))
-    if len(out) < 2:
-        raise ConfigError(f"waypoints: need at least 2 (start and goal), got {len(out)}")
-    return out
+    return checked_waypoints(out)
+
+
+def checked_waypoints(waypoints: Sequence[SimWaypoint]) -> tuple[SimWaypoint, ...]:
+    """The simulation's input check: typed waypoints only, start and goal at least."""
+    wps = tuple(waypoints)
+    for k, w in enumerate(wps):
+        if not isinstance(w, SimWaypoint):
+            raise ConfigError(f"waypoints[{k}]: expected a SimWaypoint, got {type(w).__name__} (convert plan records with waypoints_from_records)")
+    if len(wps) < 2:
+        raise ConfigError(f"waypoints: need at least 2 (start and goal), got {len(wps)}")
+    return wps
 
 
 @dataclass(frozen=True)
@@ -128,14 +139,14 @@ class Block:
 
 
 class StateMachine:
-    def __init__(self, rom, cfg: SimulationConfig, surfaces: Sequence[Surface], waypoints: Sequence[Any], dt_s: float, compiled: bool = True):
+    def __init__(self, rom, cfg: SimulationConfig, surfaces: Sequence[Surface], waypoints: Sequence[SimWaypoint], dt_s: float, compiled: bool = True):
         """``compiled``: controllers and the ROM run as generated C, in blocks of periods where the
         phase allows (``advance``); False: the reference Python path, one ``step`` per period."""
         self.rom = rom
         self.compiled = bool(compiled)
         self.cfg = cfg
         self.dt = float(dt_s)
-        self.wps = as_waypoints(waypoints)
+        self.wps = checked_waypoints(waypoints)
         if self.wps[0].mode is not Mode.WALK:
             raise ConfigError("start.mode = fly: the simulation starts standing on the ground (walk)")
         self.segments = segments_of(self.wps)

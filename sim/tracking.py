@@ -52,7 +52,7 @@ from mmplan.sim.frames import R_WB_batch, Surface, obb_aabb_penetration_batch_m
 from mmplan.sim.rg import friction_cone_margin_N
 from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.rom_params import E, energy_columns
-from mmplan.sim.state_machine import PHASES, Block, Phase, SimWaypoint, StateMachine, as_waypoints
+from mmplan.sim.state_machine import PHASES, Block, Phase, SimWaypoint, StateMachine, checked_waypoints
 
 
 PROGRESS_EVERY_S = 5.0  # s of wall time between progress lines when stderr is not a terminal
@@ -288,7 +288,7 @@ def track_path(
     dt = 1.0 / sim_cfg.control_rate_Hz
     n_sub = max(1, int(round(dt / rom.dt)))
     dt = n_sub * rom.dt
-    wps = as_waypoints(waypoints)
+    wps = checked_waypoints(waypoints)
     sm = StateMachine(rom, sim_cfg, rom.surfaces, wps, dt, compiled=compiled)
     robot_boxes = robot_boxes or {Mode.WALK: (0.60, 0.40, 0.45), Mode.FLY: (0.90, 0.90, 0.30)}
     t_budget = sim_cfg.max_time_s if max_time_s is None else max_time_s
@@ -582,7 +582,7 @@ def simulate_experiment(
         from mmplan.sim.report import make_figures
 
         profile_J = budget["profile_J"] if budget is not None else float("nan")
-        files.update(make_figures(record, as_waypoints(waypoints), boxes_of_world(experiment.world), out_dir, planned_J, profile_J, power_model=rom.power_model.kind))
+        files.update(make_figures(record, waypoints, boxes_of_world(experiment.world), out_dir, planned_J, profile_J, power_model=rom.power_model.kind))
     report = SimulationReport(
         experiment=experiment.name,
         reached=reached,

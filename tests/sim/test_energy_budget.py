@@ -10,7 +10,7 @@ from mmplan.costs.energy import EnergyModel, path_energy
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 from mmplan.sim.energy_budget import budget_summary, controller_flight_time_s, energy_budget
-from mmplan.sim.state_machine import as_waypoints, segments_of
+from mmplan.sim.state_machine import waypoints_from_records, segments_of
 
 COM_M = 0.1
 DT = 0.002
@@ -22,7 +22,7 @@ def _plan():
         ([0.0, 0.0, 0.0], "walk"), ([2.0, 0.0, 0.0], "walk"), ([3.0, 0.0, 1.0], "fly"),
         ([6.0, 0.0, 1.0], "fly"), ([7.0, 0.0, 1.0], "walk"), ([8.0, 1.0, 1.0], "walk"),
     ]
-    return as_waypoints([{"position": p, "yaw": 0.0, "mode": m} for p, m in wps])
+    return waypoints_from_records([{"position": p, "yaw": 0.0, "mode": m} for p, m in wps])
 
 
 def test_planned_segments_add_up_to_the_planners_energy():

@@ -10,13 +10,13 @@ from mmplan.costs.energy import EnergyModel
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 from mmplan.sim.frames import obb_aabb_penetration_m, rot_z
-from mmplan.sim.state_machine import as_waypoints, segments_of
+from mmplan.sim.state_machine import checked_waypoints, segments_of, waypoints_from_records
 from mmplan.sim.tracking import PlannedPath, simulate_experiment, surfaces_of_world
 from mmplan.sim.transform import aerial_to_legged, fly_configuration, legged_to_aerial
 
 
 def test_waypoints_from_dicts_and_segments():
-    wps = as_waypoints(
+    wps = waypoints_from_records(
         [
             {"position": [0, 0, 0], "yaw": 0.0, "mode": "walk"},
             {"position": [1, 0, 0], "yaw": 0.0, "mode": Mode.WALK},
@@ -29,9 +29,20 @@ def test_waypoints_from_dicts_and_segments():
     assert [s.mode for s in segs] == [Mode.WALK, Mode.FLY, Mode.WALK]
     assert len(segs[1].points) == 3 and segs[1].end_mode is Mode.WALK
     with pytest.raises(ConfigError, match=r"waypoints\[1\]"):
-        as_waypoints([{"position": [0, 0, 0], "yaw": 0, "mode": "walk"}, {"position": [1, 0], "yaw": 0, "mode": "walk"}])
+        waypoints_from_records([{"position": [0, 0, 0], "yaw": 0, "mode": "walk"}, {"position": [1, 0], "yaw": 0, "mode": "walk"}])
     with pytest.raises(ConfigError, match="at least 2"):
-        as_waypoints([{"position": [0, 0, 0], "yaw": 0, "mode": "walk"}])
+        waypoints_from_records([{"position": [0, 0, 0], "yaw": 0, "mode": "walk"}])
+
+
+def test_the_tracker_takes_typed_waypoints_only():
+    """Plan records are converted once, at the boundary; the state machine refuses anything else."""
+    records = [{"position": [0, 0, 0], "mode": "walk"}, {"position": [1, 0, 0], "mode": "walk"}]
+    with pytest.raises(ConfigError, match=r"waypoints\[0\]: expected a SimWaypoint, got dict"):
+        checked_waypoints(records)
+    typed = waypoints_from_records(records)
+    assert checked_waypoints(typed) == typed and typed[0].yaw == 0.0
+    with pytest.raises(ConfigError, match=r"waypoints\[1\]: expected a mapping"):
+        waypoints_from_records([records[0], typed[1]])
 
 
 def test_box_penetration_sat():
@@ -79,7 +90,7 @@ def small_run(tmp_path_factory):
         },
         "small",
     )
-    waypoints = as_waypoints(
+    waypoints = waypoints_from_records(
         [
             {"position": [0.6, 2.0, 0.0], "yaw": 0.0, "mode": "walk"},
             {"position": [0.9, 2.0, 0.0], "yaw": 0.0, "mode": "walk"},
@@ -148,7 +159,7 @@ def test_the_electrical_kind_integrates_the_electrical_columns_of_the_same_run()
     from mmplan.sim.tracking import build_rom, track_path
 
     cfg = SimulationConfig()
-    wps = [{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [0.4, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}]
+    wps = waypoints_from_records([{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [0.4, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}])
     surfaces = ((0.0, (-5.0, -5.0, 5.0, 5.0)),)
     runs = {}
     for kind in ("mechanical", "electrical"):
@@ -184,12 +195,14 @@ def test_compiled_loop_matches_the_reference_python_loop():
     from mmplan.sim.tracking import build_rom, track_path
 
     cfg = SimulationConfig()
-    wps = [
-        {"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
-        {"position": [0.3, 0.1, 0.0], "yaw": 0.0, "mode": "walk"},
-        {"position": [1.0, 0.1, 0.5], "yaw": 0.0, "mode": "fly"},
-        {"position": [1.6, 0.1, 0.0], "yaw": 0.0, "mode": "walk"},
-    ]
+    wps = waypoints_from_records(
+        [
+            {"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"},
+            {"position": [0.3, 0.1, 0.0], "yaw": 0.0, "mode": "walk"},
+            {"position": [1.0, 0.1, 0.5], "yaw": 0.0, "mode": "fly"},
+            {"position": [1.6, 0.1, 0.0], "yaw": 0.0, "mode": "walk"},
+        ]
+    )
     surfaces = ((0.0, (-5.0, -5.0, 5.0, 5.0)),)
     runs = {}
     for compiled in (True, False):
@@ -209,7 +222,7 @@ def test_compiled_loop_matches_the_reference_python_loop():
 def test_costs_for_another_robot_are_refused_before_anything_is_written(small_run, tmp_path):
     exp, _, _ = small_run
     heavier = exp.model_copy(update={"model": exp.model.model_copy(update={"mass_kg": 5.0})})
-    plan = PlannedPath(tuple(as_waypoints([{"position": [0.6, 2.0, 0.0], "mode": "walk"}, {"position": [0.9, 2.0, 0.0], "mode": "walk"}])), 1.0, {}, 0, {})
+    plan = PlannedPath(tuple(waypoints_from_records([{"position": [0.6, 2.0, 0.0], "mode": "walk"}, {"position": [0.9, 2.0, 0.0], "mode": "walk"}])), 1.0, {}, 0, {})
     with pytest.raises(ConfigError, match=r"costs.mass_kg = 4.4 but model.mass_kg = 5.0"):
         simulate_experiment(heavier, plan, tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists()
@@ -237,7 +250,7 @@ def test_progress_without_a_terminal_is_a_line_every_few_seconds(monkeypatch, ca
     monkeypatch.setattr(tracking, "PROGRESS_EVERY_S", 0.0)
     cfg = SimulationConfig()
     rom = tracking.build_rom(ModelConfig(), cfg, ((0.0, (-5.0, -5.0, 5.0, 5.0)),))
-    wps = [{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [0.5, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}]
+    wps = waypoints_from_records([{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [0.5, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}])
     tracking.track_path(rom, cfg, wps, progress=True, max_time_s=1.0)
     err = capsys.readouterr().err
     assert "simulated" in err and "s wall" in err and "\r" not in err
