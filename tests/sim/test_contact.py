@@ -1,0 +1,88 @@
+"""Static friction at the ground contact: a loaded foot holds below mu_s N and slides above it.
+
+The regularisation of sgn(v) in eq. 3 (``model.ground.sign_velocity_mps``, 1e-4 m/s =
+v_s / 10) keeps the Stribeck peak: the friction of a creeping foot reaches about 0.59 N per
+newton of load at 0.25 mm/s, so a push between mu_c N and mu_s N is held with sub-millimetre
+per second creep, and one above mu_s N slides at the kinetic coefficient.  Each result is
+also run at half the integration step: it must not depend on the step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mmplan.config_model import ModelConfig
+from mmplan.config_sim import SimulationConfig
+from mmplan.sim.rom_params import LEG_SIDE, U
+from mmplan.sim.tracking import build_rom
+
+GROUND = ((0.0, (-20.0, -20.0, 20.0, 20.0)),)
+CREEP_MPS = 1e-3  # the issue's bound on a held foot
+DT_S = ModelConfig().dt_s
+
+
+def _rom(dt_s: float):
+    # friction_sign_velocity_mps=None: the tracking run's ROM with the model's own regularisation
+    return build_rom(ModelConfig(dt_s=dt_s), SimulationConfig(friction_sign_velocity_mps=None), GROUND)
+
+
+def _push(rom, force_N: float, hold_s: float = 1.0):
+    """Standing on four feet, the two left thrusters (thrust along +y with the legs down) push
+    sideways with ``force_N`` in all, ramped over 0.2 s, then held for ``hold_s``.
+
+    Returns (foot speed over the hold, m/s, worst foot; body y-velocity at the end; y-acceleration
+    of the body over the second half of the hold)."""
+    assert LEG_SIDE[0] == LEG_SIDE[2] == 1
+    x, u = rom.standing_state()
+    x = rom.advance(x, u, int(round(0.3 / rom.dt)))
+    u = u.copy()
+    thrust = U.thrust.start
+    for k in range(1, 21):
+        u[thrust + 0] = u[thrust + 2] = force_N / 2 * k / 20
+        x = rom.advance(x, u, int(round(0.01 / rom.dt)))
+    feet0 = rom.foot_from_joints(x, u[U.q])
+    half = int(round(hold_s / 2 / rom.dt))
+    x_mid = rom.advance(x, u, half)
+    x_end = rom.advance(x_mid, u, half)
+    feet1 = rom.foot_from_joints(x_end, u[U.q])
+    creep = float(np.max(np.linalg.norm(feet1[:, :2] - feet0[:, :2], axis=1)) / hold_s)
+    accel = float((x_end[7] - x_mid[7]) / (hold_s / 2))
+    return creep, float(x_end[7]), accel
+
+
+@pytest.mark.parametrize("dt_s", [DT_S, DT_S / 2])
+def test_a_push_between_kinetic_and_static_friction_holds_the_loaded_feet(dt_s):
+    rom = _rom(dt_s)
+    g = rom.cfg.ground
+    assert g.sign_velocity_mps <= g.v_s_mps / 10  # the regularisation is well below v_s
+    weight = rom.mass_kg * rom.gravity_mps2
+    mu = 0.5 * (g.mu_c + g.mu_s)  # 0.57: above the kinetic coefficient, below the static one
+    creep, v_end, _ = _push(rom, mu * weight)
+    assert creep <= CREEP_MPS
+    assert abs(v_end) <= CREEP_MPS
+
+
+@pytest.mark.parametrize("dt_s", [DT_S, DT_S / 2])
+def test_a_push_above_static_friction_slides_at_the_kinetic_coefficient(dt_s):
+    rom = _rom(dt_s)
+    g = rom.cfg.ground
+    weight = rom.mass_kg * rom.gravity_mps2
+    force = 1.05 * g.mu_s * weight  # 5% above static friction
+    creep, v_end, accel = _push(rom, force)
+    assert creep > 100 * CREEP_MPS and v_end > 100 * g.v_s_mps  # every foot slides, fast
+    expect = (force - g.mu_c * weight - 4 * g.mu_v_N_s_per_m * v_end) / rom.mass_kg
+    assert accel == pytest.approx(expect, rel=0.05, abs=0.02)
+
+
+def test_halving_the_step_changes_neither_the_hold_nor_the_slide():
+    """Convergence: the creep of a held push and the acceleration of a slide at dt and dt/2."""
+    coarse, fine = _rom(DT_S), _rom(DT_S / 2)
+    g = coarse.cfg.ground
+    weight = coarse.mass_kg * coarse.gravity_mps2
+    hold_c, _, _ = _push(coarse, 0.57 * weight)
+    hold_f, _, _ = _push(fine, 0.57 * weight)
+    assert abs(hold_c - hold_f) < 0.1 * CREEP_MPS
+    _, _, a_c = _push(coarse, 1.05 * g.mu_s * weight)
+    _, _, a_f = _push(fine, 1.05 * g.mu_s * weight)
+    assert a_c == pytest.approx(a_f, rel=0.01)
