@@ -9,7 +9,7 @@ Husky Carbon model (``mmplan.sim.rom``) at the default control rate.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import Literal, Optional
 
 from pydantic import Field, model_validator
 
@@ -26,6 +26,9 @@ class ReferenceGovernorConfig(ConfigModel):
     mu: Optional[float] = Field(None, gt=0)  # friction-pyramid coefficient; None: the model's dry (kinetic) coefficient
     mu_safety: float = Field(0.9, gt=0, le=1)  # -, the RG keeps the demanded |f_t| <= mu_safety·μ·f_z (a band inside the pyramid)
     feasibility_tol: float = Field(1e-9, ge=0)  # N, round-off accepted on h = 0
+    # how v_n returns an infeasible x_w onto h = 0 (sim.rg): "gauss_newton", the Gauss-Newton step
+    # within the constraint normals capped at eq. 5's speed; "eq5", the paper's ±α_n Σ r_k r_kᵀ e as written
+    normal_step: Literal["gauss_newton", "eq5"] = "gauss_newton"
 
 
 class WalkConfig(ConfigModel):

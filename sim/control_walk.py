@@ -175,7 +175,13 @@ class WalkController:
         self.rg_scale = np.array([1.0, 1.0, r_hip_m])
         self.rg = (
             ReferenceGovernor(
-                RGGains(cfg.rg.alpha_r, cfg.rg.alpha_t, cfg.rg.alpha_n, feasibility_tol=cfg.rg.feasibility_tol),
+                RGGains(
+                    cfg.rg.alpha_r,
+                    cfg.rg.alpha_t,
+                    cfg.rg.alpha_n,
+                    feasibility_tol=cfg.rg.feasibility_tol,
+                    restore_normal=cfg.rg.normal_step == "gauss_newton",
+                ),
                 p_diag=self.rg_scale**2,
             )
             if cfg.rg.enabled

@@ -60,6 +60,7 @@ def test_experiment_is_frozen(minimal_experiment):
         ("planner.modes=[]", "planner.modes = []: at least one of walk, fly"),
         ("robot.walk.size=[0.6, 0.4, -1]", "robot.walk.size"),
         ("costz.mass_kg=3", "unknown key 'costz' (did you mean 'costs'?)"),
+        ("simulation.rg.normal_step=eq6", "simulation.rg.normal_step = 'eq6': Input should be 'gauss_newton' or 'eq5'"),
     ],
 )
 def test_bad_fields_name_the_field_and_value(override, expected):

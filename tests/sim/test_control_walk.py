@@ -61,9 +61,12 @@ def test_trot_walks_straight_and_level(rom, rg_on):
     assert min(margins) > -cfg.cone_tolerance_N
 
 
-def _velocity_step(rom, rg_on: bool, v_step: float = 0.1, w_step: float = 0.0):
-    """Standing on four feet, the nominal planar velocity (m/s) and yaw rate (rad/s) step for 0.1 s, then back to 0."""
-    cfg = SimulationConfig(rg={"enabled": rg_on}, walk={"accel_mps2": 100.0})  # an (infeasible) step, not a ramp
+def _velocity_step(rom, rg_on: bool, v_step: float = 0.1, w_step: float = 0.0, rg=None):
+    """Standing on four feet, the nominal planar velocity (m/s) and yaw rate (rad/s) step for 0.1 s, then back to 0.
+
+    ``rg``: the RG settings (default: the defaults), ``enabled`` set from ``rg_on``."""
+    rg_cfg = (rg if rg is not None else SimulationConfig().rg).model_copy(update={"enabled": rg_on})
+    cfg = SimulationConfig(rg=rg_cfg, walk={"accel_mps2": 100.0})  # an (infeasible) step, not a ramp
     dt = 1.0 / cfg.control_rate_Hz
     n = int(round(dt / rom.dt))
     x, u = rom.standing_state()
@@ -113,3 +116,15 @@ def test_rg_governs_the_yaw_rate_of_a_turn(rom):
     assert v_off > 0 and worst_off < -cfg.cone_tolerance_N and slip_off > 3 * cfg.slip_speed_mps
     # the RG ramps the turn, it does not cancel it: both end at the commanded 0.6 rad/s x 0.1 s
     assert x_on[5] == pytest.approx(0.06, abs=2e-3) and abs(x_on[5] - x_off[5]) < 1e-3
+
+
+@pytest.mark.parametrize("normal_step", ["gauss_newton", "eq5"])
+def test_both_normal_steps_of_the_rg_govern_a_yaw_rate_step(rom, normal_step):
+    """simulation.rg.normal_step picks how v_n returns an infeasible x_w (sim.rg): the Gauss-Newton
+    step (default) or the paper's eq. 5 as written; either holds the unicycle's turn step."""
+    cfg = SimulationConfig(rg={"normal_step": normal_step})
+    wc = WalkController(rom, cfg, GROUND, 1.0 / cfg.control_rate_Hz)
+    assert wc.rg.gains.restore_normal is (normal_step == "gauss_newton")
+    violations, worst, slip, x = _velocity_step(rom, True, 0.0, 0.6, rg=cfg.rg)
+    assert violations == 0 and worst > 0.0 and slip < cfg.slip_speed_mps
+    assert x[5] == pytest.approx(0.06, abs=2e-3)
