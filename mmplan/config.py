@@ -21,6 +21,7 @@ from mmplan.config_base import ConfigModel, format_validation_error, short_repr
 from mmplan.config_model import ModelConfig
 from mmplan.config_power import PowerModelConfig
 from mmplan.config_sim import SimulationConfig
+from mmplan.config_world import FrictionConfig, GroundSurfaceConfig, PatchConfig
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 from mmplan.yamlfile import load_yaml_file, parse_yaml
@@ -71,11 +72,34 @@ class Box(ConfigModel):
     size: Size3  # m, full edge lengths along x, y, z
     walkable: bool = False  # its top face is a platform the robot can walk on
     name: Optional[str] = Field(None, max_length=100)  # shown in messages ("overlaps box 0 (wall)")
+    friction: Optional[FrictionConfig] = None  # its top's friction (walkable boxes only); None: the ground's
+
+    @model_validator(mode="after")
+    def _friction_on_a_walked_top(self) -> "Box":
+        if self.friction is not None and not self.walkable:
+            raise ValueError("friction: only a walkable box's top is walked on (set walkable: true or drop friction)")
+        return self
 
 
 class WorldConfig(ConfigModel):
     bounds: Bounds
     boxes: tuple[Box, ...] = ()
+    ground: GroundSurfaceConfig = GroundSurfaceConfig()  # the ground's friction (mmplan.config_world)
+    patches: tuple[PatchConfig, ...] = ()  # regions of the ground with their own friction
+
+    @model_validator(mode="after")
+    def _patches_on_the_ground(self) -> "WorldConfig":
+        lo, hi = self.bounds.min, self.bounds.max
+        for i, patch in enumerate(self.patches):
+            for k, axis in enumerate("xy"):
+                if patch.min[k] < lo[k] or patch.max[k] > hi[k]:
+                    raise ValueError(
+                        f"{patch.label(i)} spans {axis} {patch.min[k]} .. {patch.max[k]}, outside the bounds {lo[k]} .. {hi[k]}"
+                    )
+            for j in range(i):
+                if patch.overlaps(self.patches[j]):
+                    raise ValueError(f"{patch.label(i)} overlaps {self.patches[j].label(j)}: patches must not overlap")
+        return self
 
 
 class PoseConfig(ConfigModel):

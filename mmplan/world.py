@@ -363,3 +363,49 @@ def _swept_pairs(a, b, oc3, oh3, half_l, half_w, z_bottom, height):
     t_exit = np.min(np.where(~parallel & (nD > 0), t, 1.0), axis=1)
     blocked_parallel = np.any(parallel & (slack <= 0), axis=1)
     return (t_enter < t_exit) & ~blocked_parallel
+
+
+@dataclass(frozen=True)
+class FrictionRegion:
+    """A flat rectangle with its friction: the ground, a patch of it, or a walkable box top."""
+
+    name: str
+    z_m: float
+    xy_min: tuple[float, float]
+    xy_max: tuple[float, float]
+    static: float  # mu_s
+    kinetic: float  # mu_c
+
+
+def friction_regions(config: WorldConfig, default_static: float, default_kinetic: float) -> tuple[FrictionRegion, ...]:
+    """Ground, then its patches, then every walkable box top, with their friction.
+
+    The friction under a point is that of the highest region containing it, the later one at equal
+    height (a patch over the ground).  ``default_*``: the ground's when the world gives none (the
+    model's ``ground.mu_s`` / ``mu_c``); a box top without its own has the ground's.
+    """
+    lo, hi = config.bounds.min, config.bounds.max
+    g = config.ground.friction
+    g_s, g_k = (g.static, g.kinetic) if g is not None else (float(default_static), float(default_kinetic))
+    out = [FrictionRegion("ground", float(lo[2]), (float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1])), g_s, g_k)]
+    for i, p in enumerate(config.patches):
+        out.append(FrictionRegion(p.label(i), float(lo[2]), (float(p.min[0]), float(p.min[1])), (float(p.max[0]), float(p.max[1])), p.friction.static, p.friction.kinetic))
+    for i, b in enumerate(config.boxes):
+        if not b.walkable:
+            continue
+        c, h = np.asarray(b.center, float), np.asarray(b.size, float) / 2.0
+        f_s, f_k = (b.friction.static, b.friction.kinetic) if b.friction is not None else (g_s, g_k)
+        name = f"platform top of box {i}" + (f" ({b.name})" if b.name else "")
+        out.append(FrictionRegion(name, float(c[2] + h[2]), (float(c[0] - h[0]), float(c[1] - h[1])), (float(c[0] + h[0]), float(c[1] + h[1])), f_s, f_k))
+    return tuple(out)
+
+
+def region_under(regions: tuple[FrictionRegion, ...], x_m: float, y_m: float, z_m: float, above_m: float = 0.05) -> FrictionRegion | None:
+    """The region a point at (x, y, z) stands on: the highest containing (x, y) whose top is at most
+    ``above_m`` above z (the later at equal height), as the ROM's ground model picks it."""
+    best = None
+    for r in regions:
+        if r.xy_min[0] <= x_m <= r.xy_max[0] and r.xy_min[1] <= y_m <= r.xy_max[1] and r.z_m <= z_m + above_m:
+            if best is None or r.z_m >= best.z_m:
+                best = r
+    return best

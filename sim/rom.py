@@ -14,8 +14,9 @@ API (the control code relies on exactly this)
 * input ``u`` (28,): ``[q_k (12): per leg (phi, psi, l) in LEG_NAMES order,
   qdot_k (12), thrust_N (4, per leg, along the thrust axis, clamped to
   [0, rotor.max_thrust_N])]``.
-* ``rom = ReducedOrderModel(model_cfg, surfaces=((0.0, (-inf, -inf, inf, inf)),), power_model=None)``;
-  each surface is ``(z_m, (xmin, ymin, xmax, ymax))``: a flat walkable top;
+* ``rom = ReducedOrderModel(model_cfg, surfaces=((0.0, (-inf, -inf, inf, inf)),), power_model=None, friction=None)``;
+  each surface is ``(z_m, (xmin, ymin, xmax, ymax))``: a flat walkable top; ``friction``
+  one ``(mu_s, mu_c)`` a surface (None: the model's ``ground.mu_s`` / ``mu_c`` on all);
   ``power_model`` (:class:`PowerModelConfig`, default the experiment's default
   ``CostConfig().power_model``) gives the actuator data and the kind whose
   columns ``rom.energy_columns`` / ``rom.total_energy_J`` pick (see Energy).
@@ -67,7 +68,9 @@ penetration ``d = z_surface - p_z``; ``u_z = max(0, k_p d - k_d pdot_z)`` if
 sgn(pdot_x) - mu_v pdot_x`` (and the same along y), with ``sgn(v) ~
 tanh(v / v_reg)`` (``ground.sign_velocity_mps``; 0 = exact sign).  The surface
 under a point is the highest one whose xy rectangle contains it and whose top
-is at most ``ground.max_penetration_m`` above it.
+is at most ``ground.max_penetration_m`` above it (the later one at equal
+height, so a patch listed after the ground overrides it); mu_s and mu_c are
+that surface's.
 
 Integration
 -----------
@@ -141,7 +144,7 @@ from mmplan.errors import ConfigError, ModelError
 from mmplan.sim import power_model as pm
 from mmplan.sim.rom_codegen import Buffered, model_functions
 from mmplan.sim.rom_model import ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ
-from mmplan.sim.rom_params import GROUND, NU, NX, SURFACE_BUCKETS, E, Surface, X, energy_columns, pack_params, validate_surfaces
+from mmplan.sim.rom_params import GROUND, NU, NX, SURFACE_BUCKETS, E, Friction, Surface, X, energy_columns, pack_params, validate_friction, validate_surfaces
 
 
 @dataclass(frozen=True)
@@ -173,7 +176,13 @@ def _rot_np(th: np.ndarray) -> np.ndarray:
 class ReducedOrderModel:
     """The ROM for one parameter set and one list of walkable surfaces (see module docstring)."""
 
-    def __init__(self, model_cfg: ModelConfig, surfaces: Sequence[Surface] = GROUND, power_model: Optional[PowerModelConfig] = None):
+    def __init__(
+        self,
+        model_cfg: ModelConfig,
+        surfaces: Sequence[Surface] = GROUND,
+        power_model: Optional[PowerModelConfig] = None,
+        friction: Optional[Sequence[Friction]] = None,
+    ):
         if not isinstance(model_cfg, ModelConfig):
             raise ConfigError(f"ReducedOrderModel needs a ModelConfig, got {type(model_cfg).__name__}")
         if power_model is None:
@@ -184,8 +193,9 @@ class ReducedOrderModel:
         self.power_model = power_model
         self.energy_columns = energy_columns(power_model.kind)  # (joint, rotor) columns of every energy array
         self.surfaces = validate_surfaces(surfaces)
+        self.friction = validate_friction(friction, len(self.surfaces))  # () : the model's everywhere
         self.n_surf = next(b for b in SURFACE_BUCKETS if b >= max(len(self.surfaces), 1))
-        self.params = pack_params(model_cfg, power_model, self.surfaces, self.n_surf)
+        self.params = pack_params(model_cfg, power_model, self.surfaces, self.n_surf, self.friction)
         self.dt = float(model_cfg.dt_s)
         self.mass_kg = float(model_cfg.mass_kg)
         self.inertia = np.diag(np.asarray(model_cfg.inertia_kgm2, dtype=float))
@@ -456,6 +466,21 @@ class ReducedOrderModel:
         x0[2] = z0 + h
         u0 = np.concatenate([q_k, np.zeros(12), np.zeros(4)])
         return x0, u0
+
+    def friction_under(self, points_W) -> tuple[np.ndarray, np.ndarray]:
+        """(mu_s, mu_c) arrays (shape ``points_W.shape[:-1]``) of the surface the ground model picks
+        for each point (..., 3): the highest containing it at most ``max_penetration_m`` above it,
+        the later at equal height; the model's coefficients where no surface is under a point."""
+        p = np.asarray(points_W, dtype=float)
+        g = self.cfg.ground
+        mu_s, mu_c = np.full(p.shape[:-1], g.mu_s), np.full(p.shape[:-1], g.mu_c)
+        z_best = np.full(p.shape[:-1], -math.inf)
+        for k, (z, (x0, y0, x1, y1)) in enumerate(self.surfaces):
+            win = (p[..., 0] >= x0) & (p[..., 0] <= x1) & (p[..., 1] >= y0) & (p[..., 1] <= y1) & (p[..., 2] >= z - g.max_penetration_m) & (z >= z_best)
+            if self.friction:
+                mu_s, mu_c = np.where(win, self.friction[k][0], mu_s), np.where(win, self.friction[k][1], mu_c)
+            z_best = np.where(win, z, z_best)
+        return mu_s, mu_c
 
     def surface_height(self, x_m: float, y_m: float) -> float:
         """Height of the highest surface whose rectangle contains (x, y) (-inf if none)."""

@@ -28,7 +28,7 @@ import numpy as np
 from mmplan.errors import ModelError
 from mmplan.sim import power_model, rom_model
 from mmplan.sim.rom_model import ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ, build_symbolic
-from mmplan.sim.rom_params import BIG, LEG_SIDE, N_BASE_PARAMS, E, P, U, X, layout
+from mmplan.sim.rom_params import BIG, LEG_SIDE, N_BASE_PARAMS, E, P, U, X, friction_base, layout, n_params
 
 
 
@@ -59,7 +59,7 @@ def source_key(n_surf: int, integrator: str) -> str:
     from mmplan.sim import gait
 
     h = hashlib.sha256()
-    for fn in (rom_model._rot_zyx, rom_model._leg_dir, rom_model._ground_force, build_symbolic, gait.trot_controller_sx):
+    for fn in (rom_model._rot_zyx, rom_model._leg_dir, rom_model._ground_force, build_symbolic, gait.trot_controller_sx, friction_base, n_params):
         h.update(inspect.getsource(fn).encode())
     h.update(inspect.getsource(power_model).encode())  # the power outputs are built from it
     layouts = [layout(c) for c in (P, X, U, E)]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from mmplan.sim import power_model as pm
-from mmplan.sim.rom_params import BIG, LEG_SIDE, NU, NX, E, P, U, X, leg
+from mmplan.sim.rom_params import BIG, LEG_SIDE, NU, NX, E, P, U, X, friction_base, leg, n_params
 
 ADV_CHUNKS = (200, 100, 50, 20, 10, 8, 5, 4, 2, 1)
 SEQ_LEN = 500  # integration steps per compiled rollout call
@@ -41,14 +41,18 @@ def _ground_force(ca, p, v, Pv, n_surf):
     """
     k_p, k_d, mu_s, mu_c, v_s, mu_v, v_reg, max_pen = (Pv[P.ground][i] for i in range(8))
     z_eff = -BIG
-    base = P.surfaces
+    base, fbase = P.surfaces, friction_base(n_surf)
     for s in range(n_surf):
         z_s, x0, y0, x1, y1 = (Pv[base + 5 * s + j] for j in range(5))
         cand = ca.logic_and(
             ca.logic_and(ca.logic_and(p[0] >= x0, p[0] <= x1), ca.logic_and(p[1] >= y0, p[1] <= y1)),
             p[2] >= z_s - max_pen,
         )
-        z_eff = ca.fmax(z_eff, ca.if_else(cand, z_s, -BIG)) if s else ca.if_else(cand, z_s, -BIG)
+        # the highest surface under the point, the later one at equal height (a patch over the ground)
+        win = ca.logic_and(cand, z_s >= z_eff) if s else cand
+        z_eff = ca.if_else(win, z_s, z_eff)
+        mu_s = ca.if_else(win, Pv[fbase + 2 * s], mu_s)
+        mu_c = ca.if_else(win, Pv[fbase + 2 * s + 1], mu_c)
     pen = z_eff - p[2]
     touching = pen > 0
     fz_raw = k_p * pen - k_d * v[2]
@@ -102,7 +106,7 @@ def build_symbolic(n_surf: int, integrator: str):
 
     x = ca.SX.sym("x", NX)
     u = ca.SX.sym("u", NU)
-    Pv = ca.SX.sym("p", P.surfaces + 5 * n_surf)
+    Pv = ca.SX.sym("p", n_params(n_surf))
     m, g = Pv[P.mass], Pv[P.g]
     Ixx, Iyy, Izz = (Pv[P.inertia][k] for k in range(3))
     hips = [Pv[leg(P.hips, i)] for i in range(4)]

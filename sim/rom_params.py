@@ -73,7 +73,16 @@ class P:
     lmax = 50
     actuator = slice(51, 58)  # JointActuatorParams in field order: k_t, N, R, eta_g, eta_r, thigh, shank
     drive_eff = 58  # rotor drive efficiency eta_motor eta_ESC
-    surfaces = 59  # then five entries a surface: z, xmin, ymin, xmax, ymax
+    surfaces = 59  # then five entries a surface: z, xmin, ymin, xmax, ymax; then two a surface: mu_s, mu_c (``friction``)
+
+
+def friction_base(n_surf: int) -> int:
+    """Index of the first surface's (mu_s, mu_c) in the parameter vector of ``n_surf`` surfaces."""
+    return P.surfaces + 5 * n_surf
+
+
+def n_params(n_surf: int) -> int:
+    return P.surfaces + 7 * n_surf
 
 
 class E:
@@ -106,11 +115,15 @@ SURFACE_BUCKETS = (2, 8, 32, 64)  # compiled variants by surface count (the grou
 BIG = 1e9
 
 Surface = tuple[float, tuple[float, float, float, float]]
+Friction = tuple[float, float]  # (mu_s, mu_c) of one surface
 GROUND: tuple[Surface, ...] = ((0.0, (-math.inf, -math.inf, math.inf, math.inf)),)
 
 
-def pack_params(cfg: ModelConfig, power: PowerModelConfig, surfaces: Sequence[Surface], n_surf: int) -> np.ndarray:
-    """Flatten the model configuration, the actuator data and the surfaces into the run-time parameter vector."""
+def pack_params(
+    cfg: ModelConfig, power: PowerModelConfig, surfaces: Sequence[Surface], n_surf: int, friction: Sequence[Friction] = ()
+) -> np.ndarray:
+    """Flatten the model configuration, the actuator data, the surfaces and their friction (default:
+    the model's ``ground.mu_s`` / ``mu_c`` for every surface) into the run-time parameter vector."""
     act = joint_params(power.joint, cfg)  # refuses a leg length range the knee linkage cannot make (sim.power_model)
     g, r = cfg.ground, cfg.rotor
     area = math.pi * (r.diameter_m / 2.0) ** 2
@@ -149,7 +162,26 @@ def pack_params(cfg: ModelConfig, power: PowerModelConfig, surfaces: Sequence[Su
         surf += [z, max(x0, -BIG), max(y0, -BIG), min(x1, BIG), min(y1, BIG)]
     for _ in range(n_surf - len(surfaces)):
         surf += [-BIG, BIG, BIG, -BIG, -BIG]  # never under anything
-    return np.asarray(base + surf, dtype=float)
+    mu = [c for pair in friction for c in pair] + [g.mu_s, g.mu_c] * (n_surf - len(friction))
+    return np.asarray(base + surf + mu, dtype=float)
+
+
+def validate_friction(friction, n_surfaces: int) -> tuple[Friction, ...]:
+    """One (mu_s, mu_c) a surface, 0 < mu_c <= mu_s, or () for the model's everywhere."""
+    if friction is None:
+        return ()
+    out = []
+    for k, f in enumerate(friction):
+        try:
+            mu_s, mu_c = (float(v) for v in f)
+        except (TypeError, ValueError):
+            raise ConfigError(f"surface {k} friction: expected (mu_s, mu_c), got {f!r}") from None
+        if not (math.isfinite(mu_s) and math.isfinite(mu_c) and 0 < mu_c <= mu_s):
+            raise ConfigError(f"surface {k} friction: (mu_s, mu_c) = {(mu_s, mu_c)}: need 0 < mu_c <= mu_s, both finite")
+        out.append((mu_s, mu_c))
+    if out and len(out) != n_surfaces:
+        raise ConfigError(f"friction: {len(out)} (mu_s, mu_c) pairs for {n_surfaces} surfaces")
+    return tuple(out)
 
 
 def validate_surfaces(surfaces: Sequence[Surface]) -> tuple[Surface, ...]:

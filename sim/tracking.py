@@ -40,7 +40,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from mmplan.config import Experiment
-from mmplan.config_model import ModelConfig
+from mmplan.config_model import GroundConfig, ModelConfig
 from mmplan.config_power import PowerModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.errors import MmplanError, ModelError
@@ -53,6 +53,7 @@ from mmplan.sim.rg import friction_cone_margin_N
 from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.rom_params import E, energy_columns
 from mmplan.sim.state_machine import PHASES, Block, Phase, SimWaypoint, StateMachine, as_waypoints
+from mmplan.world import friction_regions
 
 
 PROGRESS_EVERY_S = 5.0  # s of wall time between progress lines when stderr is not a terminal
@@ -125,14 +126,14 @@ class SimulationReport:
 
 
 def surfaces_of_world(world) -> tuple[Surface, ...]:
-    """ROM surfaces: the ground (the bounds' floor) and every walkable box top."""
-    lo, hi = world.bounds.min, world.bounds.max
-    out: list[Surface] = [(float(lo[2]), (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))]
-    for b in world.boxes:
-        if b.walkable:
-            c, s = np.asarray(b.center), np.asarray(b.size)
-            out.append((float(c[2] + s[2] / 2), (float(c[0] - s[0] / 2), float(c[1] - s[1] / 2), float(c[0] + s[0] / 2), float(c[1] + s[1] / 2))))
-    return tuple(out)
+    """ROM surfaces: the ground (the bounds' floor), its friction patches and every walkable box
+    top, in the order of ``mmplan.world.friction_regions`` (so ``friction_of_world`` pairs with it)."""
+    return tuple((r.z_m, (*r.xy_min, *r.xy_max)) for r in friction_regions(world, 1.0, 1.0))
+
+
+def friction_of_world(world, ground: GroundConfig) -> tuple[tuple[float, float], ...]:
+    """(mu_s, mu_c) of each of ``surfaces_of_world``; the model's ``ground`` where the world gives none."""
+    return tuple((r.static, r.kinetic) for r in friction_regions(world, ground.mu_s, ground.mu_c))
 
 
 def boxes_of_world(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -147,13 +148,23 @@ def boxes_of_world(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def build_rom(
-    model_cfg: ModelConfig, sim_cfg: SimulationConfig, surfaces: Sequence[Surface], power_model: Optional[PowerModelConfig] = None
+    model_cfg: ModelConfig,
+    sim_cfg: SimulationConfig,
+    surfaces: Sequence[Surface],
+    power_model: Optional[PowerModelConfig] = None,
+    friction: Optional[Sequence[tuple[float, float]]] = None,
 ) -> ReducedOrderModel:
-    """The simulation's ROM; ``power_model`` (the experiment's ``costs.power_model``) picks the energy columns."""
+    """The simulation's ROM; ``power_model`` (the experiment's ``costs.power_model``) picks the energy
+    columns, ``friction`` gives each surface's (mu_s, mu_c) (None: the model's on all)."""
     if sim_cfg.friction_sign_velocity_mps is not None:
         ground = model_cfg.ground.model_copy(update={"sign_velocity_mps": sim_cfg.friction_sign_velocity_mps})
         model_cfg = model_cfg.model_copy(update={"ground": ground})
-    return ReducedOrderModel(model_cfg, surfaces=surfaces, power_model=power_model)
+    return ReducedOrderModel(model_cfg, surfaces=surfaces, power_model=power_model, friction=friction)
+
+
+def _ground_mu_c(rom: ReducedOrderModel) -> float:
+    """mu_c of the first surface (the ground) of the ROM."""
+    return float(rom.friction[0][1]) if rom.friction else float(rom.cfg.ground.mu_c)
 
 
 def energy_by_power_model(columns_J: np.ndarray) -> dict:
@@ -368,7 +379,6 @@ class _Checker:
 
     def __init__(self, rom, sim_cfg: SimulationConfig, sm: StateMachine, boxes: tuple, robot_boxes: dict, dt: float, rec_every: int, out0: dict):
         self.cfg, self.sm, self.dt, self.rec_every, self.rom = sim_cfg, sm, dt, rec_every, rom
-        self.mu = float(rom.cfg.ground.mu_c)
         self.box_c, self.box_h = np.asarray(boxes[0], float).reshape(-1, 3), np.asarray(boxes[1], float).reshape(-1, 3)
         self.box_walk = np.asarray(boxes[2], bool) if len(boxes) > 2 else np.zeros(len(self.box_c), dtype=bool)
         self.robot_boxes = robot_boxes
@@ -416,7 +426,7 @@ class _Checker:
         # friction and slip
         grf, feet = smp["grf_N"], smp["foot_W"]
         stance = grf[:, :, 2] > cfg.contact_force_N
-        margin = friction_cone_margin_N(grf, self.mu)
+        margin = friction_cone_margin_N(grf, self.rom.friction_under(feet)[1])  # each foot's surface's mu_c
         feet_prev = np.concatenate([self.feet_prev[None], feet[:-1]])
         stance_prev = np.concatenate([self.stance_prev[None], stance[:-1]])
         slip = np.linalg.norm((feet[:, :, :2] - feet_prev[:, :, :2]) / self.dt, axis=2)
@@ -539,7 +549,7 @@ def simulate_experiment(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     surfaces = surfaces_of_world(experiment.world)
-    rom = build_rom(model_cfg, sim_cfg, surfaces, experiment.costs.power_model)
+    rom = build_rom(model_cfg, sim_cfg, surfaces, experiment.costs.power_model, friction_of_world(experiment.world, model_cfg.ground))
     robot_boxes = {Mode.WALK: tuple(experiment.robot.walk.size), Mode.FLY: tuple(experiment.robot.fly.size)}
     try:
         record, sm = track_path(rom, sim_cfg, waypoints, boxes_of_world(experiment.world), robot_boxes, progress)
@@ -555,7 +565,8 @@ def simulate_experiment(
     files = {"trajectory": str(out_dir / "trajectory.npz"), "summary": str(out_dir / "summary.json")}
     record.save_npz(out_dir / "trajectory.npz")
     friction = {
-        "mu": float(rom.cfg.ground.mu_c),
+        "mu": _ground_mu_c(rom),  # the ground's; each foot is checked against its own surface's mu_by_surface
+        "mu_by_surface": {r.name: r.kinetic for r in friction_regions(experiment.world, model_cfg.ground.mu_s, model_cfg.ground.mu_c)},
         "gait_stance_samples": st.gait_stance_samples,
         "gait_violations": st.gait_violations,
         "gait_min_margin_N": st.gait_min_margin_N,

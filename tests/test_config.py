@@ -113,3 +113,58 @@ def test_model_and_simulation_sections_are_validated():
         experiment_from_dict(MINIMAL, "x.yaml", ["model.mass=3"])
     e = experiment_from_dict(MINIMAL, "x.yaml", ["model.mass_kg=5.0", "simulation.rg.enabled=false"])
     assert e.model.mass_kg == 5.0 and e.simulation.rg.enabled is False
+
+
+ISSUE_14_WORLD = {
+    "bounds": {"min": [0, 0, 0], "max": [20, 20, 8]},
+    "ground": {"friction": {"static": 0.6, "kinetic": 0.54}},
+    "boxes": [{"center": [17, 17, 1], "size": [4, 4, 2], "walkable": True, "friction": {"static": 0.3, "kinetic": 0.25}}],
+    "patches": [{"min": [6, 0], "max": [8, 20], "friction": {"static": 0.12, "kinetic": 0.1}, "name": "ice"}],
+}
+
+
+def test_surface_friction_keys_of_the_issue_are_accepted():
+    e = experiment_from_dict({**MINIMAL, "world": ISSUE_14_WORLD}, "x.yaml")
+    assert e.world.ground.friction.static == 0.6 and e.world.ground.friction.kinetic == 0.54
+    assert e.world.boxes[0].friction.kinetic == 0.25
+    (ice,) = e.world.patches
+    assert (ice.min, ice.max, ice.name, ice.friction.static) == ((6, 0), (8, 20), "ice", 0.12)
+    plain = experiment_from_dict(MINIMAL, "x.yaml")
+    assert plain.world.ground.friction is None and plain.world.patches == ()  # absent: the model's mu_s, mu_c
+
+
+ICE = "{min: [6, 0], max: [8, 20], friction: {static: 0.12, kinetic: 0.1}, name: ice}"
+
+
+@pytest.mark.parametrize(
+    "override, expected",
+    [
+        ("world.ground={friction: {static: -1, kinetic: 0.1}}", "world.ground.friction.static = -1: Input should be greater than 0"),
+        ("world.ground={friction: {static: .nan, kinetic: 0.1}}", "world.ground.friction.static = nan"),
+        ("world.ground={friction: {static: '0.5', kinetic: 0.1}}", "world.ground.friction.static = '0.5'"),
+        ("world.ground={friction: {static: 3, kinetic: 0.1}}", "world.ground.friction.static = 3: Input should be less than or equal to 2"),
+        ("world.ground={friction: {static: 0.5, kinetc: 0.1}}", "unknown key 'kinetc' in world.ground.friction (did you mean 'kinetic'?)"),
+        ("world.ground={friction: {static: 0.5}}", "missing required field 'world.ground.friction.kinetic'"),
+        ("world.ground={friktion: {static: 0.5, kinetic: 0.1}}", "unknown key 'friktion' in world.ground (did you mean 'friction'?)"),
+        ("world.patches=[{min: [6, 0], max: [8, 20], friction: {static: 0.1, kinetic: 0.12}}]", "world.patches.0.friction: kinetic (0.12) must not exceed static (0.1)"),
+        ("world.patches=[{min: [6, 0], max: [5, 20], friction: {static: 0.2, kinetic: 0.1}}]", "world.patches.0: max.x (5.0) must exceed min.x (6.0)"),
+        ("world.patches=[{min: [6, 0, 1], max: [8, 20], friction: {static: 0.2, kinetic: 0.1}}]", "world.patches.0.min = [6, 0, 1]"),
+        ("world.patches=[{min: [6, 0], max: [8, 20], friction: {static: 0.2, kinetic: 0.1}, name: ''}]", "world.patches.0.name = ''"),
+        ("world.patches=[{min: [6, 0], max: [8, 20]}]", "missing required field 'world.patches.0.friction'"),
+        ("world.patches=[{min: [6, 0], max: [8, 30], friction: {static: 0.2, kinetic: 0.1}, name: ice}]", "world: patches.0 (ice) spans y 0.0 .. 30.0, outside the bounds 0.0 .. 20.0"),
+        (f"world.patches=[{ICE}, {{min: [7, 5], max: [9, 6], friction: {{static: 0.2, kinetic: 0.1}}, name: mud}}]", "world: patches.1 (mud) overlaps patches.0 (ice): patches must not overlap"),
+        ("world.boxes=[{center: [1, 1, 1], size: [1, 1, 1], friction: {static: 0.5, kinetic: 0.4}}]", "world.boxes.0: friction: only a walkable box's top is walked on"),
+    ],
+)
+def test_bad_friction_keys_name_the_field(override, expected):
+    with pytest.raises(ConfigError) as err:
+        experiment_from_dict(MINIMAL, "x.yaml", [override])
+    message = str(err.value)
+    assert expected in message
+    assert "\n" not in message
+
+
+def test_touching_patches_are_not_overlapping():
+    second = "{min: [8, 0], max: [10, 20], friction: {static: 0.3, kinetic: 0.25}, name: wet}"
+    e = experiment_from_dict(MINIMAL, "x.yaml", [f"world.patches=[{ICE}, {second}]"])
+    assert [p.name for p in e.world.patches] == ["ice", "wet"]

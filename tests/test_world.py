@@ -101,3 +101,25 @@ def test_one_edge_at_a_time_gives_the_batch_answers():
     batch = swept_boxes_collide(w, a, b, 0.45, 0.45, 0.02, 0.3)
     one = [swept_boxes_collide(w, a[i : i + 1], b[i : i + 1], 0.45, 0.45, 0.02, 0.3)[0] for i in range(len(a))]
     assert 0.05 < batch.mean() < 0.95 and batch.tolist() == one
+
+
+def test_friction_regions_give_each_surface_its_friction():
+    from mmplan.config import experiment_from_dict
+    from mmplan.world import friction_regions, region_under
+    from tests.conftest import MINIMAL
+
+    world = {
+        **MINIMAL["world"],
+        "patches": [{"min": [6, 0], "max": [8, 20], "friction": {"static": 0.12, "kinetic": 0.1}, "name": "ice"}],
+    }
+    world["boxes"] = [world["boxes"][0], {**world["boxes"][1], "friction": {"static": 0.3, "kinetic": 0.25}}]
+    cfg = experiment_from_dict({**MINIMAL, "world": world}, "x.yaml").world
+    regions = friction_regions(cfg, 0.6, 0.54)
+    assert [r.name for r in regions] == ["ground", "patches.0 (ice)", "platform top of box 1"]
+    assert region_under(regions, 2.0, 2.0, 0.0).kinetic == 0.54  # the model's default on the ground
+    assert region_under(regions, 7.0, 2.0, 0.0).name == "patches.0 (ice)"  # the patch over the ground
+    assert region_under(regions, 17.0, 17.0, 2.0).static == 0.3  # the platform top
+    assert region_under(regions, 17.0, 17.0, 0.0).name == "ground"  # below the top: the ground under it
+    ground = experiment_from_dict({**MINIMAL, "world": {**world, "ground": {"friction": {"static": 0.8, "kinetic": 0.7}}}}, "x.yaml").world
+    regions = friction_regions(ground, 0.6, 0.54)
+    assert regions[0].kinetic == 0.7 and regions[2].kinetic == 0.25  # the world's ground; the box its own

@@ -50,8 +50,12 @@ _BOX_STYLE = {
 }
 
 
+_PATCH_STYLE = dict(edgecolor="#2b7a98", linewidths=1.0, alpha=1.0)  # friction patches: flat, on the ground
+
+
 def _draw_world(ax: Any, experiment: Experiment) -> list[Any]:
-    """Draw the boxes; returns legend proxies for each kind present (obstacle, walkable platform)."""
+    """Draw the boxes and the friction patches (named, with their kinetic μ); returns legend
+    proxies for each kind present (obstacle, walkable platform, friction patch)."""
     from matplotlib.patches import Patch
 
     lo = np.asarray(experiment.world.bounds.min, float)
@@ -68,6 +72,14 @@ def _draw_world(ax: Any, experiment: Experiment) -> list[Any]:
         color = _hex(sc.PLATFORM_COLOR if walkable else sc.OBSTACLE_COLOR)
         label = "walkable platform" if walkable else "obstacle"
         proxies.append(Patch(facecolor=color, edgecolor=style["edgecolor"], alpha=style["alpha"], hatch=style.get("hatch"), label=label))
+    for i, patch in enumerate(experiment.world.patches):
+        (x0, y0), (x1, y1) = patch.min, patch.max
+        quad = np.array([[x0, y0, lo[2]], [x1, y0, lo[2]], [x1, y1, lo[2]], [x0, y1, lo[2]]])
+        ax.add_collection3d(Poly3DCollection([quad], facecolor=_hex(sc.PATCH_COLOR), **_PATCH_STYLE))
+        name = patch.name or f"patch {i}"
+        ax.text((x0 + x1) / 2, (y0 + y1) / 2, lo[2], f"{name}\nμ {patch.friction.kinetic:g}", fontsize=7, ha="center", va="center")
+    if experiment.world.patches:
+        proxies.append(Patch(facecolor=_hex(sc.PATCH_COLOR), edgecolor=_PATCH_STYLE["edgecolor"], alpha=_PATCH_STYLE["alpha"], label="friction patch (kinetic μ)"))
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])

@@ -29,6 +29,8 @@ from mmplan.viz import robot as rb
 GROUND_COLOR = 0xDCDCDC
 OBSTACLE_COLOR = 0x8C96A5
 PLATFORM_COLOR = 0xC9A66B
+PATCH_COLOR = 0x7EC8E3  # a patch of ground with its own friction (world.patches)
+PATCH_THICKNESS_M = 0.01  # m, drawn as a slab this thick on the ground
 WALK_NODE_COLOR = 0x2CA02C
 FLY_NODE_COLOR = 0x1F77B4
 EDGE_COLOR = 0x9A9A9A
@@ -123,6 +125,7 @@ class SceneSpec:
         for prefix, label, color in (
             ("world/obstacle_", "obstacle", OBSTACLE_COLOR),
             ("world/platform_", "walkable platform", PLATFORM_COLOR),
+            ("world/patch_", "friction patch", PATCH_COLOR),
             ("roadmap/walk_nodes", "walk nodes", WALK_NODE_COLOR),
             ("roadmap/fly_nodes", "fly nodes", FLY_NODE_COLOR),
             ("roadmap/edges", "roadmap edges", EDGE_COLOR),
@@ -143,8 +146,13 @@ class SceneSpec:
         raise KeyError(name)
 
 
+def _path_safe(name: str) -> str:
+    """A patch name as one component of a Meshcat path."""
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)[:40]
+
+
 def world_items(experiment: Experiment) -> list[BoxItem]:
-    """Ground slab plus every world box; walkable platforms get their own tint."""
+    """Ground slab, the friction patches on it, and every world box; walkable platforms get their own tint."""
     lo = np.asarray(experiment.world.bounds.min, dtype=float)
     hi = np.asarray(experiment.world.bounds.max, dtype=float)
     ground = BoxItem(
@@ -154,6 +162,17 @@ def world_items(experiment: Experiment) -> list[BoxItem]:
         GROUND_COLOR,
     )
     items = [ground]
+    for i, patch in enumerate(experiment.world.patches):
+        p_lo, p_hi = np.asarray(patch.min, dtype=float), np.asarray(patch.max, dtype=float)
+        items.append(
+            BoxItem(
+                f"world/patch_{i:03d}" + (f"_{_path_safe(patch.name)}" if patch.name else ""),
+                np.array([(p_lo[0] + p_hi[0]) / 2, (p_lo[1] + p_hi[1]) / 2, lo[2] + PATCH_THICKNESS_M / 2]),
+                np.array([p_hi[0] - p_lo[0], p_hi[1] - p_lo[1], PATCH_THICKNESS_M]),
+                PATCH_COLOR,
+                0.9,
+            )
+        )
     for i, box in enumerate(experiment.world.boxes):
         kind = "platform" if box.walkable else "obstacle"
         items.append(

@@ -86,3 +86,20 @@ def test_halving_the_step_changes_neither_the_hold_nor_the_slide():
     _, _, a_c = _push(coarse, 1.05 * g.mu_s * weight)
     _, _, a_f = _push(fine, 1.05 * g.mu_s * weight)
     assert a_c == pytest.approx(a_f, rel=0.01)
+
+
+def test_each_surface_has_its_own_friction():
+    """A 0.3 m g push: held on the ground (mu_s 0.6), slides at mu_c = 0.1 on an ice patch listed after it."""
+    ice = (0.12, 0.1)
+    surfaces = ((0.0, (-20.0, -20.0, 20.0, 20.0)), (0.0, (-10.0, -10.0, 10.0, 10.0)))  # it slides about 1.5 m
+    on_ice = build_rom(ModelConfig(), SimulationConfig(friction_sign_velocity_mps=None), surfaces, friction=((0.6, 0.54), ice))
+    x0, u0 = on_ice.standing_state()
+    feet = on_ice.foot_from_joints(x0, u0[U.q])
+    assert np.all(on_ice.friction_under(feet)[1] == ice[1])  # the patch wins over the ground at equal height
+    weight = on_ice.mass_kg * on_ice.gravity_mps2
+    creep, v_end, accel = _push(on_ice, 0.3 * weight)
+    g = on_ice.cfg.ground
+    assert creep > 100 * CREEP_MPS
+    assert accel == pytest.approx((0.3 * weight - ice[1] * weight - 4 * g.mu_v_N_s_per_m * v_end) / on_ice.mass_kg, rel=0.05)
+    moved = build_rom(ModelConfig(), SimulationConfig(friction_sign_velocity_mps=None), ((0.0, (-20.0, -20.0, 20.0, 20.0)), (0.0, (5.0, 5.0, 6.0, 6.0))), friction=((0.6, 0.54), ice))
+    assert _push(moved, 0.3 * weight)[0] <= CREEP_MPS  # the same push next to the patch: held

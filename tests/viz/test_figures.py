@@ -108,3 +108,13 @@ def test_transformation_figure_uses_the_simulator_phases(tmp_path):
     windows = fg._transformation_windows(rec)
     assert windows == {"walk to fly": pytest.approx((2.0, 4.9)), "fly to walk": pytest.approx((8.0, 10.9))}
     _png_ok(fg.figure_transformation(tmp_path / "phases.png", trajectory=rec, n_poses=3))
+
+
+def test_friction_patches_appear_in_the_figures(tmp_path, viz_experiment, fake_result):
+    from mmplan.config_world import PatchConfig
+
+    ice = PatchConfig(min=(1, 8), max=(9, 14), friction={"static": 0.12, "kinetic": 0.1}, name="ice")
+    with_patch = viz_experiment.model_copy(update={"world": viz_experiment.world.model_copy(update={"patches": (ice,)})})
+    out = fg.figure_roadmap(with_patch, fake_result, tmp_path / "roadmap.png")
+    assert _has_color(out, sc.PATCH_COLOR)
+    assert not _has_color(fg.figure_roadmap(viz_experiment, fake_result, tmp_path / "plain.png"), sc.PATCH_COLOR)

@@ -143,3 +143,18 @@ def test_scene_of_a_real_plan_matches_its_roadmap_and_waypoints(viz_experiment):
     np.testing.assert_allclose(frames.p_WB[0][:2], viz_experiment.start.position[:2])
     np.testing.assert_allclose(frames.p_WB[-1][:2], viz_experiment.goal.position[:2], atol=1e-9)
     assert frames.modes[-1] is viz_experiment.goal.mode
+
+
+def test_friction_patches_are_drawn_on_the_ground_with_their_names(viz_experiment, fake_result):
+    ice = {"min": [6, 0], "max": [8, 5], "friction": {"static": 0.12, "kinetic": 0.1}, "name": "ice rink"}
+    from mmplan.config_world import PatchConfig
+
+    world = viz_experiment.world.model_copy(update={"patches": (PatchConfig(**ice),)})
+    spec = sc.build_scene(viz_experiment.model_copy(update={"world": world}), fake_result)
+    patch = spec.item("world/patch_000_ice_rink")
+    assert patch.color == sc.PATCH_COLOR and patch.color not in (sc.GROUND_COLOR, sc.OBSTACLE_COLOR, sc.PLATFORM_COLOR)
+    np.testing.assert_allclose(patch.center_W[:2], [7.0, 2.5])
+    np.testing.assert_allclose(patch.size_m[:2], [2.0, 5.0])
+    assert patch.center_W[2] - patch.size_m[2] / 2 == pytest.approx(world.bounds.min[2])  # lies on the ground
+    assert ("friction patch", sc.PATCH_COLOR) in spec.legend()
+    assert all(label != "friction patch" for label, _ in sc.build_scene(viz_experiment, fake_result).legend())
