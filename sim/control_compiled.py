@@ -39,7 +39,7 @@ import numpy as np
 
 from mmplan.sim import rg as rg_module
 from mmplan.sim.rom_codegen import CompileUnit, cache_dir, cflags, compile_units, pending_unit, source_key, symbolic_functions
-from mmplan.sim.rom_params import NU, NX, P, U, layout, leg
+from mmplan.sim.rom_params import NU, NX, P, U, friction_base, layout, leg
 
 BLOCK = 250  # control periods per block call (0.5 s at 500 Hz)
 
@@ -120,7 +120,7 @@ class _WalkParamSlices:
     h_stand: int = 8
     step_h: int = 9
     raibert: int = 10
-    mu_rg: int = 11
+    mu_rg: int = 11  # > 0: the RG's pyramid coefficient for every foot (simulation.rg.mu x mu_safety); 0: each foot's surface's
     contact_N: int = 12
     rg_on: int = 13
     target: slice = slice(14, 16)  # xy of the target waypoint
@@ -130,14 +130,15 @@ class _WalkParamSlices:
     w_max: int = 19
     heading_kp: int = 20
     turn_in_place: int = 21
-    size: int = 22
+    mu_safety: int = 22  # simulation.rg.mu_safety: with mu_rg = 0, the RG keeps |f_t| <= mu_safety mu_c(surface) f_z
+    size: int = 23
 
 
 WALK = _WalkStateSlices
 WP = _WalkParamSlices
 WALK_BLOCK = 50  # walking periods per block call (0.1 s): an RG step ends a block early, so keep it short
 N_Z_WALK = NX + WALK.size + 4  # carried by the walking block: x, controller state, f_z of each foot
-N_WALK_IN = 12 + 1 + 12 + 1 + 1  # foot targets (world, foot by foot), z_des, q_prev, dt, mu
+N_WALK_IN = 12 + 1 + 12 + 1 + 2  # foot targets (world, foot by foot), z_des, q_prev, dt, mu_rg, mu_safety (WP's)
 
 
 def _wrap_sx(ca, a):
@@ -205,6 +206,20 @@ def _surface_z_sx(ca, Pv, n_surf, px, py, z_hint):
         anywhere = ca.fmax(anywhere, ca.if_else(inside, z, low))
         capped = ca.fmax(capped, ca.if_else(ca.logic_and(inside, z <= z_hint + 0.05), z, low))
     return ca.if_else(capped > low, capped, ca.if_else(anywhere > low, anywhere, 0))
+
+
+def surface_mu_c_sx(ca, Pv, n_surf, p):
+    """mu_c of the surface the ROM's ground model picks for the point ``p`` (``ReducedOrderModel.friction_under``):
+    the highest containing it at most ``max_penetration_m`` above it, the later at equal height."""
+    base, fbase, max_pen = P.surfaces, friction_base(n_surf), Pv[P.ground][7]
+    z_best, mu = -1e30, Pv[P.ground][3]
+    for k in range(n_surf):
+        z, x0, y0, x1, y1 = (Pv[base + 5 * k + j] for j in range(5))
+        inside = ca.logic_and(ca.logic_and(p[0] >= x0, p[0] <= x1), ca.logic_and(p[1] >= y0, p[1] <= y1))
+        win = ca.logic_and(ca.logic_and(inside, p[2] >= z - max_pen), z >= z_best)
+        mu = ca.if_else(win, Pv[fbase + 2 * k + 1], mu)
+        z_best = ca.if_else(win, z, z_best)
+    return mu
 
 
 def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
@@ -303,7 +318,7 @@ def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
     rg_on = g(WP.rg_on) > 0.5
     v_w = ca.if_else(ca.logic_and(rg_on, ca.logic_not(any_loaded)), S[WALK.v_w], x_r)
     pose_w = pose + dt * v_w
-    wvec = ca.vertcat(*targets, p_z, S[WALK.q], dt, g(WP.mu_rg))
+    wvec = ca.vertcat(*targets, p_z, S[WALK.q], dt, g(WP.mu_rg), g(WP.mu_safety))
     h, u, x_next, energy, sample = period(x, pose_w, wvec, Pv)
     h_min = 1e9
     for i in range(4):
@@ -341,13 +356,15 @@ def _build(n_surf: int, integrator: str, n_sub: int) -> dict:
     # walking: candidate pose -> (h, u, x_next, energy, sample)
     pose = ca.MX.sym("pose", 3)
     Wi = ca.MX.sym("w", N_WALK_IN)
-    targets, z_des, q_prev, dt_c, mu = Wi[0:12], Wi[12], Wi[13:25], Wi[25], Wi[26]
+    targets, z_des, q_prev, dt_c, mu_fixed, mu_safety = Wi[0:12], Wi[12], Wi[13:25], Wi[25], Wi[26], Wi[27]
     hips = [Pv[leg(P.hips, i)] for i in range(4)]
     q, qd = walk_joints_sx(ca, pose, targets, z_des, q_prev, dt_c, hips, Pv[P.lmin], Pv[P.lmax])
     u_w = ca.vertcat(q, qd, ca.DM.zeros(4))
     xn, en, smp = period(x, u_w, Pv)
     f = ca.reshape(smp[SAMPLE.grf_N], 3, 4)
-    h = ca.vertcat(*[ca.vertcat(*rg_module.pyramid_faces(f[0, i], f[1, i], f[2, i], mu)) for i in range(4)])
+    feet = ca.reshape(smp[SAMPLE.foot_W], 3, 4)
+    mus = [ca.if_else(mu_fixed > 0, mu_fixed, mu_safety * surface_mu_c_sx(ca, Pv, n_surf, feet[:, i])) for i in range(4)]
+    h = ca.vertcat(*[ca.vertcat(*rg_module.pyramid_faces(f[0, i], f[1, i], f[2, i], mus[i])) for i in range(4)])
     fns["ctl_walk"] = ca.Function("ctl_walk", [x, pose, Wi, Pv], [h, u_w, xn, en, smp])
     fns["ctl_walk_j"] = ca.Function("ctl_walk_j", [x, pose, Wi, Pv], [h, ca.jacobian(h, pose)])
     Z = ca.MX.sym("z", N_Z_WALK)
@@ -391,7 +408,7 @@ def _key(n_surf: int, integrator: str, n_sub: int) -> str:
     h = hashlib.sha256()
     from mmplan.sim import control_walk
 
-    for fn in (_wrap_sx, walk_joints_sx, fly_thrusts_sx, _surface_z_sx, walk_period_sx, _build, rg_module.pyramid_faces):
+    for fn in (_wrap_sx, walk_joints_sx, fly_thrusts_sx, _surface_z_sx, surface_mu_c_sx, walk_period_sx, _build, rg_module.pyramid_faces):
         h.update(inspect.getsource(fn).encode())
     layouts = [layout(c) for c in (SAMPLE, FLY, U, WALK, WP)]
     walk_constants = (control_walk.DUTY, control_walk.LOAD_RAMP, control_walk.PAIR_A, control_walk.TOUCHDOWN_CLEARANCE_M)

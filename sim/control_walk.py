@@ -155,8 +155,10 @@ class WalkController:
         ground = rom.cfg.ground
         self.k_p = float(ground.k_p_N_per_m)
         self.k_d = float(ground.k_d_N_s_per_m)
-        self.mu = float(cfg.rg.mu if cfg.rg.mu is not None else ground.mu_c)
-        self.mu_rg = self.mu * float(cfg.rg.mu_safety)
+        # the RG's pyramid: simulation.rg.mu for every foot if given, else each foot's surface's mu_c
+        # (rom.friction_under), times mu_safety
+        self.mu_safety = float(cfg.rg.mu_safety)
+        self.mu_rg_fixed = float(cfg.rg.mu) * self.mu_safety if cfg.rg.mu is not None else 0.0
         self.n_sub = max(1, int(round(self.dt / rom.dt)))
         if self.compiled:
             from mmplan.sim.control_compiled import control_functions
@@ -280,7 +282,8 @@ class WalkController:
         W = np.zeros(WP.size)
         W[WP.gait_t0], W[WP.period], W[WP.t_swing], W[WP.t_stance] = self.gait_t0, self.period, self.t_swing, self.t_stance
         W[WP.ramp_s], W[WP.mg_over_kp], W[WP.dt], W[WP.accel] = LOAD_RAMP * self.period, self._pen_nominal(1), self.dt, wc.accel_mps2
-        W[WP.h_stand], W[WP.step_h], W[WP.raibert], W[WP.mu_rg] = self.h_stand, wc.step_height_m, wc.raibert_k, self.mu_rg
+        W[WP.h_stand], W[WP.step_h], W[WP.raibert], W[WP.mu_rg] = self.h_stand, wc.step_height_m, wc.raibert_k, self.mu_rg_fixed
+        W[WP.mu_safety] = self.mu_safety
         W[WP.contact_N], W[WP.rg_on] = self.cfg.contact_force_N, float(self.rg is not None)
         W[WP.target], W[WP.final], W[WP.tol] = target_xy, float(final), tolerance_m
         W[WP.speed], W[WP.w_max], W[WP.heading_kp], W[WP.turn_in_place] = self.rom.cfg.gait.speed_mps, wc.yaw_rate_max_radps, wc.heading_kp, wc.turn_in_place_rad
@@ -415,7 +418,14 @@ class WalkController:
                 # hard bound: the applied sweep stays within V_W_MAX of the nominal one (P-metric)
                 dv_w = out.x_w - x_r
                 nrm = float(np.linalg.norm(dv_w * self.rg_scale))
-                self.v_w = x_r + dv_w * (min(1.0, V_W_MAX / nrm) if nrm > 0 else 1.0)
+                v_new = x_r + dv_w * (min(1.0, V_W_MAX / nrm) if nrm > 0 else 1.0)
+                # and it changes no faster than friction can accelerate the body, mu_rg g (P-metric):
+                # the lookahead sees one period, and a sweep it passes there can still be one the
+                # feet cannot follow over the next ones (a 0.3 m/s step from standing slid them)
+                step_w = v_new - self.v_w
+                n_step = float(np.linalg.norm(step_w * self.rg_scale))
+                cap = self.mu_rg_at(np.array([leg.anchor_W for leg in self.legs])[stance]) * self.g * dt
+                self.v_w = self.v_w + step_w * (cap / n_step) if n_step > cap else v_new
                 info.rg_min_h = float(np.min(out.h_w))
                 info.rg_active = bool(np.max(np.abs(out.x_w - x_r) * self.rg_scale) > 1e-6)
             else:
@@ -454,17 +464,18 @@ class WalkController:
         the Jacobian by AD; reference path: numpy IK and ``rom.advance``, Jacobian None (the
         RG then takes forward differences) and no period.
         """
-        mu, rom = self.mu_rg, self.rom
+        rom = self.rom
         if not self.compiled:
 
             def h_py(pose: np.ndarray) -> np.ndarray:
                 u = self._joints_python(pose, targets_W, z_des)
-                f = rom.outputs(rom.advance(x, u, self.n_sub), u)["grf_N"]
+                o = rom.outputs(rom.advance(x, u, self.n_sub), u)
+                f, mu = o["grf_N"], self.mu_rg_feet(o["foot_W"])
                 return np.stack(pyramid_faces(f[:, 0], f[:, 1], f[:, 2], mu), axis=1).reshape(-1)[rows]
 
             return (lambda pose: None), h_py, None
 
-        w = np.concatenate([targets_W.reshape(-1), [z_des], self.q_applied, [self.dt, mu]])
+        w = np.concatenate([targets_W.reshape(-1), [z_des], self.q_applied, [self.dt, self.mu_rg_fixed, self.mu_safety]])
         runs: dict[bytes, tuple[np.ndarray, Period]] = {}
 
         def run(pose: np.ndarray) -> tuple[np.ndarray, Period]:
@@ -479,6 +490,19 @@ class WalkController:
             return self._walk_jac_fn(x, pose, w, rom.params)[1][rows].copy()
 
         return (lambda pose: run(pose)[1]), (lambda pose: run(pose)[0][rows]), jac
+
+    def mu_rg_feet(self, feet_W: np.ndarray) -> np.ndarray:
+        """The RG's pyramid coefficient for each foot (4,): simulation.rg.mu, or the surface's mu_c, times mu_safety."""
+        if self.mu_rg_fixed > 0:
+            return np.full(len(feet_W), self.mu_rg_fixed)
+        return self.mu_safety * self.rom.friction_under(feet_W)[1]
+
+    def mu_rg_at(self, points_W: np.ndarray) -> float:
+        """The lowest RG coefficient over ``points_W`` (the stance feet; the ground's if none)."""
+        pts = np.asarray(points_W, float).reshape(-1, 3)
+        if len(pts) == 0:
+            pts = np.zeros((1, 3))
+        return float(np.min(self.mu_rg_feet(pts)))
 
     @staticmethod
     def _unwrap(q: np.ndarray, ref: np.ndarray) -> np.ndarray:

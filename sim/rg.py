@@ -60,8 +60,8 @@ Readings of what the paper leaves open (documented choices):
 * Discrete-time safeguard, so a feasible ``x_w`` never becomes infeasible
   through the RG's own step (curvature of ``h``): after the step, up to two
   Gauss-Newton corrections onto ``h = 0`` of the constraints that went
-  negative, then the step is halved until ``h >= 0`` (at worst ``x_w`` is
-  held).  The ROM state moving under a fixed ``x_w`` can still make ``h_w``
+  negative, each no longer than the step itself, then the step is halved
+  until ``h >= 0`` (at worst ``x_w`` is held).  The ROM state moving under a fixed ``x_w`` can still make ``h_w``
   negative; the paper's ``v_n`` (and ``v_r`` when ``x_r`` is feasible) then
   bring it back.
 """
@@ -255,22 +255,30 @@ class ReferenceGovernor:
         # Feasible start: never leave the feasible set through our own step.
         scale = 1.0
         for _ in range(self.gains.max_halvings + 1):
-            x_new = self._restore(x_w + scale * dx, h, jac)
+            x_new = self._restore(x_w + scale * dx, h, jac, w, scale * float(np.linalg.norm(w * dx)))
             h_new = np.asarray(h(x_new), dtype=float)
             if float(np.min(h_new)) >= -self.gains.feasibility_tol:
                 return RGStep(x_new, h_new, h_r, violated, a_hat, scale)
             scale *= 0.5
         return RGStep(x_w.copy(), h_w, h_r, violated, a_hat, 0.0)
 
-    def _restore(self, x: np.ndarray, h: ConstraintFn, jac: Optional[JacobianFn]) -> np.ndarray:
-        """Up to two Gauss-Newton steps putting the negative constraints back on h = 0."""
+    def _restore(self, x: np.ndarray, h: ConstraintFn, jac: Optional[JacobianFn], w: np.ndarray, limit: float) -> np.ndarray:
+        """Up to two Gauss-Newton steps putting the negative constraints back on h = 0, each no
+        longer (P-metric, weights ``w``) than ``limit``, the RG step it corrects: a correction is a
+        local fix of the step's curvature error, and where the gradient is weak or the pyramid
+        strongly nonlinear an unbounded one flung x_w to yaw rates of 10^3 rad/s (the halving
+        below then takes over)."""
         for _ in range(2):
             hx = np.asarray(h(x), dtype=float)
             bad = hx < 0
             if not bad.any() or float(np.min(hx)) >= -self.gains.feasibility_tol:
                 return x
             j = np.asarray(jac(x), dtype=float) if jac is not None else finite_difference_jacobian(h, x, self.gains.fd_step, hx)
-            x = x - np.linalg.pinv(j[bad]) @ hx[bad]
+            delta = -np.linalg.pinv(j[bad]) @ hx[bad]
+            norm = float(np.linalg.norm(w * delta))
+            if norm > limit:
+                delta *= limit / norm
+            x = x + delta
         return x
 
 

@@ -92,7 +92,7 @@ def test_walking_lookahead_and_its_jacobian_match_the_reference_path(rom):
     f = unpack_sample(period(pose).sample)["grf_N"]
     assert np.ptp(np.abs(f[:, 0]) - np.abs(f[:, 1])) > 0.01  # lateral and fore-aft forces differ
     assert np.allclose(hc, hr, atol=1e-7)
-    assert np.allclose(hc, friction_pyramid_margins(f, np.ones(4, dtype=bool), comp.mu_rg), atol=1e-12)
+    assert np.allclose(hc, friction_pyramid_margins(f, np.ones(4, dtype=bool), comp.mu_rg_at(feet)), atol=1e-12)
     J = jac_c(pose)
     eps = 1e-6
     J_fd = np.column_stack([(h_r(pose + eps * np.eye(3)[j]) - hr) / eps for j in range(3)])

@@ -128,3 +128,24 @@ def test_both_normal_steps_of_the_rg_govern_a_yaw_rate_step(rom, normal_step):
     violations, worst, slip, x = _velocity_step(rom, True, 0.0, 0.6, rg=cfg.rg)
     assert violations == 0 and worst > 0.0 and slip < cfg.slip_speed_mps
     assert x[5] == pytest.approx(0.06, abs=2e-3)
+
+
+LOWEST_WALKABLE_MU = 0.2  # mu_c of env_d's lowest walkable surface (a trot holds its pyramid down to it; 0.15 does not)
+
+
+@pytest.mark.parametrize("mu", [0.54, LOWEST_WALKABLE_MU])
+def test_rg_holds_the_pyramid_on_a_grid_of_combined_speed_and_yaw_rate_steps(mu):
+    """From standing, the nominal forward speed and yaw rate step together (0.1 s, then back to 0), up
+    to the controller's limits (model.gait.speed_mps, simulation.walk.yaw_rate_max_radps), on a
+    surface of kinetic coefficient mu: the RG keeps every loaded foot inside its pyramid (1 mN) and
+    no stance foot slips faster than 0.02 m/s."""
+    cfg = SimulationConfig()
+    rom = build_rom(ModelConfig(), cfg, GROUND, friction=((mu / 0.9, mu),))
+    v_max, w_max = ModelConfig().gait.speed_mps, cfg.walk.yaw_rate_max_radps
+    failures = []
+    for v in (v_max / 3, 2 * v_max / 3, v_max):
+        for w in (0.0, w_max / 2, w_max, -w_max):
+            violations, worst, slip, _ = _velocity_step(rom, True, v, w)
+            if violations or slip > cfg.slip_speed_mps:
+                failures.append((round(v, 3), w, violations, round(worst, 4), round(slip, 3)))
+    assert not failures, failures
