@@ -52,10 +52,9 @@ def test_env_a_tracking_meets_the_acceptance_checks_with_the_rg_ablation(tmp_pat
     keeps every stance foot in its pyramid, the same run without it slips, energy in the band."""
     out = tmp_path / "env_a"
     proc = subprocess.run(
-        # improve=0: the A*-plus-refinement path this acceptance was set on.  The default plan (with
-        # improvement rounds) turns where the RG, acting, still lets two feet slip at 0.03 m/s for one
-        # control step (pyramid held, 0 violations): the RG's shortfall on combined steps, issue 14.
-        [sys.executable, "-m", "mmplan.cli", "simulate", str(CONFIGS / "env_a.yaml"), "--ablation", "--out", str(out), "--set", "planner.improve=0"],
+        # the default plan (with improvement rounds): its turn at t = 51 s, where the RG used to let two
+        # feet slip at 0.03 m/s for one control step, is held since the RG's restore is bounded (issue 14)
+        [sys.executable, "-m", "mmplan.cli", "simulate", str(CONFIGS / "env_a.yaml"), "--ablation", "--out", str(out)],
         capture_output=True, text=True, timeout=1800,
     )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
