@@ -31,10 +31,32 @@ class ReferenceGovernorConfig(ConfigModel):
     normal_step: Literal["gauss_newton", "eq5"] = "gauss_newton"
 
 
+class FrictionGaitRow(ConfigModel):
+    """The RG-limited trot on surfaces of kinetic friction mu_kinetic (``sim.friction_gait``)."""
+
+    mu_kinetic: float = Field(gt=0, le=2)  # -, mu_c of the surface
+    speed_mps: float = Field(gt=0)  # m/s, the fastest trot the walker with the RG holds in the pyramid there
+    yaw_rate_radps: float = Field(gt=0)  # rad/s, the fastest turn it holds while trotting at that speed
+    energy_per_m_J: float = Field(gt=0)  # J/m, joint work of that trot per metre (mechanical power model)
+
+
+# python benchmarks/friction_gait.py (2026-12-15): trot trials at 0.3/0.2/0.15/0.1/0.05 m/s and
+# 0.15/0.3/0.45/0.6 rad/s, 4 s each, RG on.  mu_c 0.17 and 0.15 hold no trot (at 0.15: 12-27
+# violations and 0.023 m/s slip at every speed), so 0.2 is the lowest walkable friction.
+DEFAULT_FRICTION_GAIT = (
+    FrictionGaitRow(mu_kinetic=0.2, speed_mps=0.2, yaw_rate_radps=0.15, energy_per_m_J=4.94),
+    FrictionGaitRow(mu_kinetic=0.25, speed_mps=0.3, yaw_rate_radps=0.15, energy_per_m_J=3.68),
+    FrictionGaitRow(mu_kinetic=0.3, speed_mps=0.3, yaw_rate_radps=0.3, energy_per_m_J=3.69),
+    FrictionGaitRow(mu_kinetic=0.4, speed_mps=0.3, yaw_rate_radps=0.45, energy_per_m_J=3.72),
+    FrictionGaitRow(mu_kinetic=0.54, speed_mps=0.3, yaw_rate_radps=0.45, energy_per_m_J=3.75),
+)
+
+
 class WalkConfig(ConfigModel):
     """Trot gait and the unicycle-style waypoint controller."""
 
-    # the commanded forward speed is model.gait.speed_mps: the trot whose cost the planner uses
+    # the commanded forward speed is model.gait.speed_mps (the trot whose cost the planner uses), or
+    # slower where friction_gait says the surface under the feet holds only a slower trot
     accel_mps2: float = Field(0.3, gt=0)  # m/s^2, ramp of the commanded speed
     yaw_rate_max_radps: float = Field(0.6, gt=0)  # rad/s, commanded turn rate limit
     heading_kp: float = Field(1.5, ge=0)  # 1/s, yaw-rate command per rad of heading error
@@ -44,6 +66,25 @@ class WalkConfig(ConfigModel):
     step_height_m: float = Field(0.05, gt=0)  # m, swing-foot apex above the touchdown height
     stand_height_m: Optional[float] = Field(None, gt=0)  # m, body COM above the feet; None: the model's standing height
     raibert_k: float = Field(0.03, ge=0)  # s, foot placement gain on the body-velocity error
+    # the RG-limited gait per friction, ascending in mu_kinetic: a surface has the row of the largest
+    # mu_kinetic not above its mu_c; below the first row's mu_kinetic it is not walkable
+    friction_gait: tuple[FrictionGaitRow, ...] = Field(DEFAULT_FRICTION_GAIT, min_length=1)
+
+    @model_validator(mode="after")
+    def _ascending(self) -> "WalkConfig":
+        mus = [r.mu_kinetic for r in self.friction_gait]
+        if any(b <= a for a, b in zip(mus, mus[1:])):
+            raise ValueError(f"friction_gait: mu_kinetic must be strictly ascending, got {mus}")
+        return self
+
+    def gait_at(self, mu_kinetic: float) -> Optional[FrictionGaitRow]:
+        """The row for a surface of kinetic friction ``mu_kinetic``; None: not walkable."""
+        rows = [r for r in self.friction_gait if r.mu_kinetic <= mu_kinetic + 1e-12]
+        return rows[-1] if rows else None
+
+    @property
+    def lowest_walkable_mu(self) -> float:
+        return self.friction_gait[0].mu_kinetic
 
 
 class FlightConfig(ConfigModel):

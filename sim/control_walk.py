@@ -274,8 +274,19 @@ class WalkController:
         self.pose_w, self.v_w, self.yaw_des = S[WALK.pose].copy(), S[WALK.v_w].copy(), float(S[WALK.yaw_des])
         self.v_des_W, self.v_cmd = S[WALK.v_des].copy(), float(S[WALK.v_cmd])
 
-    def block_params(self, target_xy: np.ndarray, final: bool, tolerance_m: float) -> np.ndarray:
-        """Constants of the compiled walking block for walking to ``target_xy`` (``WP``)."""
+    def nominal_speed(self, x: np.ndarray) -> float:
+        """The trot's commanded speed: ``model.gait.speed_mps``, or slower where
+        ``simulation.walk.friction_gait`` holds only a slower trot on the slowest surface under the
+        stance feet (a surface below every row: the first row's, the slowest there is)."""
+        anchors = np.array([leg.anchor_W for leg in self.legs if leg.stance]).reshape(-1, 3)
+        if len(anchors) == 0:
+            anchors = np.array([[x[0], x[1], self.p_des[2] - self.h_stand]])
+        mu = float(np.min(self.rom.friction_under(anchors)[1]))
+        row = self.wc.gait_at(mu) or self.wc.friction_gait[0]
+        return min(float(self.rom.cfg.gait.speed_mps), row.speed_mps)
+
+    def block_params(self, target_xy: np.ndarray, final: bool, tolerance_m: float, speed_mps: float) -> np.ndarray:
+        """Constants of the compiled walking block for walking to ``target_xy`` at ``speed_mps`` (``WP``)."""
         from mmplan.sim.control_compiled import WP
 
         wc = self.wc
@@ -286,7 +297,7 @@ class WalkController:
         W[WP.mu_safety] = self.mu_safety
         W[WP.contact_N], W[WP.rg_on] = self.cfg.contact_force_N, float(self.rg is not None)
         W[WP.target], W[WP.final], W[WP.tol] = target_xy, float(final), tolerance_m
-        W[WP.speed], W[WP.w_max], W[WP.heading_kp], W[WP.turn_in_place] = self.rom.cfg.gait.speed_mps, wc.yaw_rate_max_radps, wc.heading_kp, wc.turn_in_place_rad
+        W[WP.speed], W[WP.w_max], W[WP.heading_kp], W[WP.turn_in_place] = speed_mps, wc.yaw_rate_max_radps, wc.heading_kp, wc.turn_in_place_rad
         return W
 
     # ------------------------------------------------------------------ gait clock

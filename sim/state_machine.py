@@ -281,7 +281,7 @@ class StateMachine:
             return None
         n = min(len(times_s), WALK_BLOCK)
         final, tol = self._walk_target(seg)
-        Wp = self.walk.block_params(seg.points[self.target][0:2], final, tol)
+        Wp = self.walk.block_params(seg.points[self.target][0:2], final, tol, self.walk.nominal_speed(x))
         Z0 = np.concatenate([x, self.walk.pack_state(), outputs["grf_N"][:, 2]])
         ts = np.full(WALK_BLOCK, times_s[n - 1])
         ts[:n] = times_s[:n]
@@ -385,7 +385,7 @@ class StateMachine:
         tol = (self.cfg.goal_tolerance_m * 0.6 if last_seg else wc.waypoint_tolerance_m) if final else wc.waypoint_tolerance_m
         tgt = seg.points[self.target]
         cmd = unicycle_command(
-            x[0:2], float(x[5]), tgt[0:2], self.rom.cfg.gait.speed_mps, wc.yaw_rate_max_radps, wc.heading_kp,
+            x[0:2], float(x[5]), tgt[0:2], self.walk.nominal_speed(x), wc.yaw_rate_max_radps, wc.heading_kp,
             wc.turn_in_place_rad, tol, stop_at_target=final, decel_mps2=wc.accel_mps2,
         )
         if cmd.reached and not final:
