@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from mmplan.config import CostConfig
+from mmplan.costs.surfaces import cheapest_walk_factor, walk_factor, walk_factors
 from mmplan.modes import Mode
 
 WALK = Mode.WALK.index
@@ -48,6 +49,9 @@ class EnergyModel:
     weight_N: float  # m g
     transition_J: float  # P_t t_t
     config: CostConfig
+    # the world's friction regions (mmplan.world.walk_regions): walking pays each piece of an edge
+    # at its surface's speed (costs.surfaces); () prices every surface alike
+    walk_regions: tuple = ()
 
     @staticmethod
     def from_config(c: CostConfig) -> "EnergyModel":
@@ -104,7 +108,8 @@ def edge_weights_J(model: EnergyModel, p_a_m: np.ndarray, mode_a: np.ndarray, p_
     walking = edge_walks(mode_a, mode_b)
     changes = mode_a != mode_b
     flight = model.fly_J_per_m * d + 0.5 * model.weight_N * dz
-    return np.where(walking, model.walk_J_per_m * d, flight) + np.where(changes, model.transition_J, 0.0)
+    walk = model.walk_J_per_m * d * walk_factors(model.walk_regions, p_a_m, p_b_m)
+    return np.where(walking, walk, flight) + np.where(changes, model.transition_J, 0.0)
 
 
 def path_energy(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) -> EnergyBreakdown:
@@ -119,8 +124,9 @@ def path_energy(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) 
     transitions = int(np.count_nonzero(m[:-1] != m[1:]))
     walk_m = float(d[walking].sum())
     fly_m = float(d[~walking].sum())
+    factors = walk_factors(model.walk_regions, p[:-1][walking], p[1:][walking])
     return EnergyBreakdown(
-        walk_J=model.walk_J_per_m * walk_m,
+        walk_J=model.walk_J_per_m * float(np.sum(d[walking] * factors)),
         fly_J=model.fly_J_per_m * fly_m,
         climb_J=model.weight_N * float(np.maximum(dz[~walking], 0.0).sum()),
         transition_J=model.transition_J * transitions,
@@ -135,7 +141,7 @@ def edge_energy_J(model: EnergyModel, p_a_m, mode_a: int, p_b_m, mode_b: int) ->
     dx, dy, dz = (float(p_b_m[0]) - float(p_a_m[0]), float(p_b_m[1]) - float(p_a_m[1]), float(p_b_m[2]) - float(p_a_m[2]))
     d = math.sqrt(dx * dx + dy * dy + dz * dz)
     if edge_walks(mode_a, mode_b):
-        return model.walk_J_per_m * d
+        return model.walk_J_per_m * d * (walk_factor(model.walk_regions, p_a_m, p_b_m) if model.walk_regions else 1.0)
     energy = model.fly_J_per_m * d + model.weight_N * max(dz, 0.0)
     return energy + (model.transition_J if mode_a != mode_b else 0.0)
 
@@ -174,7 +180,7 @@ def heuristic_J(model: EnergyModel, p_m, mode: int, goal_m, goal_mode: int) -> f
     g = np.asarray(goal_m, dtype=float)
     horizontal = float(np.hypot(g[0] - p[0], g[1] - p[1]))
     vertical = abs(float(g[2] - p[2]))
-    cw, cf = model.walk_J_per_m, model.fly_J_per_m
+    cw, cf = model.walk_J_per_m * cheapest_walk_factor(model.walk_regions), model.fly_J_per_m
     if cw >= cf:
         motion = cf * float(np.hypot(horizontal, vertical))
     else:

@@ -24,6 +24,7 @@ How the pieces meet OMPL's PRM:
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import math
 import resource
@@ -53,7 +54,7 @@ from mmplan.statespaces.sampler import NodeFeed, NodeSet, draw_nodes
 from mmplan.statespaces.setup import prm_planner, space_information
 from mmplan.statespaces.space import NON_POSITION_DISTANCE_MAX, read_mode, read_position, write_state
 from mmplan.statespaces.validity import EdgeTable, batch_edge_validity, state_is_valid, state_rejection, transform_clearance
-from mmplan.world import World, overlapping_pairs
+from mmplan.world import World, overlapping_pairs, walk_regions
 
 ou.setLogLevel(ou.LOG_ERROR)
 
@@ -73,15 +74,16 @@ class MultiModalPlanner:
         batch_edges: bool = True,
         nodes: Optional[NodeSet] = None,
         edges: Optional[np.ndarray] = None,
+        walk_regions: tuple = (),
     ):
         """``batch_edges=False`` decides every roadmap edge inside OMPL's callbacks with fcl
         instead of the vectorised pass: the same roadmap, slower (a baseline and a cross-check).
         ``nodes`` replaces the random draw with a given node set (e.g. a uniform grid); its
         nodes must be valid states (``state_rejection`` is None).  ``edges`` (with ``nodes``,
         from a saved roadmap) are the valid edges among them: their checks are skipped."""
-        self.world = World(world, robot.safety_margin_m)
+        self.world = World(world, robot.safety_margin_m, walk_regions)  # walk_regions: mmplan.world.walk_regions
         self.shape = RobotShape.from_config(robot)
-        self.energy = EnergyModel.from_config(costs)
+        self.energy = dataclasses.replace(EnergyModel.from_config(costs), walk_regions=self.world.walk_regions)
         self.config = planner
         self.name = name
         self.modes = tuple(planner.modes)
@@ -95,7 +97,9 @@ class MultiModalPlanner:
     @staticmethod
     def from_experiment(experiment: Experiment, batch_edges: bool = True) -> "MultiModalPlanner":
         experiment = require_experiment(experiment)
-        return MultiModalPlanner(experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name, batch_edges)
+        return MultiModalPlanner(
+            experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name, batch_edges, walk_regions=walk_regions(experiment)
+        )
 
     @staticmethod
     def from_roadmap(roadmap: RoadmapFile, experiment: Optional[Experiment] = None) -> "MultiModalPlanner":
@@ -104,7 +108,8 @@ class MultiModalPlanner:
         experiment = roadmap.experiment if experiment is None else experiment
         roadmap.check_matches(experiment)
         return MultiModalPlanner(
-            experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name, nodes=roadmap.nodes, edges=roadmap.edges
+            experiment.world, experiment.robot, experiment.costs, experiment.planner, experiment.name, nodes=roadmap.nodes, edges=roadmap.edges,
+            walk_regions=walk_regions(experiment),
         )
 
     # ------------------------------------------------------------------ sizes

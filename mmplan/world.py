@@ -61,12 +61,15 @@ class World:
 
     @staticmethod
     def from_experiment(experiment) -> "World":
-        """The world of an experiment, inflated by its robot's safety margin."""
-        return World(experiment.world, experiment.robot.safety_margin_m)
+        """The world of an experiment, inflated by its robot's safety margin, with its walk regions."""
+        return World(experiment.world, experiment.robot.safety_margin_m, walk_regions(experiment))
 
-    def __init__(self, config: WorldConfig, margin_m: float):
+    def __init__(self, config: WorldConfig, margin_m: float, regions: tuple["FrictionRegion", ...] = ()):
+        """``regions``: the surfaces' friction and walking cost (``walk_regions``); () prices every
+        surface alike and lets the robot walk everywhere (a world without friction data)."""
         self.config = config
         self.margin_m = float(margin_m)
+        self.walk_regions = tuple(regions)
         self.bounds_min_m = np.array(config.bounds.min, dtype=float)
         self.bounds_max_m = np.array(config.bounds.max, dtype=float)
         center = np.array([b.center for b in config.boxes], dtype=float).reshape(-1, 3)
@@ -375,6 +378,8 @@ class FrictionRegion:
     xy_max: tuple[float, float]
     static: float  # mu_s
     kinetic: float  # mu_c
+    walkable: bool = True  # a trot holds its pyramid here (simulation.walk.friction_gait)
+    speed_factor: float = 1.0  # walking here takes this times as long as at the planner's walk speed (inf: not walkable)
 
 
 def friction_regions(config: WorldConfig, default_static: float, default_kinetic: float) -> tuple[FrictionRegion, ...]:
@@ -409,3 +414,16 @@ def region_under(regions: tuple[FrictionRegion, ...], x_m: float, y_m: float, z_
             if best is None or r.z_m >= best.z_m:
                 best = r
     return best
+
+
+def walk_regions(experiment) -> tuple[FrictionRegion, ...]:
+    """``friction_regions`` of an experiment's world with what walking there costs: a region is
+    walkable if ``simulation.walk.friction_gait`` has a trot for its mu_c, and walking it takes
+    ``costs.walk_speed_mps / min(costs.walk_speed_mps, that trot's speed)`` times as long."""
+    ground, walk, v = experiment.model.ground, experiment.simulation.walk, float(experiment.costs.walk_speed_mps)
+    out = []
+    for r in friction_regions(experiment.world, ground.mu_s, ground.mu_c):
+        row = walk.gait_at(r.kinetic)
+        factor = v / min(v, row.speed_mps) if row is not None else math.inf
+        out.append(FrictionRegion(r.name, r.z_m, r.xy_min, r.xy_max, r.static, r.kinetic, row is not None, factor))
+    return tuple(out)
