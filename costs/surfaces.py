@@ -82,7 +82,52 @@ def cheapest_walk_factor(regions: Sequence) -> float:
     return min(walkable) if walkable else 1.0
 
 
-def unwalkable_under(regions: Sequence, p_m) -> str | None:
-    """Name of the unwalkable region a walk state at p stands on, or None."""
-    k = _region_at(regions, np.asarray(p_m, float))
-    return regions[k].name if k >= 0 and not regions[k].walkable else None
+def _segment_hits_rect(a: np.ndarray, b: np.ndarray, lo: tuple[float, float], hi: tuple[float, float]) -> bool:
+    """The xy segment a -> b meets the closed rectangle [lo, hi] (Liang-Barsky clipping)."""
+    t0, t1 = 0.0, 1.0
+    for k in range(2):
+        d = b[k] - a[k]
+        for p, q in ((-d, a[k] - lo[k]), (d, hi[k] - a[k])):
+            if p == 0.0:
+                if q < 0.0:
+                    return False
+            else:
+                t = q / p
+                if p < 0.0:
+                    t0 = max(t0, t)
+                else:
+                    t1 = min(t1, t)
+                if t0 > t1:
+                    return False
+    return True
+
+
+def unwalkable_near(regions: Sequence, p_a_m, p_b_m, margin_m: float) -> str | None:
+    """Name of an unwalkable region at the walk height that the walk segment a -> b (a state: a = b)
+    comes within ``margin_m`` of (the walking body's turn radius: its feet must stay off it), or None."""
+    a, b = np.asarray(p_a_m, float), np.asarray(p_b_m, float)
+    for r in regions:
+        if r.walkable or abs(r.z_m - a[2]) > ABOVE_M:
+            continue
+        lo, hi = (r.xy_min[0] - margin_m, r.xy_min[1] - margin_m), (r.xy_max[0] + margin_m, r.xy_max[1] + margin_m)
+        if _segment_hits_rect(a, b, lo, hi):
+            return r.name
+    return None
+
+
+def path_time_s(model, positions_m: np.ndarray, modes: np.ndarray) -> tuple[float, float, float]:
+    """(walk, fly, transformation) time in s of a waypoint sequence at the planner's speeds: walking
+    each piece at its surface's trot (``walk_factor``), flying at v_f, transition_time_s a change."""
+    from mmplan.costs.energy import edge_walks
+
+    p = np.asarray(positions_m, float).reshape(-1, 3)
+    m = np.asarray(modes).reshape(-1)
+    if len(p) < 2:
+        return 0.0, 0.0, 0.0
+    c = model.config
+    d = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    walking = edge_walks(m[:-1], m[1:])
+    factors = walk_factors(model.walk_regions, p[:-1][walking], p[1:][walking])
+    walk_s = float(np.sum(d[walking] * factors)) / c.walk_speed_mps
+    fly_s = float(np.sum(d[~walking])) / c.flight_speed_mps
+    return walk_s, fly_s, c.transition_time_s * int(np.count_nonzero(m[:-1] != m[1:]))

@@ -59,7 +59,11 @@ def _plan(experiment: Experiment, args, **kwargs):
 
 
 def format_plan(result, experiment: Experiment) -> str:
+    import dataclasses
+
     from mmplan.costs.energy import EnergyModel, path_energy
+    from mmplan.costs.surfaces import path_time_s
+    from mmplan.world import walk_regions
 
     r = result
     rm = r.roadmap
@@ -73,7 +77,7 @@ def format_plan(result, experiment: Experiment) -> str:
         lines.append(r.message)
         return "\n".join(lines)
     lines.append(f"path: {len(r.waypoints)} waypoints, {len(r.segments())} segments")
-    model = EnergyModel.from_config(experiment.costs)
+    model = dataclasses.replace(EnergyModel.from_config(experiment.costs), walk_regions=walk_regions(experiment))  # the planner's pricing
     pos = r.positions()
     modes = r.mode_indices()
     for n, seg in enumerate(r.segments(), 1):
@@ -90,6 +94,8 @@ def format_plan(result, experiment: Experiment) -> str:
         f" + transitions {b.transition_J:.1f} ({b.transitions})"
     )
     lines.append(f"distance: walk {b.walk_m:.2f} m, fly {b.fly_m:.2f} m")
+    walk_s, fly_s, trans_s = path_time_s(model, pos, modes)
+    lines.append(f"time to goal: {walk_s + fly_s + trans_s:.1f} s at the planner's speeds (walk {walk_s:.1f} s, fly {fly_s:.1f} s, transformations {trans_s:.1f} s)")
     if experiment.planner.refine and r.roadmap_energy_J > 0:  # 0: goal = start
         lines.append(f"A* path on the roadmap: {r.roadmap_energy_J:.1f} J before refinement ({100 * (1 - r.energy_J / r.roadmap_energy_J):.1f}% saved)")
     t = r.timing_s

@@ -20,7 +20,6 @@ batch (``batch_edge_validity``); tests hold the two to the same answers.
 
 from __future__ import annotations
 
-import math
 from typing import Iterable, Optional
 
 import fcl
@@ -29,7 +28,7 @@ import ompl.base as ob
 from scipy.spatial import ConvexHull
 
 from mmplan.costs.energy import edge_walks
-from mmplan.costs.surfaces import unwalkable_under, walk_factor, walk_factors
+from mmplan.costs.surfaces import unwalkable_near
 from mmplan.modes import Mode
 from mmplan.world import World, swept_boxes_collide
 from mmplan.statespaces.robot import BodyBox, RobotShape
@@ -54,7 +53,7 @@ def _state_problem(world: World, shape: RobotShape, p: np.ndarray, mode: Mode) -
         return "bounds_z"
     if mode is Mode.WALK and world.surface_under(p, margin_m=r) is None:
         return "surface"
-    if mode is Mode.WALK and world.walk_regions and unwalkable_under(world.walk_regions, p) is not None:
+    if mode is Mode.WALK and world.walk_regions and unwalkable_near(world.walk_regions, p, p, r) is not None:
         return "slippery"
     if world.collides(_cylinder_object(body, p)):
         return "collision"
@@ -85,7 +84,7 @@ def state_rejection(world: World, shape: RobotShape, p_m, mode: Mode) -> Optiona
             f"at least {r:.2f} m inside its edges; surface heights: {', '.join(f'{h:g}' for h in heights)} m)"
         )
     if problem == "slippery":
-        return f"on {unwalkable_under(world.walk_regions, p)}, too slippery for any trot (simulation.walk.friction_gait)"
+        return f"within {r:.2f} m of {unwalkable_near(world.walk_regions, p, p, r)}, too slippery for any trot (simulation.walk.friction_gait)"
     hits = world.boxes_overlapping_cylinder(p, r, p[2] + body.clearance_m, p[2] + body.top_m)
     where = ", ".join(dict.fromkeys(world.box_label(i) for i in hits)) or "a box"
     return f"in collision: the {mode.value} body overlaps {where}"
@@ -149,8 +148,8 @@ def edge_rejection(
         sa, sb = world.surface_under(a, r), world.surface_under(b, r)
         if sa is None or sb is None or sa.surface_id != sb.surface_id:
             return "walk edge between different surfaces"
-        if world.walk_regions and not math.isfinite(walk_factor(world.walk_regions, a, b)):
-            return "walk edge crosses a surface too slippery to walk"
+        if world.walk_regions and unwalkable_near(world.walk_regions, a, b, r) is not None:
+            return f"walk edge passes within {r:.2f} m of {unwalkable_near(world.walk_regions, a, b, r)}, too slippery to walk"
     else:
         for p, m in ((a, mode_a), (b, mode_b)):
             if m is Mode.WALK and not state_is_valid(world, shape, p, Mode.FLY):
@@ -201,9 +200,10 @@ def batch_edge_validity(
     ok &= np.where(is_walk_edge, Mode.WALK in allowed, Mode.FLY in allowed)
     ok &= ~is_walk_edge | (surface_ids[ia] == surface_ids[ib])
     ok &= is_walk_edge | ((~walk_a | can_transform[ia]) & (~walk_b | can_transform[ib]))
-    if world.walk_regions:
+    if world.walk_regions and not all(reg.walkable for reg in world.walk_regions):
+        r = shape.walk.turn_radius_m
         idx = np.flatnonzero(ok & is_walk_edge)
-        ok[idx] &= np.isfinite(walk_factors(world.walk_regions, a[idx], b[idx]))  # no piece too slippery to walk
+        ok[idx] &= np.array([unwalkable_near(world.walk_regions, a[i], b[i], r) is None for i in idx], dtype=bool)  # feet off the ice
     for kind, select in ((Mode.WALK, is_walk_edge), (Mode.FLY, ~is_walk_edge)):
         idx = np.flatnonzero(ok & select)
         if idx.size == 0:

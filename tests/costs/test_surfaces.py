@@ -67,5 +67,5 @@ def test_the_plan_walks_around_an_unwalkable_patch_and_refuses_to_stand_on_it():
         if ma is Mode.WALK and mb is Mode.WALK:
             assert math.isfinite(walk_factor(regions, p, q))
     assert blocked.energy_J > open_field.energy_J  # the detour (or a hop) costs more than the straight walk
-    with pytest.raises(Exception, match="too slippery"):
+    with pytest.raises(Exception, match="too slippery"):  # a walk start on the ice
         plan(_experiment([ICE]).model_copy(update={"start": _experiment([]).start.model_copy(update={"position": (10.5, 10.0, 0.0)})}))
