@@ -69,3 +69,57 @@ def test_env_a_tracking_meets_the_acceptance_checks_with_the_rg_ablation(tmp_pat
     assert off["gait_violations"] > 0 and off["walk_max_slip_mps"] > 3 * summary["tolerances"]["slip_mps"]
     assert summary["energy_budget"]["within_band"], summary["energy_explanation"]
     assert (out / "ablation.png").stat().st_size > 10_000
+
+
+def test_env_d_friction_changes_the_cheapest_plan(tmp_path):
+    """env_d: without its patches the plan walks straight across; with them it walks around the ice
+    (no walk edge within the walking body's turn radius of it) and over the wet floor, slower."""
+    import numpy as np
+
+    from mmplan.config import load_experiment
+    from mmplan.costs.surfaces import unwalkable_near, walk_pieces
+    from mmplan.modes import Mode
+    from mmplan.world import walk_regions
+
+    def plan_json(*extra):
+        out = tmp_path / f"plan{len(extra)}.json"
+        proc = subprocess.run(
+            [sys.executable, "-m", "mmplan.cli", "plan", str(CONFIGS / "env_d.yaml"), "--json", str(out), *extra],
+            capture_output=True, text=True, timeout=600,
+        )
+        assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+        return json.loads(out.read_text()), proc.stdout
+
+    with_patches, stdout = plan_json()
+    without, _ = plan_json("--set", "world.patches=[]")
+    assert "time to goal:" in stdout
+    assert without["energy_J"] < with_patches["energy_J"]
+    exp = load_experiment(CONFIGS / "env_d.yaml")
+    regions = walk_regions(exp)
+    wet = next(k for k, reg in enumerate(regions) if "wet" in reg.name)
+    on_wet = 0.0
+    wps = with_patches["waypoints"]
+    for a, b in zip(wps[:-1], wps[1:]):
+        assert a["mode"] == b["mode"] == Mode.WALK.value  # it walks: flying over the ice costs far more
+        assert unwalkable_near(regions, np.array(a["position"]), np.array(b["position"]), 0.0) is None
+        on_wet += sum(d for k, d in walk_pieces(regions, a["position"], b["position"]) if k == wet)
+    assert on_wet > 1.5  # across the wet floor (2 m wide)
+
+
+@pytest.mark.slow
+def test_env_d_tracking_holds_the_pyramid_on_the_wet_floor_only_with_the_rg(tmp_path):
+    """Issue 14 on env_d: RG on, 0 pyramid violations at 1 mN (each foot on its own surface's mu_c)
+    and no stance foot over 0.02 m/s; RG off, violations and slip where it turns onto and off the wet floor."""
+    out = tmp_path / "env_d"
+    proc = subprocess.run(
+        [sys.executable, "-m", "mmplan.cli", "simulate", str(CONFIGS / "env_d.yaml"), "--ablation", "--out", str(out)],
+        capture_output=True, text=True, timeout=1800,
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    ablation = json.loads((out / "ablation.json").read_text())
+    assert summary["reached"] and summary["collision"]["collision_steps"] == 0
+    assert summary["friction"]["mu_by_surface"] == {"ground": 0.54, "patches.0 (ice)": 0.1, "patches.1 (wet floor)": 0.2}
+    on, off = ablation["rg_on"], ablation["rg_off"]
+    assert on["gait_violations"] == 0 and on["walk_violations"] == 0 and on["walk_max_slip_mps"] <= summary["tolerances"]["slip_mps"]
+    assert off["gait_violations"] > 0 and off["walk_max_slip_mps"] > 3 * summary["tolerances"]["slip_mps"]
