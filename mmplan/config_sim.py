@@ -68,7 +68,7 @@ class WalkConfig(ConfigModel):
     raibert_k: float = Field(0.03, ge=0)  # s, foot placement gain on the body-velocity error
     # the RG-limited gait per friction, ascending in mu_kinetic: a surface has the row of the largest
     # mu_kinetic not above its mu_c; below the first row's mu_kinetic it is not walkable
-    friction_gait: tuple[FrictionGaitRow, ...] = Field(DEFAULT_FRICTION_GAIT, min_length=1)
+    friction_gait: tuple[FrictionGaitRow, ...] = Field(DEFAULT_FRICTION_GAIT, min_length=1, max_length=8)  # 8: the compiled walking block's rows
 
     @model_validator(mode="after")
     def _ascending(self) -> "WalkConfig":

@@ -42,6 +42,7 @@ from mmplan.sim.rom_codegen import CompileUnit, cache_dir, cflags, compile_units
 from mmplan.sim.rom_params import NU, NX, P, U, friction_base, layout, leg
 
 BLOCK = 250  # control periods per block call (0.5 s at 500 Hz)
+MAX_GAIT_ROWS = 8  # rows of simulation.walk.friction_gait the compiled walking block carries (the config allows no more)
 
 
 class _Slices:
@@ -131,7 +132,11 @@ class _WalkParamSlices:
     heading_kp: int = 20
     turn_in_place: int = 21
     mu_safety: int = 22  # simulation.rg.mu_safety: with mu_rg = 0, the RG keeps |f_t| <= mu_safety mu_c(surface) f_z
-    size: int = 23
+    # simulation.walk.friction_gait (WalkController.nominal_speed): rows' mu_kinetic and speed_mps, their count
+    gait_mu: slice = slice(23, 23 + MAX_GAIT_ROWS)
+    gait_speed: slice = slice(23 + MAX_GAIT_ROWS, 23 + 2 * MAX_GAIT_ROWS)
+    gait_rows: int = 23 + 2 * MAX_GAIT_ROWS
+    size: int = 24 + 2 * MAX_GAIT_ROWS
 
 
 WALK = _WalkStateSlices
@@ -238,7 +243,19 @@ def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
     reached = dist <= g(WP.tol)
     err = _wrap_sx(ca, ca.atan2(d[1], d[0]) - x[5])
     w_cmd = ca.fmin(ca.fmax(g(WP.heading_kp) * err, -g(WP.w_max)), g(WP.w_max))
-    v = g(WP.speed) * ca.fmax(0, ca.cos(err))
+    # the trot's speed: model.gait.speed_mps or the friction_gait row of the slowest surface under the
+    # stance feet (WalkController.nominal_speed, from the state at the period's start)
+    mu = 1e9
+    for i in range(4):
+        mu_i = surface_mu_c_sx(ca, Pv, n_surf, S[WALK.anchor][3 * i : 3 * i + 3])
+        mu = ca.if_else(S[WALK.stance][i] > 0.5, ca.fmin(mu, mu_i), mu)
+    body = ca.vertcat(x[0], x[1], S[WALK.p_des][2] - g(WP.h_stand))
+    mu = ca.if_else(mu > 1e8, surface_mu_c_sx(ca, Pv, n_surf, body), mu)
+    speed = Wp[WP.gait_speed][0]
+    for k in range(1, MAX_GAIT_ROWS):
+        use = ca.logic_and(k < g(WP.gait_rows), mu >= Wp[WP.gait_mu][k] - 1e-12)
+        speed = ca.if_else(use, Wp[WP.gait_speed][k], speed)
+    v = ca.fmin(g(WP.speed), speed) * ca.fmax(0, ca.cos(err))
     v = ca.if_else(g(WP.final) > 0.5, ca.fmin(v, ca.sqrt(2.0 * g(WP.accel) * ca.fmax(dist - 0.5 * g(WP.tol), 0))), v)
     v = ca.if_else(ca.fabs(err) > g(WP.turn_in_place), 0, v)
     # speed ramp, desired pose, anti-windup
@@ -412,7 +429,7 @@ def _key(n_surf: int, integrator: str, n_sub: int) -> str:
         h.update(inspect.getsource(fn).encode())
     layouts = [layout(c) for c in (SAMPLE, FLY, U, WALK, WP)]
     walk_constants = (control_walk.DUTY, control_walk.LOAD_RAMP, control_walk.PAIR_A, control_walk.TOUCHDOWN_CLEARANCE_M)
-    h.update(repr((layouts, walk_constants, N_WALK_IN, BLOCK, WALK_BLOCK, NAMES, n_sub, cflags(), JAC_CFLAGS)).encode())
+    h.update(repr((layouts, walk_constants, N_WALK_IN, BLOCK, WALK_BLOCK, MAX_GAIT_ROWS, NAMES, n_sub, cflags(), JAC_CFLAGS)).encode())
     h.update(source_key(n_surf, integrator).encode())
     return h.hexdigest()[:16]
 

@@ -55,6 +55,7 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from mmplan.config_sim import SimulationConfig
+from mmplan.errors import ModelError
 from mmplan.sim.frames import Surface, rot_z, surface_height_m, wrap_angle
 from mmplan.sim.rg import ReferenceGovernor, RGGains, pyramid_faces
 from mmplan.sim.rom_codegen import Buffered
@@ -285,9 +286,10 @@ class WalkController:
         row = self.wc.gait_at(mu) or self.wc.friction_gait[0]
         return min(float(self.rom.cfg.gait.speed_mps), row.speed_mps)
 
-    def block_params(self, target_xy: np.ndarray, final: bool, tolerance_m: float, speed_mps: float) -> np.ndarray:
-        """Constants of the compiled walking block for walking to ``target_xy`` at ``speed_mps`` (``WP``)."""
-        from mmplan.sim.control_compiled import WP
+    def block_params(self, target_xy: np.ndarray, final: bool, tolerance_m: float) -> np.ndarray:
+        """Constants of the compiled walking block for walking to ``target_xy`` (``WP``); the block
+        picks the speed of each period as ``nominal_speed`` does, from ``friction_gait``."""
+        from mmplan.sim.control_compiled import MAX_GAIT_ROWS, WP
 
         wc = self.wc
         W = np.zeros(WP.size)
@@ -297,7 +299,13 @@ class WalkController:
         W[WP.mu_safety] = self.mu_safety
         W[WP.contact_N], W[WP.rg_on] = self.cfg.contact_force_N, float(self.rg is not None)
         W[WP.target], W[WP.final], W[WP.tol] = target_xy, float(final), tolerance_m
-        W[WP.speed], W[WP.w_max], W[WP.heading_kp], W[WP.turn_in_place] = speed_mps, wc.yaw_rate_max_radps, wc.heading_kp, wc.turn_in_place_rad
+        W[WP.speed], W[WP.w_max], W[WP.heading_kp], W[WP.turn_in_place] = self.rom.cfg.gait.speed_mps, wc.yaw_rate_max_radps, wc.heading_kp, wc.turn_in_place_rad
+        rows = wc.friction_gait
+        if len(rows) > MAX_GAIT_ROWS:
+            raise ModelError(f"simulation.walk.friction_gait has {len(rows)} rows, the compiled walking block carries {MAX_GAIT_ROWS}")
+        W[WP.gait_mu.start : WP.gait_mu.start + len(rows)] = [r.mu_kinetic for r in rows]
+        W[WP.gait_speed.start : WP.gait_speed.start + len(rows)] = [r.speed_mps for r in rows]
+        W[WP.gait_rows] = len(rows)
         return W
 
     # ------------------------------------------------------------------ gait clock

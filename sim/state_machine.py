@@ -281,7 +281,7 @@ class StateMachine:
             return None
         n = min(len(times_s), WALK_BLOCK)
         final, tol = self._walk_target(seg)
-        Wp = self.walk.block_params(seg.points[self.target][0:2], final, tol, self.walk.nominal_speed(x))
+        Wp = self.walk.block_params(seg.points[self.target][0:2], final, tol)
         Z0 = np.concatenate([x, self.walk.pack_state(), outputs["grf_N"][:, 2]])
         ts = np.full(WALK_BLOCK, times_s[n - 1])
         ts[:n] = times_s[:n]
