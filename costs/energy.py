@@ -1,33 +1,48 @@
-"""The paper's energy model as pure functions (numpy in, numpy out).
+"""The energy model as pure functions (numpy in, numpy out): what the planner optimises and reports.
 
-Directed edge energy (a → b, d = |p_b − p_a|, Δz = z_b − z_a):
+Two levels, both from one ``CostConfig``:
 
-- walk edge:     C_w = P_w · d / v_w                       (∫P_j dt at the trot speed)
-- fly edge:      C_f = P_f · d / v_f + m g · max(Δz, 0)    (paper eq. C_f; descent recovers nothing)
-- transition:    C_t = P_t · t_t for each walk↔fly change, charged on the edge whose ends differ in mode
+**Edges** (what A* optimises exactly).  Directed edge energy a → b, d = |p_b − p_a|, Δz = z_b − z_a:
 
-Descent is charged as hovering flight (P_f·d/v_f) and recovers no potential
-energy, so every directed edge energy is non-negative.
+- walk edge:   c_w · d                                  (c_w = walk_power_W / walk_speed_mps)
+- fly edge:    c_f · d + c_z · max(Δz, 0)               (c_f = hover_power_W / flight_speed_mps; c_z the climb cost,
+                                                          m g by default; descent recovers nothing)
+- walk → fly:  plus T = C_t + takeoff_J + P_f Δt_to      (C_t = transition_power_W · transition_time_s)
+- fly → walk:  plus L = C_t + landing_J + P_f Δt_land
 
-OMPL's PRM stores one weight per undirected edge, so the roadmap weight is the
-symmetric part  w = C_w + P_f·d/v_f + ½·m g·|Δz| + C_t.  Height changes only
-happen in flight, and along any path Σ max(Δz, 0) = (Σ|Δz| + z_goal − z_start)/2,
-so the true directed energy of a path is Σ w + ½·m g·(z_goal − z_start):
+Δt_to and Δt_land are the flight controller's take-off and landing overheads over cruising at v_f
+(vertical take-off, speed ramps, approach; ``flight_profile``, zero without it), taken on a long
+straight flight.  OMPL's PRM stores one weight per undirected edge, so the roadmap holds the
+symmetric part  w = C_w + c_f·d + ½·c_z·|Δz| + (T + L)/2 on a mode change.  Height changes only
+happen in flight, so along any path Σ max(Δz, 0) = (Σ|Δz| + z_goal − z_start)/2, and a path
+takes off once more than it lands when it ends in the air and starts on the ground (and vice
+versa): the directed total is Σ w + ½ c_z (z_goal − z_start) + ½ (T − L)([goal flies] − [start flies]),
 a constant per query, which leaves A*'s choice of path unchanged.
+
+**Paths** (what the planner reports and refinement minimises, ``path_energy``).  The path is cut
+into segments like the simulation's (consecutive fly edges form one flight).  A walk segment costs
+c_w · length + ``walk_run_J`` (start and stop) + ``turn_J_per_rad`` · |θ| for each heading change
+θ beyond ``turn_in_place_rad`` (at its interior waypoints, and at its first one after a landing,
+against the heading the flight arrived with).  A flight costs P_f times the duration of the
+controller's reference along its polyline (``flight_time_s``; d / v_f without ``flight_profile``)
+plus the climb and the fixed terms of its mode changes.  Without the calibrated terms (the
+defaults) both levels are the paper's model and agree edge by edge.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Optional
 
 import numpy as np
 
-from mmplan.config import CostConfig
+from mmplan.config import CostConfig, FlightProfileConfig
 from mmplan.modes import Mode
 
 WALK = Mode.WALK.index
-FLY = Mode.FLY.index
+FLY_HEADING_MIN_FRAC = 0.3  # the flight controller yaws toward an edge only when this much of it is horizontal
+LONG_FLIGHT_M = 100.0  # m, the straight flight on which the take-off and landing overheads are taken
 
 
 def edge_walks(mode_a, mode_b):
@@ -39,37 +54,134 @@ def edge_walks(mode_a, mode_b):
     return mode_a == WALK and mode_b == WALK
 
 
+# ---------------------------------------------------------------- flight profile
+def _segment_time_s(length_m: float, u0: float, u1: float, v_max: float, accel: float) -> float:
+    """Trapezoidal time over one polyline edge from speed u0 to u1 (both reachable), at most v_max."""
+    if length_m <= 0.0:
+        return 0.0
+    v_peak = min(v_max, math.sqrt(max(accel * length_m + 0.5 * (u0 * u0 + u1 * u1), 0.0)))
+    ramps_m = (2.0 * v_peak * v_peak - u0 * u0 - u1 * u1) / (2.0 * accel)
+    cruise_m = max(length_m - ramps_m, 0.0)
+    return (v_peak - u0) / accel + (v_peak - u1) / accel + cruise_m / v_peak
+
+
+def profile_time_s(points_m: np.ndarray, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> float:
+    """Duration of the flight controller's reference along a polyline: rest to rest, at most
+    ``speed_mps``, ramps at ``accel_mps2``, an interior vertex of turning angle θ passed at
+    ``speed_mps · max(corner_min_frac, 1 − θ/π)`` (the time-optimal trapezoidal profile)."""
+    pts = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    keep = [0]
+    for k in range(1, len(pts)):
+        if np.linalg.norm(pts[k] - pts[keep[-1]]) > 1e-6:
+            keep.append(k)
+    pts = pts[keep]
+    if len(pts) < 2:
+        return 0.0
+    seg = np.diff(pts, axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    n = len(pts)
+    limit = [speed_mps] * n
+    limit[0] = limit[-1] = 0.0
+    for k in range(1, n - 1):
+        cos = float(np.dot(seg[k - 1], seg[k]) / (lengths[k - 1] * lengths[k]))
+        angle = math.acos(min(1.0, max(-1.0, cos)))
+        limit[k] = speed_mps * max(corner_min_frac, 1.0 - angle / math.pi)
+    u = list(limit)
+    for k in range(1, n):  # forward: what acceleration can reach
+        u[k] = min(u[k], math.sqrt(u[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1]))
+    for k in range(n - 2, -1, -1):  # backward: what deceleration allows
+        u[k] = min(u[k], math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k]))
+    return sum(_segment_time_s(float(lengths[k]), u[k], u[k + 1], speed_mps, accel_mps2) for k in range(n - 1))
+
+
+def flight_polyline(points_m: np.ndarray, takes_off: bool, lands: bool, profile: FlightProfileConfig) -> np.ndarray:
+    """The controller's path of a flight through the planned base points: vertical take-off from a walk
+    start, the fly waypoints, an approach point above a walk end (the descent itself is in landing_J)."""
+    pts = [np.asarray(p, dtype=float) for p in np.asarray(points_m, dtype=float).reshape(-1, 3)]
+    up = np.array([0.0, 0.0, 1.0])
+    out = [pts[0]]
+    if takes_off:
+        out.append(pts[0] + profile.takeoff_height_m * up)
+    out.extend(pts[1:-1])
+    out.append(pts[-1] + profile.approach_height_m * up if lands else pts[-1])
+    return np.array(out)
+
+
+def flight_time_s(costs: CostConfig, points_m: np.ndarray, takes_off: bool, lands: bool) -> float:
+    """Seconds a flight through ``points_m`` takes: the controller's reference, or length / v_f without a profile."""
+    pts = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    p = costs.flight_profile
+    if p is None:
+        return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) / costs.flight_speed_mps
+    return profile_time_s(flight_polyline(pts, takes_off, lands, p), costs.flight_speed_mps, p.accel_mps2, p.corner_min_frac)
+
+
+def _overheads_s(costs: CostConfig) -> tuple[float, float]:
+    """(Δt_to, Δt_land): take-off and landing time over cruising d / v_f, on a long straight level flight.
+
+    On a long flight the two ends are independent; an end in the air (start or goal in fly mode)
+    ramps in v_f / (2 a), so each overhead is its flight's excess minus that of the other end."""
+    if costs.flight_profile is None:
+        return 0.0, 0.0
+    ends = np.array([[0.0, 0.0, 0.0], [LONG_FLIGHT_M, 0.0, 0.0]])
+    cruise_s = LONG_FLIGHT_M / costs.flight_speed_mps
+    air_end_s = 0.5 * (flight_time_s(costs, ends, False, False) - cruise_s)
+    takeoff_s = flight_time_s(costs, ends, True, False) - cruise_s - air_end_s
+    landing_s = flight_time_s(costs, ends, False, True) - cruise_s - air_end_s
+    return takeoff_s, landing_s
+
+
+# ---------------------------------------------------------------- the model
 @dataclass(frozen=True)
 class EnergyModel:
     """Per-metre and per-event coefficients derived from a CostConfig."""
 
-    walk_J_per_m: float  # P_w / v_w
-    fly_J_per_m: float  # P_f / v_f
+    walk_J_per_m: float  # c_w = P_w / v_w
+    fly_J_per_m: float  # c_f = P_f / v_f
     weight_N: float  # m g
-    transition_J: float  # P_t t_t
+    climb_J_per_m: float  # c_z, per metre climbed in flight (m g by default)
+    transition_J: float  # C_t = P_t t_t, one transformation
+    takeoff_edge_J: float  # T, the fixed energy of a walk -> fly edge (A*)
+    landing_edge_J: float  # L, the fixed energy of a fly -> walk edge (A*)
     config: CostConfig
 
     @staticmethod
     def from_config(c: CostConfig) -> "EnergyModel":
+        c_t = c.transition_power_W * c.transition_time_s
+        dt_to, dt_land = _overheads_s(c)
         return EnergyModel(
             walk_J_per_m=c.walk_power_W / c.walk_speed_mps,
             fly_J_per_m=c.hover_power_W / c.flight_speed_mps,
             weight_N=c.mass_kg * c.gravity_mps2,
-            transition_J=c.transition_power_W * c.transition_time_s,
+            climb_J_per_m=c.mass_kg * c.gravity_mps2 if c.climb_J_per_m is None else float(c.climb_J_per_m),
+            transition_J=c_t,
+            takeoff_edge_J=c_t + c.takeoff_J + c.hover_power_W * dt_to,
+            landing_edge_J=c_t + c.landing_J + c.hover_power_W * dt_land,
             config=c,
         )
 
+    @property
+    def change_weight_J(self) -> float:
+        """The symmetric weight of a mode change, (T + L) / 2."""
+        return 0.5 * (self.takeoff_edge_J + self.landing_edge_J)
+
     def to_dict(self) -> dict:
-        d = self.config.model_dump()
+        d = self.config.model_dump(mode="json")
         d.update(
             walk_J_per_m=self.walk_J_per_m,
             fly_J_per_m=self.fly_J_per_m,
             weight_N=self.weight_N,
+            climb_cost_J_per_m=self.climb_J_per_m,  # the coefficient in use (costs.climb_J_per_m, or m g)
             transition_J=self.transition_J,
+            takeoff_edge_J=self.takeoff_edge_J,
+            landing_edge_J=self.landing_edge_J,
             formula=(
-                "E = sum over walk edges of walk_power_W*d/walk_speed_mps"
-                " + sum over fly edges of hover_power_W*d/flight_speed_mps + mass_kg*gravity_mps2*max(dz,0)"
-                " + transitions*transition_power_W*transition_time_s"
+                "E = sum over walk segments of walk_power_W*length/walk_speed_mps + walk_run_J"
+                " + turn_J_per_rad*|turn| for each heading change beyond turn_in_place_rad"
+                " + sum over flights of hover_power_W*t_flight + climb_J_per_m*max(dz,0) (mass_kg*gravity_mps2*max(dz,0) if null)"
+                " + transitions*transition_power_W*transition_time_s + takeoff_J per walk->fly + landing_J per fly->walk;"
+                " t_flight = length/flight_speed_mps, or with flight_profile the controller's trapezoidal reference time"
+                " (README, Cost model)"
             ),
         )
         return d
@@ -77,20 +189,26 @@ class EnergyModel:
 
 @dataclass(frozen=True)
 class EnergyBreakdown:
-    walk_J: float
-    fly_J: float  # hover/cruise part, P_f d / v_f
-    climb_J: float  # m g Σ max(Δz, 0), part of the flight energy
-    transition_J: float
+    walk_J: float  # c_w x walked metres
+    fly_J: float  # P_f x flight time (cruise at v_f without a flight profile)
+    climb_J: float  # c_z Σ max(Δz, 0) in flight
+    transition_J: float  # C_t per transformation, plus takeoff_J / landing_J
     transitions: int
     walk_m: float
     fly_m: float
+    turn_J: float = 0.0  # turning in place at walk waypoints
+    walk_run_J: float = 0.0  # start and stop of each walk segment
+    fly_s: float = 0.0  # flight time priced
 
     @property
     def total_J(self) -> float:
-        return self.walk_J + self.fly_J + self.climb_J + self.transition_J
+        return self.walk_J + self.fly_J + self.climb_J + self.transition_J + self.turn_J + self.walk_run_J
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+EMPTY_BREAKDOWN = EnergyBreakdown(0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0)
 
 
 def edge_weights_J(model: EnergyModel, p_a_m: np.ndarray, mode_a: np.ndarray, p_b_m: np.ndarray, mode_b: np.ndarray) -> np.ndarray:
@@ -103,46 +221,119 @@ def edge_weights_J(model: EnergyModel, p_a_m: np.ndarray, mode_a: np.ndarray, p_
     dz = np.abs(p_b_m[:, 2] - p_a_m[:, 2])
     walking = edge_walks(mode_a, mode_b)
     changes = mode_a != mode_b
-    flight = model.fly_J_per_m * d + 0.5 * model.weight_N * dz
-    return np.where(walking, model.walk_J_per_m * d, flight) + np.where(changes, model.transition_J, 0.0)
-
-
-def path_energy(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) -> EnergyBreakdown:
-    """Directed energy of a waypoint sequence, term by term (the number a user checks)."""
-    p = np.asarray(positions_m, dtype=float).reshape(-1, 3)
-    m = np.asarray(modes).reshape(-1)
-    if len(p) < 2:
-        return EnergyBreakdown(0.0, 0.0, 0.0, 0.0, 0, 0.0, 0.0)
-    d = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    dz = np.diff(p[:, 2])
-    walking = edge_walks(m[:-1], m[1:])
-    transitions = int(np.count_nonzero(m[:-1] != m[1:]))
-    walk_m = float(d[walking].sum())
-    fly_m = float(d[~walking].sum())
-    return EnergyBreakdown(
-        walk_J=model.walk_J_per_m * walk_m,
-        fly_J=model.fly_J_per_m * fly_m,
-        climb_J=model.weight_N * float(np.maximum(dz[~walking], 0.0).sum()),
-        transition_J=model.transition_J * transitions,
-        transitions=transitions,
-        walk_m=walk_m,
-        fly_m=fly_m,
-    )
+    flight = model.fly_J_per_m * d + 0.5 * model.climb_J_per_m * dz
+    return np.where(walking, model.walk_J_per_m * d, flight) + np.where(changes, model.change_weight_J, 0.0)
 
 
 def edge_energy_J(model: EnergyModel, p_a_m, mode_a: int, p_b_m, mode_b: int) -> float:
-    """Directed energy of one edge a → b, the scalar twin of ``path_energy`` for hot loops."""
+    """Directed edge energy a → b of the edge model (what A*'s weights sum to, up to the per-query offset)."""
     dx, dy, dz = (float(p_b_m[0]) - float(p_a_m[0]), float(p_b_m[1]) - float(p_a_m[1]), float(p_b_m[2]) - float(p_a_m[2]))
     d = math.sqrt(dx * dx + dy * dy + dz * dz)
     if edge_walks(mode_a, mode_b):
         return model.walk_J_per_m * d
-    energy = model.fly_J_per_m * d + model.weight_N * max(dz, 0.0)
-    return energy + (model.transition_J if mode_a != mode_b else 0.0)
+    energy = model.fly_J_per_m * d + model.climb_J_per_m * max(dz, 0.0)
+    if mode_a != mode_b:
+        energy += model.takeoff_edge_J if mode_a == WALK else model.landing_edge_J
+    return energy
 
 
-def weight_offset_J(model: EnergyModel, z_start_m: float, z_goal_m: float) -> float:
-    """Directed path energy minus the sum of its symmetric weights: ½ m g (z_goal − z_start)."""
-    return 0.5 * model.weight_N * (z_goal_m - z_start_m)
+def weight_offset_J(model: EnergyModel, z_start_m: float, z_goal_m: float, start_mode: int = WALK, goal_mode: int = WALK) -> float:
+    """Directed edge-model energy of a path minus the sum of its symmetric weights."""
+    flies = int(goal_mode != WALK) - int(start_mode != WALK)  # take-offs minus landings along any path
+    return 0.5 * model.climb_J_per_m * (z_goal_m - z_start_m) + 0.5 * (model.takeoff_edge_J - model.landing_edge_J) * flies
+
+
+# ---------------------------------------------------------------- paths
+def runs_of(walking: np.ndarray) -> list[tuple[bool, int, int]]:
+    """Maximal runs of edges of one locomotion: (walks, first waypoint, last waypoint)."""
+    out: list[tuple[bool, int, int]] = []
+    for i, w in enumerate(walking):
+        if out and out[-1][0] == bool(w):
+            out[-1] = (out[-1][0], out[-1][1], i + 1)
+        else:
+            out.append((bool(w), i, i + 1))
+    return out
+
+
+def _heading(d: np.ndarray) -> Optional[float]:
+    return math.atan2(float(d[1]), float(d[0])) if math.hypot(float(d[0]), float(d[1])) > 1e-6 else None
+
+
+def _arrival_heading(polyline: np.ndarray) -> Optional[float]:
+    """The heading a flight lands with: its last edge that is at least FLY_HEADING_MIN_FRAC horizontal."""
+    for d in np.diff(polyline, axis=0)[::-1]:
+        n = float(np.linalg.norm(d))
+        if n > 1e-6 and math.hypot(float(d[0]), float(d[1])) > FLY_HEADING_MIN_FRAC * n:
+            return _heading(d)
+    return None
+
+
+def _turn_J(costs: CostConfig, before: Optional[float], after: Optional[float]) -> float:
+    if before is None or after is None or costs.turn_J_per_rad == 0.0:
+        return 0.0
+    angle = abs(math.remainder(after - before, 2.0 * math.pi))
+    return costs.turn_J_per_rad * angle if angle > costs.turn_in_place_rad else 0.0
+
+
+def segment_breakdowns(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) -> list[EnergyBreakdown]:
+    """The path's energy per segment (maximal runs of walk or fly edges, as the simulation cuts them);
+    a flight carries the fixed terms of its take-off and landing, a walk its turns."""
+    p = np.asarray(positions_m, dtype=float).reshape(-1, 3)
+    m = np.asarray(modes).reshape(-1)
+    if len(p) < 2:
+        return []
+    c = model.config
+    d = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    walking = edge_walks(m[:-1], m[1:])
+    out = []
+    arrival: Optional[float] = None  # heading at the end of the previous segment
+    for walks, i, j in runs_of(walking):
+        length = float(d[i:j].sum())
+        if walks:
+            heading, turn_J = arrival, 0.0
+            for k in range(i, j):
+                h = _heading(p[k + 1] - p[k])
+                if h is not None:
+                    turn_J += _turn_J(c, heading, h)
+                    heading = h
+            arrival = heading
+            out.append(EnergyBreakdown(model.walk_J_per_m * length, 0.0, 0.0, 0.0, 0, length, 0.0, turn_J, c.walk_run_J, 0.0))
+            continue
+        takes_off, lands = bool(m[i] == WALK), bool(m[j] == WALK)
+        mi, mj = m[i : j + 1][:-1], m[i : j + 1][1:]
+        ups = int(np.count_nonzero((mi == WALK) & (mj != WALK)))
+        downs = int(np.count_nonzero((mi != WALK) & (mj == WALK)))
+        fly_s = flight_time_s(c, p[i : j + 1], takes_off, lands)
+        poly = flight_polyline(p[i : j + 1], takes_off, lands, c.flight_profile) if c.flight_profile is not None else p[i : j + 1]
+        arrival = _arrival_heading(poly)
+        climb_m = float(np.maximum(np.diff(p[i : j + 1, 2]), 0.0).sum())
+        fixed = model.transition_J * (ups + downs) + c.takeoff_J * ups + c.landing_J * downs
+        out.append(EnergyBreakdown(0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, ups + downs, 0.0, length, 0.0, 0.0, fly_s))
+    return out
+
+
+def segment_energies_J(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) -> list[float]:
+    """Energy of each segment (``segment_breakdowns``), start to goal."""
+    return [b.total_J for b in segment_breakdowns(model, positions_m, modes)]
+
+
+def path_energy(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) -> EnergyBreakdown:
+    """Directed energy of a waypoint sequence, term by term (the number the planner reports)."""
+    parts = segment_breakdowns(model, positions_m, modes)
+    if not parts:
+        return EMPTY_BREAKDOWN
+    return EnergyBreakdown(
+        walk_J=sum(b.walk_J for b in parts),
+        fly_J=sum(b.fly_J for b in parts),
+        climb_J=sum(b.climb_J for b in parts),
+        transition_J=sum(b.transition_J for b in parts),
+        transitions=sum(b.transitions for b in parts),
+        walk_m=sum(b.walk_m for b in parts),
+        fly_m=sum(b.fly_m for b in parts),
+        turn_J=sum(b.turn_J for b in parts),
+        walk_run_J=sum(b.walk_run_J for b in parts),
+        fly_s=sum(b.fly_s for b in parts),
+    )
 
 
 def min_transitions(mode: int, z_m: float, goal_mode: int, goal_z_m: float, tol_m: float = 1e-6) -> int:
@@ -165,7 +356,7 @@ def heuristic_J(model: EnergyModel, p_m, mode: int, goal_m, goal_mode: int) -> f
         min over h_f ∈ [0, H] of  c_w (H − h_f) + c_f √(h_f² + V²),
 
     attained at h_f* = V c_w / √(c_f² − c_w²) (clamped to H; h_f* = H when
-    c_w ≥ c_f), plus ½ m g |V| and C_t times the fewest transitions.  Every
+    c_w ≥ c_f), plus ½ c_z |V| and (T + L)/2 times the fewest transitions.  Every
     path needs at least |V| of vertical flight and covers H horizontally, and
     flight segments that together cover (h_f, V) are at least √(h_f² + V²)
     long (triangle inequality), so this never exceeds the true cost-to-go.
@@ -180,4 +371,4 @@ def heuristic_J(model: EnergyModel, p_m, mode: int, goal_m, goal_mode: int) -> f
     else:
         h_f = min(horizontal, vertical * cw / float(np.sqrt(cf * cf - cw * cw)))
         motion = cw * (horizontal - h_f) + cf * float(np.hypot(h_f, vertical))
-    return motion + 0.5 * model.weight_N * vertical + model.transition_J * min_transitions(mode, float(p[2]), goal_mode, float(g[2]))
+    return motion + 0.5 * model.climb_J_per_m * vertical + model.change_weight_J * min_transitions(mode, float(p[2]), goal_mode, float(g[2]))

@@ -59,7 +59,7 @@ def _plan(experiment: Experiment, args, **kwargs):
 
 
 def format_plan(result, experiment: Experiment) -> str:
-    from mmplan.costs.energy import EnergyModel, path_energy
+    from mmplan.costs.energy import EnergyModel, segment_energies_J
 
     r = result
     rm = r.roadmap
@@ -73,21 +73,19 @@ def format_plan(result, experiment: Experiment) -> str:
         lines.append(r.message)
         return "\n".join(lines)
     lines.append(f"path: {len(r.waypoints)} waypoints, {len(r.segments())} segments")
-    model = EnergyModel.from_config(experiment.costs)
     pos = r.positions()
-    modes = r.mode_indices()
+    energies = segment_energies_J(EnergyModel.from_config(experiment.costs), pos, r.mode_indices())
     for n, seg in enumerate(r.segments(), 1):
-        e = path_energy(model, pos[seg.first : seg.last + 1], modes[seg.first : seg.last + 1])
         a, b = pos[seg.first], pos[seg.last]
         lines.append(
             f"  {n:2d}. {seg.mode.value:4s} {seg.length_m:6.2f} m  "
             f"[{a[0]:5.2f} {a[1]:5.2f} {a[2]:4.2f}] -> [{b[0]:5.2f} {b[1]:5.2f} {b[2]:4.2f}]  "
-            f"{e.walk_J + e.fly_J + e.climb_J:8.1f} J"
+            f"{energies[n - 1]:8.1f} J"
         )
     b = r.breakdown
     lines.append(
-        f"energy: {r.energy_J:.1f} J = walk {b.walk_J:.1f} + fly {b.fly_J:.1f} + climb {b.climb_J:.1f}"
-        f" + transitions {b.transition_J:.1f} ({b.transitions})"
+        f"energy: {r.energy_J:.1f} J = walk {b.walk_J:.1f} + walk start/stop {b.walk_run_J:.1f} + turns {b.turn_J:.1f}"
+        f" + fly {b.fly_J:.1f} ({b.fly_s:.1f} s) + climb {b.climb_J:.1f} + transitions {b.transition_J:.1f} ({b.transitions})"
     )
     lines.append(f"distance: walk {b.walk_m:.2f} m, fly {b.fly_m:.2f} m")
     if experiment.planner.refine and r.roadmap_energy_J > 0:  # 0: goal = start
@@ -156,12 +154,15 @@ def cmd_costs_calibrate(args) -> int:
     from mmplan.config import validate_model_overrides
     from mmplan.costs.calibrate import DEFAULT_TABLE, format_report, run_calibration
 
-    # the experiment's model and power model, else the built-in ones with the --set model.* overrides
+    # the experiment's model, simulation and power model, else the built-in ones with the --set model.* overrides
     experiment = _experiment(args) if args.experiment is not None else None
     model = experiment.model if experiment is not None else validate_model_overrides(args.set or [])
     out = check_output_file(args.out if args.out is not None else USER_COST_TABLE, "--out")
     packaged = Path(os.path.realpath(out)) == Path(os.path.realpath(DEFAULT_TABLE))
-    report = run_calibration(model, out, experiment.costs.power_model if experiment is not None else None)
+    if experiment is None:
+        report = run_calibration(model, out)
+    else:
+        report = run_calibration(model, out, experiment.costs.power_model, experiment.simulation)
     print(format_report(report))
     if packaged:
         print(f"wrote {out} (the packaged table: the planner's default costs from now on)")
@@ -402,7 +403,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_figures)
 
     costs = sub.add_parser("costs", help="energy cost model").add_subparsers(dest="costs_command", required=True)
-    p = costs.add_parser("calibrate", help="derive walking, transition and hover costs from the reduced-order model")
+    p = costs.add_parser("calibrate", help="derive the planner's energy costs from the tracking controllers on the reduced-order model")
     p.add_argument("experiment", nargs="?", help="experiment whose model: section to use (default: the built-in model)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field, e.g. model.mass_kg=5 (without EXP: model.* only)")
     p.add_argument(

@@ -161,34 +161,56 @@ class RobotConfig(ConfigModel):
 MAX_ENERGY_COEFFICIENT = 1e12  # J per metre (or per transition): larger and path energies lose all precision
 
 
+class FlightProfileConfig(ConfigModel):
+    """The flight controller's reference, as the cost model prices it (copied by ``mmplan costs calibrate``
+    from the controller's settings; ``Experiment.check_costs_match_model`` refuses a mismatch).
+
+    A flight's time is the trapezoidal speed profile along its polyline: vertical take-off by
+    ``takeoff_height_m``, the fly waypoints, an approach point ``approach_height_m`` above the
+    landing waypoint; at most ``flight_speed_mps``, ramps at ``accel_mps2``, each interior vertex
+    of turning angle θ passed at ``flight_speed_mps · max(corner_min_frac, 1 − θ/π)``."""
+
+    accel_mps2: float = Field(0.8, gt=0)  # m/s^2, simulation.fly.accel_mps2
+    takeoff_height_m: float = Field(0.3, ge=0)  # m, simulation.fly.takeoff_height_m
+    approach_height_m: float = Field(0.3, ge=0)  # m, the approach point above a landing waypoint (simulation.fly.takeoff_height_m)
+    corner_min_frac: float = Field(0.25, gt=0, le=1)  # -, sim.control_fly.CORNER_MIN_FRAC
+
+
 class CostConfig(ConfigModel):
     """Parameters of the energy model (see README, "Cost model").
 
-    Defaults are hand-set for a Husky-Carbon-class robot until
-    ``mmplan costs calibrate`` derives them from the reduced-order model:
+    Defaults are hand-set for a Husky-Carbon-class robot, the paper's model
+    (no turning, take-off or landing terms, flight as cruise at v_f):
     mass 4.4 kg (body mass of the public Husky MATLAB model); walking at
     0.3 m/s for 60 W of joint power (cost of transport about 4.6, typical of
     servo-driven quadrupeds of this size); hover power 650 W from momentum
     theory, T^1.5 / (FM sqrt(2 rho A)) with T = m g, four 10-inch rotors
     (A = 0.203 m^2), rho = 1.225 kg/m^3 and figure of merit FM = 0.6;
-    cruise at 1 m/s; a 3 s transformation at 40 W of joint power.
+    cruise at 1 m/s; a 3 s transformation at 40 W of joint power.  The
+    packaged table (``mmplan costs calibrate``) sets every term from the
+    tracking controllers.
     """
 
     mass_kg: float = Field(4.4, gt=0)  # kg, m
     gravity_mps2: float = Field(9.81, gt=0)  # m/s^2, g
-    walk_speed_mps: float = Field(0.3, gt=0)  # m/s, trot speed
-    # W, joint power while trotting (P_j); > 0: a free locomotion mode gives zero-cost edges, on which PRM reports "no path"
+    walk_speed_mps: float = Field(0.3, gt=0)  # m/s, walking speed
+    # W, walking power (C_w = walk_power_W / walk_speed_mps); > 0: a free locomotion mode gives zero-cost edges, on which PRM reports "no path"
     walk_power_W: float = Field(60.0, gt=0)
     flight_speed_mps: float = Field(1.0, gt=0)  # m/s, v_f
-    hover_power_W: float = Field(650.0, gt=0)  # W, P_f (> 0, as walk_power_W)
+    hover_power_W: float = Field(650.0, gt=0)  # W, P_f, power while flying (> 0, as walk_power_W)
     transition_time_s: float = Field(3.0, ge=0)  # s, t_t, one walk<->fly transformation
     transition_power_W: float = Field(40.0, ge=0)  # W, P_t, joint power while transforming
+    # J per metre of climb in flight; None: m g (the paper's potential energy)
+    climb_J_per_m: Optional[float] = Field(None, ge=0)
+    takeoff_J: float = 0.0  # J, on every walk->fly change on top of C_t (lift-off); C_t + takeoff_J >= 0
+    landing_J: float = 0.0  # J, on every fly->walk change on top of C_t (descent, thrust ramp-off); C_t + landing_J >= 0
+    walk_run_J: float = Field(0.0, ge=0)  # J, each walk segment: start from standing and stop
+    turn_J_per_rad: float = Field(0.0, ge=0)  # J/rad, turning in place at a walk waypoint
+    turn_in_place_rad: float = Field(0.35, gt=0)  # rad, smaller heading changes are walked through at no cost (simulation.walk.turn_in_place_rad)
+    flight_profile: Optional[FlightProfileConfig] = None  # None: a flight takes d / v_f (the paper)
     source: str = "defaults"  # where these numbers came from (defaults, calibrated table, file)
     # What the simulation (and calibration) integrates as energy: this field owns the default kind.
-    # Mechanical, the paper's setting, until the tracking-stack calibration (issue 10) re-prices
-    # the cost table electrically: the packaged table was calibrated mechanically, so planned and
-    # simulated energies stay comparable.  PowerModelConfig's own default is the electrical model.
-    power_model: PowerModelConfig = PowerModelConfig(kind="mechanical")
+    power_model: PowerModelConfig = PowerModelConfig(kind="electrical")
 
     @model_validator(mode="after")
     def _finite_energies(self) -> "CostConfig":
@@ -204,6 +226,14 @@ class CostConfig(ConfigModel):
                 raise ValueError(
                     f"{a} {op} {b} = {x:g} {op} {y:g} = {value:g} {unit}, beyond {MAX_ENERGY_COEFFICIENT:g} (check the units)"
                 )
+        c_t = self.transition_power_W * self.transition_time_s
+        for name in ("takeoff_J", "landing_J", "walk_run_J", "turn_J_per_rad", "climb_J_per_m"):
+            v = getattr(self, name)
+            if v is not None and abs(v) > MAX_ENERGY_COEFFICIENT:
+                raise ValueError(f"{name} = {v:g}, beyond {MAX_ENERGY_COEFFICIENT:g} (check the units)")
+        for name in ("takeoff_J", "landing_J"):
+            if c_t + getattr(self, name) < 0:
+                raise ValueError(f"{name} = {getattr(self, name):g}: a transformation would cost C_t + {name} = {c_t + getattr(self, name):g} J < 0")
         return self
 
 
@@ -237,12 +267,21 @@ class Experiment(ConfigModel):
 
         Checked where both are used -- the simulation -- not on load, so that ``costs calibrate``
         can load an experiment whose model changed and derive its new costs."""
-        pairs = (("mass_kg", self.model.mass_kg), ("gravity_mps2", self.model.gravity_mps2), ("flight_speed_mps", self.model.flight_speed_mps))
-        for name, model_value in pairs:
-            cost_value = getattr(self.costs, name)
+        pairs = [("mass_kg", self.model.mass_kg), ("gravity_mps2", self.model.gravity_mps2), ("flight_speed_mps", self.model.flight_speed_mps)]
+        profile, fly = self.costs.flight_profile, self.simulation.fly
+        if profile is not None:  # the controller's reference the flights are priced with
+            pairs += [
+                ("flight_profile.accel_mps2", fly.accel_mps2, "simulation.fly.accel_mps2"),
+                ("flight_profile.takeoff_height_m", fly.takeoff_height_m, "simulation.fly.takeoff_height_m"),
+                ("flight_profile.approach_height_m", fly.takeoff_height_m, "simulation.fly.takeoff_height_m"),
+            ]
+        for name, model_value, *owner in pairs:
+            cost_value = self.costs
+            for part in name.split("."):
+                cost_value = getattr(cost_value, part)
             if abs(cost_value - model_value) > 1e-9 * max(abs(model_value), 1.0):
                 raise ConfigError(
-                    f"costs.{name} = {cost_value} but model.{name} = {model_value}: the plan would be priced for another robot "
+                    f"costs.{name} = {cost_value} but {owner[0] if owner else 'model.' + name} = {model_value}: the plan would be priced for another robot "
                     "than the one simulated; set both, or recalibrate the costs (mmplan costs calibrate)"
                 )
 

@@ -7,16 +7,20 @@ model), those few metres of extra flight dominate the energy.  Refinement
 keeps the path's mode sequence and improves it in two ways, accepting a
 change only when every edge it creates passes the same validity rules as a
 roadmap edge (``edge_rejection``; the length limit R applies to roadmap
-construction, not here) and the path's directed energy strictly falls:
+construction, not here) and the path's energy strictly falls:
 
 1. shortcut — from each waypoint, jump to the farthest later waypoint whose
-   direct edge is valid and cheaper than the stretch it replaces;
+   direct edge is valid and makes the path cheaper;
 2. local moves — compass search: each interior waypoint tries a step of
    length s towards each of the 26 lattice directions (walk waypoints the 8
    horizontal ones, staying on their surface) and keeps the best valid
    improvement; s halves after a sweep that improves nothing, down to
    ``min_step_m``.  Diagonal steps matter: near an obstacle's edge an
    axis-aligned step is often blocked where a diagonal one is free.
+
+The energy is the path's (``costs.energy.path_energy``): turning at walk
+waypoints and the flight controller's slow-downs at corners depend on the
+neighbouring edges, so a move is priced on the segments it can change.
 
 Both are deterministic.  A budget bounds the work: ``max_checks`` edge checks
 per path (deterministic), and optionally a wall-clock cap ``time_s``.
@@ -31,7 +35,7 @@ from typing import Optional
 
 import numpy as np
 
-from mmplan.costs.energy import EnergyModel, edge_energy_J
+from mmplan.costs.energy import EnergyModel, edge_walks, path_energy, runs_of
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.validity import edge_rejection, state_is_valid
@@ -90,41 +94,62 @@ class PathRefiner:
         )
 
     def _energy_J(self, p: np.ndarray, m: np.ndarray) -> float:
-        return sum(edge_energy_J(self._energy, p[i], int(m[i]), p[i + 1], int(m[i + 1])) for i in range(len(p) - 1))
+        return path_energy(self._energy, p, m).total_J
 
     def shortcut(self, p: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """From each kept waypoint, jump to the farthest later one whose direct edge is valid and
+        makes the whole path cheaper (turns and flight profiles depend on the neighbours)."""
         keep = [0]
         i = 0
         while i < len(p) - 1:
             nxt = i + 1
+            current = self._energy_J(p[keep + list(range(i + 1, len(p)))], m[keep + list(range(i + 1, len(p)))])
             for j in range(len(p) - 1, i + 1, -1):
-                direct = self._energy_J(p[[i, j]], m[[i, j]])
-                if direct < self._energy_J(p[i : j + 1], m[i : j + 1]) and self._edge_ok(p[i], m[i], p[j], m[j]):
+                idx = keep + list(range(j, len(p)))
+                if self._energy_J(p[idx], m[idx]) < current and self._edge_ok(p[i], m[i], p[j], m[j]):
                     nxt = j
                     break
             keep.append(nxt)
             i = nxt
         return p[keep], m[keep]
 
+    @staticmethod
+    def _windows(m: np.ndarray) -> list[tuple[int, int]]:
+        """For each waypoint k, the waypoints [lo, hi] whose energy a move of k can change: the segments
+        of its two edges, the one after (its first turn follows the arrival heading) and the one before
+        (the context of the first)."""
+        runs = runs_of(edge_walks(m[:-1], m[1:]))
+        run_of_edge = np.zeros(len(m) - 1, dtype=int)
+        for r, (_, i, j) in enumerate(runs):
+            run_of_edge[i:j] = r
+        out = [(0, 0)]
+        for k in range(1, len(m) - 1):
+            r1, r2 = run_of_edge[k - 1], run_of_edge[k]
+            out.append((runs[max(r1 - 1, 0)][1], runs[min(r2 + 1, len(runs) - 1)][2]))
+        return out
+
     def local_moves(self, p: np.ndarray, m: np.ndarray) -> np.ndarray:
         """Compass search: try a step of length s towards each of the 26 lattice directions (the 8
         horizontal ones for walk waypoints) at every interior waypoint and keep the best valid
-        improvement; halve s after a sweep that improves nothing."""
+        improvement of the path's energy; halve s after a sweep that improves nothing."""
         p = p.copy()
         step = self._settings.initial_step_m
         sweeps = 0
+        windows = self._windows(m) if len(p) > 2 else []
         while step >= self._settings.min_step_m and sweeps < self._settings.max_sweeps and len(p) > 2 and not self._budget.spent:
             sweeps += 1
             improved = False
             for k in range(1, len(p) - 1):
                 directions = _PLANAR if m[k] == Mode.WALK.index else _SPATIAL  # walk waypoints stay on their surface
-                window = p[k - 1 : k + 2].copy()
-                current = self._energy_J(window, m[k - 1 : k + 2])
+                lo, hi = windows[k]
+                window = p[lo : hi + 1].copy()
+                mw = m[lo : hi + 1]
+                current = self._energy_J(window, mw)
                 trials = p[k] + step * directions
                 energies = []
                 for trial in trials:
-                    window[1] = trial
-                    energies.append(self._energy_J(window, m[k - 1 : k + 2]))
+                    window[k - lo] = trial
+                    energies.append(self._energy_J(window, mw))
                 # validity is the expensive part: check candidates cheapest first, stop at the first valid one
                 for i in np.argsort(energies):
                     if energies[i] >= current:

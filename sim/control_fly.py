@@ -36,6 +36,7 @@ from mmplan.sim.frames import R_WB, wrap_angle
 from mmplan.sim.rom_params import U, X
 
 LEFT_LEGS = (0, 2)  # FL, HL: hip frontal +90° folds them out to +y
+CORNER_MIN_FRAC = 0.25  # a corner of the reference is passed at no less than this fraction of the cruise speed (costs price it too)
 
 
 def uav_joints(phi_rad: float, leg_length_m: float, psi_rad: float = 0.0) -> np.ndarray:
@@ -76,7 +77,7 @@ class FlightReference:
 class PolylineReference:
     """Moves a reference point along ``points`` (n, 3) at up to ``speed`` with trapezoidal ramps."""
 
-    def __init__(self, points: Sequence[np.ndarray], speed_mps: float, accel_mps2: float, corner_min_frac: float = 0.25):
+    def __init__(self, points: Sequence[np.ndarray], speed_mps: float, accel_mps2: float, corner_min_frac: float = CORNER_MIN_FRAC):
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         keep = [0]
         for k in range(1, len(pts)):

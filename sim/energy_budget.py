@@ -1,8 +1,11 @@
 """Where the simulated energy goes against the planner's estimate, segment by segment.
 
-The planner prices a flight as if the robot cruised every metre at v_f
-(``P_f·d/v_f + m·g·Δz⁺``) and a walk at the calibrated cost of walking
-(``C_w·d``).  The tracking controller cannot fly that way: it climbs
+The planned energy of each segment is the planner's own (``costs.energy.segment_breakdowns``
+with the plan's cost model).  With the calibrated table the planner prices a flight along the
+flight controller's own reference (``costs.flight_profile``), and the *profile* below is the
+plan itself.  With the paper's model (no ``flight_profile``) the planner prices a flight as if
+the robot cruised every metre at v_f (``P_f·d/v_f + c_z·Δz⁺``), which the tracking controller
+cannot do: it climbs
 ``fly.takeoff_height_m`` vertically before the first fly edge, ramps its
 speed at ``fly.accel_mps2``, slows at corners, flies to a point
 ``takeoff_height_m`` above the landing waypoint, descends at
@@ -33,13 +36,15 @@ from typing import Sequence
 
 import numpy as np
 
+from mmplan.config import CostConfig
 from mmplan.config_sim import SimulationConfig
+from mmplan.costs.energy import EnergyModel, segment_breakdowns
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 from mmplan.sim.control_fly import PolylineReference, fly_path_points
 from mmplan.sim.state_machine import Segment
 
-COST_KEYS = ("walk_J_per_m", "hover_power_W", "flight_speed_mps", "weight_N", "transition_J")
+COST_KEYS = ("walk_J_per_m", "hover_power_W", "flight_speed_mps")
 
 
 @dataclass(frozen=True)
@@ -80,9 +85,30 @@ def controller_flight_time_s(segment: Segment, com_offset_m: float, cfg: Simulat
     return t
 
 
-def _climb_m(points: Sequence[np.ndarray]) -> float:
-    z = np.array([p[2] for p in points], dtype=float)
-    return float(np.sum(np.maximum(np.diff(z), 0.0)))
+def _plan_path(segments: Sequence[Segment]) -> tuple[np.ndarray, np.ndarray]:
+    """The waypoints (positions, mode indices) the segments were cut from: a flight takes off from its
+    first point when that is not the path's start in the air, flies through its interior points and
+    ends in its end mode."""
+    pos: list[np.ndarray] = []
+    modes: list[int] = []
+    for k, seg in enumerate(segments):
+        pts = [np.asarray(p, float) for p in seg.points]
+        if seg.mode is Mode.WALK:
+            seg_modes = [Mode.WALK.index] * len(pts)
+        else:
+            seg_modes = [Mode.WALK.index] + [Mode.FLY.index] * (len(pts) - 2) + [seg.end_mode.index]
+        if k > 0:  # the first point is the previous segment's last
+            pts, seg_modes = pts[1:], seg_modes[1:]
+        pos.extend(pts)
+        modes.extend(seg_modes)
+    return np.array(pos).reshape(-1, 3), np.array(modes, dtype=int)
+
+
+def _plan_costs(cost_model: dict) -> CostConfig:
+    try:
+        return CostConfig(**{k: v for k, v in cost_model.items() if k in CostConfig.model_fields})
+    except ValueError as exc:
+        raise ConfigError(f"plan cost_model: not a valid costs section ({str(exc).splitlines()[0]})") from None
 
 
 def energy_budget(
@@ -100,9 +126,13 @@ def energy_budget(
 ) -> list[SegmentEnergy]:
     """Per-segment planned, profile and simulated energy (see the module doc).
 
-    ``walk_speed_mps`` / ``flight_speed_mps``: the controllers' commanded speeds (``model.gait.speed_mps``,
-    ``model.flight_speed_mps``)."""
+    The planned energy of a segment is the planner's own (``costs.energy.segment_breakdowns`` with the
+    plan's cost model).  ``walk_speed_mps`` / ``flight_speed_mps``: the controllers' commanded speeds
+    (``model.gait.speed_mps``, ``model.flight_speed_mps``)."""
     c = _costs(cost_model)
+    costs = _plan_costs(cost_model)
+    pos, modes = _plan_path(segments)
+    planned = segment_breakdowns(EnergyModel.from_config(costs), pos, modes)
     out = []
     for k, seg in enumerate(segments):
         pts = [np.asarray(p, float) for p in seg.points]
@@ -110,23 +140,19 @@ def energy_budget(
         e_sim = float(simulated_J[k]) if k < len(simulated_J) else 0.0
         t_sim = float(simulated_s[k]) if k < len(simulated_s) else 0.0
         t_air = float(airborne_s[k]) if k < len(airborne_s) else 0.0
+        e_plan = planned[k].total_J
         if seg.mode is Mode.WALK:
             t_plan = length / float(cost_model.get("walk_speed_mps", walk_speed_mps))
-            e_plan = c["walk_J_per_m"] * length
             out.append(SegmentEnergy(seg.mode.value, length, 0, e_plan, t_plan, e_plan, t_plan, e_sim, t_sim, 0.0))
             continue
-        n_tr = 1 + int(seg.end_mode is Mode.WALK)
-        t_plan = length / c["flight_speed_mps"]
-        fixed = c["weight_N"] * _climb_m(pts) + n_tr * c["transition_J"]
-        t_prof = controller_flight_time_s(seg, com_offset_fly_m, cfg, flight_speed_mps, settle_s, dt_s)
-        out.append(
-            SegmentEnergy(
-                seg.mode.value, length, n_tr,
-                c["hover_power_W"] * t_plan + fixed, t_plan,
-                c["hover_power_W"] * t_prof + fixed, t_prof,
-                e_sim, t_sim, t_air,
-            )
-        )
+        n_tr = planned[k].transitions
+        t_plan = planned[k].fly_s
+        if costs.flight_profile is not None:  # the plan already prices the controller's reference
+            e_prof, t_prof = e_plan, t_plan
+        else:
+            t_prof = controller_flight_time_s(seg, com_offset_fly_m, cfg, flight_speed_mps, settle_s, dt_s)
+            e_prof = e_plan + c["hover_power_W"] * (t_prof - t_plan)
+        out.append(SegmentEnergy(seg.mode.value, length, n_tr, e_plan, t_plan, e_prof, t_prof, e_sim, t_sim, t_air))
     return out
 
 
@@ -163,13 +189,14 @@ def explain(summary: dict, cfg: SimulationConfig) -> str:
     """One paragraph: why the simulated energy differs from the plan."""
     f, w, fc = summary["flight_s"], summary["walk_J_per_m"], cfg.fly
     return (
-        f"The planner prices flight as cruise at v_f: {f['planned']:.1f} s of flight. The flight controller's own profile"
-        f" (vertical take-off {fc.takeoff_height_m:g} m, speed ramps at {fc.accel_mps2:g} m/s^2, corner slow-downs,"
+        f"The planner prices {f['planned']:.1f} s of flight"
+        f"{' along the flight controller' + chr(39) + 's reference' if summary['profile_over_planned'] == 1.0 else ' as cruise at v_f'}."
+        f" The flight controller's own profile (vertical take-off {fc.takeoff_height_m:g} m, speed ramps at {fc.accel_mps2:g} m/s^2, corner slow-downs,"
         f" approach {fc.takeoff_height_m:g} m above the landing point, descent at {fc.descent_speed_mps:g} m/s, thrust ramp-off)"
         f" needs {f['profile']:.1f} s, all near hover power: profile/planned = {summary['profile_over_planned']:.3f}."
         f" The simulated robot had its rotors on for {f['simulated']:.1f} s (tracking lag, settling before the descent, thrust"
         f" above hover while accelerating; the transformations run without rotors): simulated/profile ="
         f" {summary['simulated_over_profile']:.3f}, {'within' if summary['within_band'] else 'OUTSIDE'} the stated band of"
         f" +-{100 * summary['band_frac']:.0f}%. Walking cost {w['simulated']:.2f} J/m simulated against {w['planned']:.2f} J/m"
-        f" planned (C_w is calibrated on the steady trot of sim.gait; the tracking gait's stance legs do less positive work)."
+        f" planned (walking, its starts, stops and turns in place as the cost model prices them)."
     )

@@ -1,22 +1,107 @@
-"""The README's cost model ("Cost model" table), written out edge by edge from the raw cost
-parameters: an independent recomputation of a path's energy for tests to compare against."""
+"""The README's cost model ("Cost model"), written out from the raw cost parameters: an independent
+recomputation of a path's energy for tests to compare against (the flight time by numerical
+integration of the speed envelope, not the library's trapezoid pass)."""
 
 import math
+
+from scipy.integrate import quad
+
+
+def _walks(a, b):
+    return a == "walk" and b == "walk"
+
+
+def _heading(p, q):
+    dx, dy = q[0] - p[0], q[1] - p[1]
+    return math.atan2(dy, dx) if math.hypot(dx, dy) > 1e-6 else None
+
+
+def _turn(costs, before, after):
+    if before is None or after is None:
+        return 0.0
+    angle = abs(math.remainder(after - before, 2 * math.pi))
+    return costs.turn_J_per_rad * angle if angle > costs.turn_in_place_rad else 0.0
+
+
+def envelope_time_s(points, v_max, accel, corner_min_frac):
+    """∫ ds / v(s), v(s) = min(v_max, min_k sqrt(v_k² + 2 a |s − s_k|)) along the polyline (README)."""
+    pts = [points[0]]
+    for p in points[1:]:
+        if math.dist(p, pts[-1]) > 1e-6:
+            pts.append(p)
+    if len(pts) < 2:
+        return 0.0
+    s = [0.0]
+    for p, q in zip(pts[:-1], pts[1:]):
+        s.append(s[-1] + math.dist(p, q))
+    limits = [0.0]
+    for k in range(1, len(pts) - 1):
+        a = [pts[k][i] - pts[k - 1][i] for i in range(3)]
+        b = [pts[k + 1][i] - pts[k][i] for i in range(3)]
+        cos = sum(x * y for x, y in zip(a, b)) / (math.hypot(*a) * math.hypot(*b))
+        limits.append(v_max * max(corner_min_frac, 1 - math.acos(max(-1.0, min(1.0, cos))) / math.pi))
+    limits.append(0.0)
+
+    def inv_speed(x):
+        return 1.0 / min([v_max] + [math.sqrt(v * v + 2 * accel * abs(x - sk)) for v, sk in zip(limits, s)])
+
+    return sum(quad(inv_speed, a, b, limit=200, epsabs=1e-10, epsrel=1e-10)[0] for a, b in zip(s[:-1], s[1:]))
 
 
 def readme_energy_J(costs, waypoints) -> dict:
     """Energy terms of a path: ``costs`` a CostConfig, ``waypoints`` (position, mode name) pairs."""
-    walk_J = fly_J = climb_J = transition_J = 0.0
-    for (p, mode_a), (q, mode_b) in zip(waypoints[:-1], waypoints[1:]):
-        d = math.dist(p, q)
-        if mode_a == mode_b == "walk":
-            walk_J += costs.walk_power_W * d / costs.walk_speed_mps
+    walk_J = fly_J = climb_J = transition_J = turn_J = run_J = 0.0
+    c_t = costs.transition_power_W * costs.transition_time_s
+    climb = costs.mass_kg * costs.gravity_mps2 if costs.climb_J_per_m is None else costs.climb_J_per_m
+    # segments: maximal runs of walk edges and of edges with a fly end
+    runs = []
+    for i in range(len(waypoints) - 1):
+        w = _walks(waypoints[i][1], waypoints[i + 1][1])
+        if runs and runs[-1][0] == w:
+            runs[-1][2] = i + 1
         else:
-            fly_J += costs.hover_power_W * d / costs.flight_speed_mps
-            climb_J += costs.mass_kg * costs.gravity_mps2 * max(q[2] - p[2], 0.0)
-        if mode_a != mode_b:
-            transition_J += costs.transition_power_W * costs.transition_time_s
-    return {"walk_J": walk_J, "fly_J": fly_J, "climb_J": climb_J, "transition_J": transition_J, "total_J": walk_J + fly_J + climb_J + transition_J}
+            runs.append([w, i, i + 1])
+    arrival = None
+    for walks, i, j in runs:
+        pts = [waypoints[k][0] for k in range(i, j + 1)]
+        modes = [waypoints[k][1] for k in range(i, j + 1)]
+        length = sum(math.dist(p, q) for p, q in zip(pts[:-1], pts[1:]))
+        if walks:
+            walk_J += costs.walk_power_W * length / costs.walk_speed_mps
+            run_J += costs.walk_run_J
+            heading = arrival
+            for p, q in zip(pts[:-1], pts[1:]):
+                h = _heading(p, q)
+                if h is not None:
+                    turn_J += _turn(costs, heading, h)
+                    heading = h
+            arrival = heading
+            continue
+        for a, b in zip(modes[:-1], modes[1:]):
+            if a != b:
+                transition_J += c_t + (costs.takeoff_J if a == "walk" else costs.landing_J)
+        climb_J += climb * sum(max(q[2] - p[2], 0.0) for p, q in zip(pts[:-1], pts[1:]))
+        prof = costs.flight_profile
+        if prof is None:
+            poly = pts
+            t = length / costs.flight_speed_mps
+        else:
+            poly = [pts[0]]
+            if modes[0] == "walk":
+                poly.append((pts[0][0], pts[0][1], pts[0][2] + prof.takeoff_height_m))
+            poly += pts[1:-1]
+            last = pts[-1]
+            poly.append((last[0], last[1], last[2] + prof.approach_height_m) if modes[-1] == "walk" else last)
+            t = envelope_time_s(poly, costs.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+        fly_J += costs.hover_power_W * t
+        arrival = None
+        for p, q in reversed(list(zip(poly[:-1], poly[1:]))):
+            n = math.dist(p, q)
+            if n > 1e-6 and math.hypot(q[0] - p[0], q[1] - p[1]) > 0.3 * n:
+                arrival = _heading(p, q)
+                break
+    total = walk_J + fly_J + climb_J + transition_J + turn_J + run_J
+    return {"walk_J": walk_J, "fly_J": fly_J, "climb_J": climb_J, "transition_J": transition_J, "turn_J": turn_J, "walk_run_J": run_J, "total_J": total}
 
 
 def result_waypoints(result) -> list:

@@ -4,7 +4,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from mmplan.config import PoseConfig
-from mmplan.costs.energy import edge_weights_J, weight_offset_J
+from mmplan.costs.energy import edge_energy_J, edge_weights_J, weight_offset_J
 from mmplan.errors import ConfigError, WorldError
 from mmplan.modes import Mode
 from mmplan.planner import MultiModalPlanner, plan
@@ -33,8 +33,15 @@ def test_shipped_environments_plan_valid_paths_that_beat_flight_only(shipped_exp
     b = result.breakdown
     readme = readme_energy_J(e.costs, result_waypoints(result))  # the energy recomputed from the waypoints
     assert result.energy_J == pytest.approx(readme["total_J"], rel=1e-9)
-    assert (b.walk_J, b.fly_J, b.climb_J, b.transition_J) == pytest.approx((readme["walk_J"], readme["fly_J"], readme["climb_J"], readme["transition_J"]), rel=1e-9, abs=1e-9)
-    assert result.roadmap_energy_J == pytest.approx(result.roadmap_weight_J + weight_offset_J(planner.energy, e.start.position[2], e.goal.position[2]), rel=1e-9)
+    assert (b.walk_J, b.fly_J, b.climb_J, b.transition_J, b.turn_J, b.walk_run_J) == pytest.approx(
+        (readme["walk_J"], readme["fly_J"], readme["climb_J"], readme["transition_J"], readme["turn_J"], readme["walk_run_J"]), rel=1e-9, abs=1e-9
+    )
+    assert b.total_J == pytest.approx(result.energy_J, rel=1e-12)  # the breakdown sums to the energy
+    # the edge model A* optimises: directed totals are the symmetric weights plus the per-query offset
+    p, m = result.positions(), result.mode_indices()
+    directed = sum(edge_energy_J(planner.energy, p[i], m[i], p[i + 1], m[i + 1]) for i in range(len(p) - 1))
+    weights = edge_weights_J(planner.energy, p[:-1], m[:-1], p[1:], m[1:]).sum()
+    assert directed == pytest.approx(weights + weight_offset_J(planner.energy, p[0, 2], p[-1, 2], m[0], m[-1]), rel=1e-12)
     assert result.energy_J <= result.roadmap_energy_J
     assert b.transitions >= 2 and b.fly_m > 0 and b.walk_m > 0  # each environment needs a flight phase
     flight_only = plan(e, modes=[Mode.FLY])

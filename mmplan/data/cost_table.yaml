@@ -1,10 +1,32 @@
-# Planner energy costs calibrated from the reduced-order model (mmplan costs calibrate).
+# Planner energy costs calibrated on the tracking stack (mmplan costs calibrate).
 mass_kg: 4.4
 gravity_mps2: 9.81
-walk_speed_mps: 0.292385
-walk_power_W: 2.70851
+walk_speed_mps: 0.3
+walk_power_W: 30.9634
 flight_speed_mps: 1.0
-hover_power_W: 670.798
-transition_time_s: 3.6
-transition_power_W: 1.43535
-source: 'calibrated from the reduced-order model: trot 0.3 m/s (C_w 9.26 J/m), transformations 0.00 J + 10.33 J, hover 670.8 W (FM 0.6, 4 x 0.254 m rotors), dt 0.00025 s'
+hover_power_W: 916.123
+transition_time_s: 3.605
+transition_power_W: 10.3157
+climb_J_per_m: 7.25041
+takeoff_J: 91.2544
+landing_J: 1008.63
+walk_run_J: 24.1017
+turn_J_per_rad: 50.3815
+turn_in_place_rad: 0.35
+flight_profile:
+  accel_mps2: 0.8
+  takeoff_height_m: 0.3
+  approach_height_m: 0.3
+  corner_min_frac: 0.25
+source: 'calibrated on the tracking stack (electrical power): walk 103.21 J/m at 0.3 m/s + 24.1 J a segment, turn 50.4 J/rad, flight 916.1 W along the controller''s reference at 1.0 m/s, take-off 128.4 J, landing 1045.8 J, climb 7.3 J/m, dt 0.00025 s'
+power_model:
+  kind: electrical
+  joint:
+    torque_constant_Nm_per_A: 0.0067
+    gear_ratio: 353.5
+    winding_resistance_ohm: 5.2
+    gear_efficiency: 0.75
+    regeneration_efficiency: 0.0
+  rotor_drive:
+    motor_efficiency: 0.8
+    esc_efficiency: 0.95

@@ -8,7 +8,7 @@ from scipy.sparse.csgraph import dijkstra
 from mmplan.bench.grid import grid_nodes, grid_radius_m
 from mmplan.bench.table1 import run_grid
 from mmplan.config import experiment_from_dict
-from mmplan.costs.energy import EnergyModel, edge_weights_J, weight_offset_J
+from mmplan.costs.energy import EnergyModel, edge_energy_J, edge_weights_J, weight_offset_J
 from mmplan.modes import Mode
 from mmplan.planner import MultiModalPlanner
 from mmplan.statespaces.robot import RobotShape
@@ -93,9 +93,11 @@ def test_grid_path_energy_equals_breakdown_and_is_graph_optimal(small_experiment
     wp = result.waypoints
     for a, c in zip(wp[:-1], wp[1:]):
         assert edge_rejection(world, shape, config.radius, config.modes, a.position, a.mode, c.position, c.mode) is None
-    # symmetric weights + the height offset give the directed energy
+    # symmetric weights + the per-query offset give the directed energy of the edge model A* optimises
     z0, z1 = exp.start.position[2], exp.goal.position[2]
-    assert result.roadmap_weight_J + weight_offset_J(model, z0, z1) == pytest.approx(result.energy_J, rel=1e-9)
+    pp, mm = result.positions(), result.mode_indices()
+    directed = sum(edge_energy_J(model, pp[i], mm[i], pp[i + 1], mm[i + 1]) for i in range(len(pp) - 1))
+    assert result.roadmap_weight_J + weight_offset_J(model, z0, z1, exp.start.mode.index, exp.goal.mode.index) == pytest.approx(directed, rel=1e-9)
     # A* found the cheapest path of the graph: Dijkstra over the same edges and weights
     p, m = nodes.positions_m, nodes.modes
     e = planner.edges

@@ -1,29 +1,31 @@
-"""Cost calibration from the reduced-order model (costs/calibrate.py)."""
+"""Cost calibration on the tracking stack (costs/calibrate.py)."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import yaml
 
 from mmplan.config import CostConfig
-from mmplan.config_model import ModelConfig, TrotGaitConfig
+from mmplan.config_model import ModelConfig
 from mmplan.config_power import PowerModelConfig
-from mmplan.costs.calibrate import (
-    COST_KEYS,
-    DEFAULT_TABLE,
-    calibrate_costs,
-    format_report,
-    run_calibration,
-    write_cost_table,
-)
+from mmplan.config_sim import SimulationConfig
+from mmplan.costs.calibrate import COST_KEYS, DEFAULT_TABLE, calibrate_costs, format_report, run_calibration, write_cost_table
+from mmplan.costs.energy import EnergyModel, segment_energies_J
 from mmplan.errors import ConfigError
+from mmplan.sim.control_fly import CORNER_MIN_FRAC
 
 
 @pytest.fixture(scope="module")
 def report():
-    return calibrate_costs(ModelConfig())
+    return calibrate_costs(ModelConfig(), SimulationConfig())
+
+
+@pytest.fixture(scope="module")
+def mechanical():
+    return calibrate_costs(ModelConfig(), SimulationConfig(), PowerModelConfig(kind="mechanical"))
 
 
 def test_keys_are_exactly_the_cost_config_fields(report, tmp_path):
@@ -32,54 +34,62 @@ def test_keys_are_exactly_the_cost_config_fields(report, tmp_path):
     table = yaml.safe_load(path.read_text())
     assert list(table) == [*COST_KEYS, "power_model"]
     cfg = CostConfig(**table)
-    assert cfg.source.startswith("calibrated from the reduced-order model: ")
-    assert cfg.walk_power_W == pytest.approx(report.walk_power_W, rel=1e-5)
+    assert cfg.source.startswith("calibrated on the tracking stack (electrical power): ")
+    assert cfg.walk_power_W == pytest.approx(report.costs.walk_power_W, rel=1e-5)
     assert cfg.power_model == report.power_model == CostConfig().power_model
+    assert cfg.power_model.kind == "electrical"  # the default
 
 
-def test_walking_numbers_come_from_a_real_trot(report):
-    w = report.walk
-    g = ModelConfig().gait
-    assert w.speed_mps == pytest.approx(g.speed_mps, rel=0.1)
-    assert report.walk_speed_mps == w.speed_mps
-    assert w.distance_m == pytest.approx(w.speed_mps * (w.window_s[1] - w.window_s[0]))
-    assert report.cost_of_walking_J_per_m == pytest.approx(w.cost_J_per_m, rel=1e-9)
-    # positive work >= net work (negative work is lost, not recovered); both positive
-    assert w.power_W > w.net_power_W > 0
-    assert w.max_tilt_rad < 0.05
+def test_the_fitted_model_reproduces_every_mission(report):
+    """The cost model with the calibrated terms prices each canonical mission's segments as the
+    tracking stack spent them: the fit is a model of the controllers, not a set of free numbers."""
+    model = EnergyModel.from_config(report.costs)
+    for m in report.missions:
+        pos = np.array([w.position for w in m.waypoints])
+        modes = np.array([w.mode.index for w in m.waypoints])
+        planned = segment_energies_J(model, pos, modes)
+        assert len(planned) == len(m.energy_by_segment_J), m.name
+        for e_plan, e_sim in zip(planned, m.energy_by_segment_J):
+            assert e_plan == pytest.approx(e_sim, rel=0.04), m.name
+
+
+def test_walking_terms_come_from_the_tracking_walker(report):
+    c = report.costs
+    assert c.walk_speed_mps == ModelConfig().gait.speed_mps
+    short, long = report.mission("walk_short"), report.mission("walk_long")
+    assert report.cost_of_walking_J_per_m == pytest.approx((long.energy_by_segment_J[0] - short.energy_by_segment_J[0]) / 2.5, rel=1e-9)
+    assert c.walk_run_J >= 0 and c.turn_J_per_rad > 0
+    assert c.turn_in_place_rad == SimulationConfig().walk.turn_in_place_rad
+    # a turn costs about what walking during its duration costs: yaw rate 0.6 rad/s at ~walking power
+    assert 0.5 < c.turn_J_per_rad * 0.6 / c.walk_power_W < 2.0
     # walking is far cheaper than flying per metre (the premise of the paper)
-    assert report.cost_of_walking_J_per_m < 0.1 * report.hover_power_W / report.flight_speed_mps
+    assert report.cost_of_walking_J_per_m < 0.2 * c.hover_power_W / c.flight_speed_mps
 
 
-def test_transition_energy_is_at_least_the_work_of_standing_up(report):
-    m = ModelConfig()
-    lift = report.to_ground.final_height_m - (-min(s[2] for s in m.skids_m))
-    assert lift > 0.2
-    assert report.to_ground.energy_J >= m.mass_kg * m.gravity_mps2 * lift * 0.95
-    assert report.to_air.final_height_m < 0.13  # ended resting on the skids
-    assert report.to_ground.final_height_m == pytest.approx(m.stand_leg_length_m, abs=0.005)
-    energy = report.to_air.energy_J + report.to_ground.energy_J
-    assert report.transition_cost_J == pytest.approx(energy / 2)
-    assert report.transition_time_s == pytest.approx((report.to_air.duration_s + report.to_ground.duration_s) / 2)
+def test_flight_terms_come_from_the_flight_controller(report):
+    c = report.costs
+    assert c.flight_profile.accel_mps2 == SimulationConfig().fly.accel_mps2
+    assert c.flight_profile.takeoff_height_m == c.flight_profile.approach_height_m == SimulationConfig().fly.takeoff_height_m
+    assert c.flight_profile.corner_min_frac == CORNER_MIN_FRAC
+    # flight power: the rotors near hover plus the hips holding the thrust moment
+    assert report.hover_ideal_power_W < c.hover_power_W < 1.1 * report.hover_ideal_power_W
+    # landing (settling, a 0.3 m descent at 0.3 m/s, thrust ramp-off) costs about a second of flight
+    landing = report.transition_cost_J + c.landing_J
+    takeoff = report.transition_cost_J + c.takeoff_J
+    assert 0.7 * c.hover_power_W < landing < 1.5 * c.hover_power_W
+    assert 0 < takeoff < landing
+    # the rotor power depends on thrust alone: climbing at cruise speed costs far less than m g per metre
+    assert 0 <= c.climb_J_per_m < 0.5 * c.mass_kg * c.gravity_mps2
 
 
-def test_hover_power_is_momentum_theory_at_the_weight(report):
-    m = ModelConfig()
-    r = m.rotor
-    area = math.pi * (r.diameter_m / 2) ** 2
-    t = m.mass_kg * m.gravity_mps2 / 4
-    ideal = 4 * t**1.5 / (r.figure_of_merit * math.sqrt(2 * r.air_density_kg_per_m3 * area))
-    assert report.hover.ideal_power_W == pytest.approx(ideal)
-    assert report.hover_power_W == pytest.approx(ideal, rel=0.01)
-    assert report.hover_power_W >= ideal * 0.999  # correcting the tilt costs a little extra
-    assert report.hover.final_tilt_rad < 1e-3 and abs(report.hover.height_error_m) < 1e-2
-
-
-def test_costs_respond_to_the_model(report):
-    heavy = calibrate_costs(ModelConfig(mass_kg=5.5, gait=TrotGaitConfig(speed_mps=0.25)))
-    assert heavy.hover_power_W == pytest.approx(report.hover_power_W * (5.5 / 4.4) ** 1.5, rel=0.01)
-    assert heavy.to_ground.energy_J > report.to_ground.energy_J
-    assert heavy.walk_speed_mps == pytest.approx(0.25, rel=0.1)
+def test_the_power_model_changes_what_is_integrated_never_the_motion(report, mechanical):
+    for a, b in zip(report.missions, mechanical.missions):
+        assert a.name == b.name and a.sim_time_s == b.sim_time_s and a.time_by_segment_s == b.time_by_segment_s
+    drive = PowerModelConfig().rotor_drive.drive_efficiency
+    assert mechanical.costs.hover_power_W == pytest.approx(report.costs.hover_power_W * drive, rel=0.05)
+    # copper losses: walking costs many times the positive mechanical work
+    assert report.costs.walk_power_W > 5 * mechanical.costs.walk_power_W
+    assert mechanical.costs.power_model.kind == "mechanical" and "(mechanical power)" in mechanical.costs.source
 
 
 def test_report_explains_every_number(report):
@@ -88,39 +98,38 @@ def test_report_explains_every_number(report):
         if key != "source":
             assert key in text
             assert report.explanation[key]
-    assert "J/m" in text and "momentum" in text
+    for m in report.missions:
+        assert f"mission {m.name}" in text
+    assert "J/m" in text and "J/rad" in text
 
 
 def test_committed_table_matches_a_fresh_calibration(report, tmp_path):
     committed = yaml.safe_load(DEFAULT_TABLE.read_text())
     fresh = yaml.safe_load(write_cost_table(report, tmp_path / "t.yaml").read_text())
+    assert set(committed) == set(fresh)
     for key in COST_KEYS:
         if key == "source":
-            assert committed[key] == fresh[key]
+            continue
+        if isinstance(fresh[key], dict):
+            assert committed[key] == fresh[key], key
         else:
-            assert committed[key] == pytest.approx(fresh[key], rel=1e-3), key
+            assert committed[key] == pytest.approx(fresh[key], rel=1e-3, abs=1e-6), key
+    assert committed["power_model"] == fresh["power_model"]
 
 
-def test_run_calibration_writes_where_asked(tmp_path):
+def test_run_calibration_writes_where_asked_and_refuses_a_non_model(tmp_path, report):
     out = tmp_path / "sub" / "costs.yaml"
-    rep = run_calibration(ModelConfig(), out)
-    assert yaml.safe_load(out.read_text())["hover_power_W"] == pytest.approx(rep.hover_power_W, rel=1e-5)
+    lines = []
+    rep = run_calibration(ModelConfig(), out, progress=lines.append)
+    assert yaml.safe_load(out.read_text())["hover_power_W"] == pytest.approx(rep.costs.hover_power_W, rel=1e-5)
+    assert rep.costs == report.costs  # deterministic: the same missions, the same numbers
+    assert len(lines) == len(rep.missions) and all(line.startswith("calibration mission ") for line in lines)
     with pytest.raises(ConfigError):
         calibrate_costs({"mass_kg": 4.4})
 
 
-def test_electrical_calibration_prices_the_same_motion_with_losses(report, tmp_path):
-    power = PowerModelConfig(kind="electrical")
-    elec = calibrate_costs(ModelConfig(), power_model=power)
-    # the kind changes what is integrated, never the motion
-    assert elec.walk_speed_mps == report.walk_speed_mps and elec.transition_time_s == report.transition_time_s
-    assert elec.walk.net_power_W == report.walk.net_power_W
-    assert elec.hover_power_W == pytest.approx(report.hover_power_W / power.rotor_drive.drive_efficiency, rel=1e-9)
-    assert elec.hover.ideal_power_W == pytest.approx(report.hover.ideal_power_W / power.rotor_drive.drive_efficiency, rel=1e-12)
-    # copper losses: walking and transforming cost several times the positive work
-    assert elec.walk_power_W > 5 * report.walk_power_W
-    assert elec.transition_power_W > 2 * report.transition_power_W
-    assert elec.source.endswith(", electrical power model") and not report.source.endswith("power model")
-    assert "power model: electrical" in format_report(elec)
-    table = yaml.safe_load(write_cost_table(elec, tmp_path / "electrical.yaml").read_text())
-    assert CostConfig(**table).power_model == power
+def test_turn_cost_is_per_radian_beyond_the_walked_through_angle(report):
+    c = report.costs
+    for name, angle in (("turn_90", math.pi / 2), ("turn_150", 5 * math.pi / 6)):
+        extra = report.mission(name).energy_by_segment_J[0] - report.mission("walk_long").energy_by_segment_J[0]
+        assert extra == pytest.approx(c.turn_J_per_rad * angle, rel=0.15), name

@@ -33,7 +33,8 @@ def test_to_dict_holds_the_parameters_the_derived_coefficients_and_the_formula()
         assert d[key] == value
     assert d["walk_J_per_m"] == MODEL.walk_J_per_m and d["fly_J_per_m"] == MODEL.fly_J_per_m
     assert d["weight_N"] == MODEL.weight_N and d["transition_J"] == MODEL.transition_J
-    for term in ("walk_power_W*d/walk_speed_mps", "hover_power_W*d/flight_speed_mps", "mass_kg*gravity_mps2*max(dz,0)", "transition_power_W*transition_time_s"):
+    for term in ("walk_power_W*length/walk_speed_mps", "hover_power_W*t_flight", "mass_kg*gravity_mps2*max(dz,0)", "transition_power_W*transition_time_s",
+                 "walk_run_J", "turn_J_per_rad", "takeoff_J", "landing_J", "length/flight_speed_mps"):
         assert term in d["formula"]
 
 
@@ -53,7 +54,9 @@ def test_breakdown_terms_of_a_mixed_path_with_distinct_parameters():
     assert e.total_J == pytest.approx(e.walk_J + e.fly_J + e.climb_J + e.transition_J)
     with pytest.raises(dataclasses.FrozenInstanceError):
         e.walk_J = 0.0  # a result record: PlanResult and the CLI share it
-    assert e.to_dict() == dataclasses.asdict(e) and set(e.to_dict()) == {"walk_J", "fly_J", "climb_J", "transition_J", "transitions", "walk_m", "fly_m"}
+    assert e.to_dict() == dataclasses.asdict(e)
+    assert set(e.to_dict()) == {"walk_J", "fly_J", "climb_J", "transition_J", "transitions", "walk_m", "fly_m", "turn_J", "walk_run_J", "fly_s"}
+    assert e.turn_J == 0.0 and e.walk_run_J == 0.0 and e.fly_s == pytest.approx(e.fly_m / 2.0)  # the paper's model: no turns, cruise at v_f
     scalar = sum(edge_energy_J(MODEL, p[i], m[i], p[i + 1], m[i + 1]) for i in range(len(p) - 1))
     assert scalar == pytest.approx(e.total_J, rel=1e-12)
 
