@@ -113,22 +113,57 @@ def cmd_compare(args) -> int:
     experiment = _experiment(args)
     if args.json is not None:
         check_output_file(args.json, "--json")
+    out = None
+    if args.simulate:
+        experiment.check_costs_match_model()  # before planning: nothing is written for a mismatch
+        out = check_output_dir(args.out, "--out") if args.out is not None else check_output_dir(
+            Path(experiment.simulation.output_dir) / f"{experiment.name}_compare", "simulation.output_dir"
+        )
+    elif args.out is not None:
+        raise ConfigError("--out: only with --simulate (where the two simulations are written)")
     rows = []
     for label, modes in (("multi-modal", (Mode.WALK, Mode.FLY)), ("flight only", (Mode.FLY,)), ("walking only", (Mode.WALK,))):
         r = _plan(experiment, args, modes=modes)
         rows.append((label, r))
+    simulated = {}
+    if out is not None:
+        from mmplan.sim.tracking import simulate_experiment
+
+        for label, r in rows[:2]:
+            if r.solved:
+                folder = out / label.replace(" ", "_").replace("-", "_")
+                simulated[label] = simulate_experiment(experiment, r, folder, progress=True, figures=False)
     print(f"{experiment.name}: seed {experiment.planner.seed}, N_w = {experiment.planner.walk_nodes}, N_f = {experiment.planner.fly_nodes}, R = {experiment.planner.radius:g} m")
-    print(f"{'':14s} {'energy [J]':>11s} {'walk [m]':>9s} {'fly [m]':>8s} {'trans.':>6s} {'time [s]':>9s}")
+    sim_head = f" {'simulated [J]':>14s} {'sim/plan':>8s}" if out is not None else ""
+    print(f"{'':14s} {'energy [J]':>11s}{sim_head} {'walk [m]':>9s} {'fly [m]':>8s} {'trans.':>6s} {'time [s]':>9s}")
     for label, r in rows:
         energy = f"{r.energy_J:11.1f}" if r.solved else f"{'no path':>11s}"
+        sim = ""
+        if out is not None:
+            rep = simulated.get(label)
+            sim = f" {rep.energy_J:14.1f} {rep.energy_ratio:8.3f}" if rep is not None else f" {'-':>14s} {'-':>8s}"
         b = r.breakdown
-        print(f"{label:14s} {energy} {b.walk_m:9.2f} {b.fly_m:8.2f} {b.transitions:6d} {r.timing_s['total']:9.3f}")
+        print(f"{label:14s} {energy}{sim} {b.walk_m:9.2f} {b.fly_m:8.2f} {b.transitions:6d} {r.timing_s['total']:9.3f}")
     mm, fly = rows[0][1], rows[1][1]
     if mm.solved and fly.solved:
         paper = " (paper, env A: 32%, 9600 J vs 14200 J)" if experiment.name == PAPER_ENV else ""
-        print(f"multi-modal saves {100 * (1 - mm.energy_J / fly.energy_J):.1f}% of the flight-only energy{paper}")
+        saving = f"multi-modal saves {100 * (1 - mm.energy_J / fly.energy_J):.1f}% of the flight-only energy"
+        if len(simulated) == 2:
+            sim_mm, sim_fly = simulated["multi-modal"], simulated["flight only"]
+            saving = (
+                f"multi-modal saves {100 * (1 - mm.energy_J / fly.energy_J):.1f}% planned,"
+                f" {100 * (1 - sim_mm.energy_J / sim_fly.energy_J):.1f}% simulated of the flight-only energy"
+            )
+            reached = " and ".join(f"{k} {'reached' if v.reached else 'did NOT reach'} the goal" for k, v in simulated.items())
+            print(f"simulated ({sim_mm.power_model} power model): {reached}; written to {out}/")
+        print(saving + paper)
     if args.json is not None:
-        write_json_atomic(args.json, {label: r.to_dict() for label, r in rows})
+        doc = {label: r.to_dict() for label, r in rows}
+        for label, rep in simulated.items():
+            doc[label]["simulation"] = {"energy_J": rep.energy_J, "energy_ratio": rep.energy_ratio, "reached": rep.reached, "summary": rep.files["summary"]}
+        write_json_atomic(args.json, doc)
+    if "multi-modal" in simulated and not simulated["multi-modal"].reached:
+        return 1  # as `simulate`: the tracked multi-modal plan missed its goal
     return 0 if mm.solved else 1
 
 
@@ -373,6 +408,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="multi-modal against flight-only and walking-only, side by side")
     experiment_args(p)
     p.add_argument("--json", metavar="FILE", help="write all three results as JSON")
+    p.add_argument("--simulate", action="store_true", help="also track the multi-modal and the flight-only plan; print planned and simulated saving")
+    p.add_argument("--out", metavar="DIR", help="with --simulate: where the two simulations go (default: simulation.output_dir/NAME_compare)")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("view", help="plan, then show world, roadmap, path and the animated robot in Meshcat")

@@ -193,6 +193,14 @@ class StateMachine:
         self.q = np.asarray(q_k, float).copy()
         self._enter_walk(t_s, x)
 
+    def _after_landing(self, t_s: float, x: np.ndarray) -> None:
+        """Standing again after a flight: walk the next segment, or done when the flight landed on the goal."""
+        if self.seg == len(self.segments) - 1:
+            self.phase = Phase.DONE
+            return
+        self.seg += 1
+        self._enter_walk(t_s, x)
+
     def _enter_walk(self, t_s: float, x: np.ndarray) -> None:
         self.phase = Phase.WALK
         self.t_phase = t_s
@@ -219,8 +227,7 @@ class StateMachine:
             q, qd, _ = self.routine.at(t_s - self.t_phase)
             self.q = q
             if self.routine.done(t_s - self.t_phase):
-                self.seg += 1
-                self._enter_walk(t_s, x)
+                self._after_landing(t_s, x)
             return StepOutput(np.concatenate([q, qd, np.zeros(4)]), Phase.TO_GROUND, self.seg, self.target)
         return StepOutput(np.concatenate([self.q, np.zeros(12), np.zeros(4)]), Phase.DONE, self.seg, self.target)
 
@@ -331,8 +338,7 @@ class StateMachine:
             if phase is Phase.TO_AIR:
                 self._enter_fly(times_s[done_at], x_at)
             else:
-                self.seg += 1
-                self._enter_walk(times_s[done_at], x_at)
+                self._after_landing(times_s[done_at], x_at)
         n = U.shape[0]
         return Block(phase, seg, U, X, Y[:, : E.size], Y[:, E.size :], np.full(n, target), np.zeros(n, dtype=bool), np.zeros((n, 4), dtype=bool))
 
