@@ -175,13 +175,14 @@ def fly_thrusts_sx(ca, x, ref, F):
     a = ca.vertcat(a[0] * k, a[1] * k, ca.fmax(a[2], -0.7 * g))
     f_W = F[FLY.mass] * (a + ca.vertcat(0, 0, g))
     z_b = f_W / ca.norm_2(f_W)
-    x_c = ca.vertcat(ca.cos(ref[FLY.ref_yaw]), ca.sin(ref[FLY.ref_yaw]), 0)
+    # roll and pitch in the frame of the current heading: a yaw lagging its reference must not turn the tilt
+    x_c = ca.vertcat(ca.cos(th[2]), ca.sin(th[2]), 0)
     y_b = ca.cross(z_b, x_c)
     y_b = y_b / ca.norm_2(y_b)
     x_b = ca.cross(y_b, z_b)
     roll_d = ca.atan2(y_b[2], z_b[2])
     pitch_d = -ca.asin(ca.fmin(ca.fmax(x_b[2], -1), 1))
-    yaw_d = ca.atan2(x_b[1], x_b[0])
+    yaw_d = ref[FLY.ref_yaw]
     cr, sr, cp, sp, cy, sy = ca.cos(th[0]), ca.sin(th[0]), ca.cos(th[1]), ca.sin(th[1]), ca.cos(th[2]), ca.sin(th[2])
     body_z = ca.vertcat(cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr)  # R_WB(θ)[:, 2]
     force = ca.dot(f_W, body_z) * ref[FLY.ref_scale]

@@ -173,14 +173,15 @@ class FlightController:
         a[2] = max(a[2], -0.7 * self.g)
         f_W = self.mass * (a + np.array([0.0, 0.0, self.g]))
         z_b = f_W / np.linalg.norm(f_W)
-        x_c = np.array([np.cos(ref.yaw), np.sin(ref.yaw), 0.0])
+        # roll and pitch in the frame of the current heading: a yaw lagging its reference must not turn the tilt
+        x_c = np.array([np.cos(th[2]), np.sin(th[2]), 0.0])
         y_b = np.cross(z_b, x_c)
         y_b /= np.linalg.norm(y_b)
         x_b = np.cross(y_b, z_b)
         Rd = np.column_stack([x_b, y_b, z_b])
         roll_d = float(np.arctan2(Rd[2, 1], Rd[2, 2]))
         pitch_d = float(-np.arcsin(np.clip(Rd[2, 0], -1.0, 1.0)))
-        yaw_d = float(np.arctan2(Rd[1, 0], Rd[0, 0]))
+        yaw_d = float(ref.yaw)
         F = float(f_W @ R_WB(th)[:, 2]) * thrust_scale
         e = np.array([roll_d - th[0], pitch_d - th[1], wrap_angle(yaw_d - th[2])])
         kp = np.array([c.kp_att, c.kp_att, c.kp_yaw])

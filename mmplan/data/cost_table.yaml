@@ -7,8 +7,8 @@ flight_speed_mps: 1.0
 hover_power_W: 916.123
 transition_time_s: 3.605
 transition_power_W: 10.3157
-climb_J_per_m: 7.25041
-takeoff_J: 91.2544
+climb_J_per_m: 7.2504
+takeoff_J: 91.2543
 landing_J: 1008.63
 walk_run_J: 24.1017
 turn_J_per_rad: 50.3815
