@@ -41,7 +41,7 @@ from mmplan.errors import ConfigError, ModelError
 from mmplan.fileio import write_text_atomic
 from mmplan.modes import Mode
 from mmplan.sim import power_model as pm
-from mmplan.sim.control_fly import CORNER_MIN_FRAC
+from mmplan.sim.control_fly import CORNER_MIN_FRAC, YAW_RATE_RADPS
 from mmplan.sim.state_machine import Phase, SimWaypoint
 from mmplan.sim.tracking import build_rom, track_path
 
@@ -187,6 +187,7 @@ def calibrate_costs(
         takeoff_height_m=simulation.fly.takeoff_height_m,
         approach_height_m=simulation.fly.takeoff_height_m,
         corner_min_frac=CORNER_MIN_FRAC,
+        yaw_rate_radps=YAW_RATE_RADPS,
     )
     shape = CostConfig(flight_speed_mps=model.flight_speed_mps, flight_profile=profile)  # only the profile is used for times
     (e_fs, t_fs), (e_fl, t_fl) = _flight(by["fly_short"], shape), _flight(by["fly_long"], shape)
@@ -258,7 +259,7 @@ def calibrate_costs(
         ),
         "flight_profile": (
             f"simulation.fly: accel {profile.accel_mps2} m/s^2, take-off and approach height {profile.takeoff_height_m} m;"
-            f" corners at >= {profile.corner_min_frac} x v_f (sim.control_fly.CORNER_MIN_FRAC)."
+            f" corners at >= {profile.corner_min_frac} x v_f, heading turned at {profile.yaw_rate_radps} rad/s (sim.control_fly)."
         ),
         "source": "this calibration.",
     }

@@ -41,7 +41,7 @@ from mmplan.config import CostConfig, FlightProfileConfig
 from mmplan.modes import Mode
 
 WALK = Mode.WALK.index
-FLY_HEADING_MIN_FRAC = 0.3  # the flight controller yaws toward an edge only when this much of it is horizontal
+FLY_HEADING_MIN_FRAC = 0.3  # the flight controller yaws toward an edge only when this much of it is horizontal (sim.control_fly.HEADING_MIN_FRAC)
 LONG_FLIGHT_M = 100.0  # m, the straight flight on which the take-off and landing overheads are taken
 
 
@@ -65,55 +65,61 @@ def _segment_time_s(length_m: float, u0: float, u1: float, v_max: float, accel: 
     return (v_peak - u0) / accel + (v_peak - u1) / accel + cruise_m / v_peak
 
 
-def profile_time_s(points_m: np.ndarray, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> float:
+def profile_edges(points_m, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> tuple[list, list]:
     """Duration of the flight controller's reference along a polyline: rest to rest, at most
     ``speed_mps``, ramps at ``accel_mps2``, an interior vertex of turning angle θ passed at
-    ``speed_mps · max(corner_min_frac, 1 − θ/π)`` (the time-optimal trapezoidal profile)."""
-    pts = np.asarray(points_m, dtype=float).reshape(-1, 3)
-    keep = [0]
-    for k in range(1, len(pts)):
-        if np.linalg.norm(pts[k] - pts[keep[-1]]) > 1e-6:
-            keep.append(k)
-    pts = pts[keep]
-    if len(pts) < 2:
-        return 0.0
-    seg = np.diff(pts, axis=0)
-    lengths = np.linalg.norm(seg, axis=1)
+    ``speed_mps · max(corner_min_frac, 1 − θ/π)`` (the time-optimal trapezoidal profile).
+
+    Returns (the polyline's edges as direction vectors, the seconds spent on each)."""
+    raw = points_m.tolist() if isinstance(points_m, np.ndarray) else [list(map(float, q)) for q in points_m]
+    pts = [raw[0]] if raw else []
+    for q in raw[1:]:
+        if math.dist(q, pts[-1]) > 1e-6:
+            pts.append(q)
     n = len(pts)
-    limit = [speed_mps] * n
-    limit[0] = limit[-1] = 0.0
+    if n < 2:
+        return [], []
+    seg = [(b[0] - a[0], b[1] - a[1], b[2] - a[2]) for a, b in zip(pts[:-1], pts[1:])]
+    lengths = [math.sqrt(x * x + y * y + z * z) for x, y, z in seg]
+    u = [speed_mps] * n
+    u[0] = u[-1] = 0.0
     for k in range(1, n - 1):
-        cos = float(np.dot(seg[k - 1], seg[k]) / (lengths[k - 1] * lengths[k]))
-        angle = math.acos(min(1.0, max(-1.0, cos)))
-        limit[k] = speed_mps * max(corner_min_frac, 1.0 - angle / math.pi)
-    u = list(limit)
+        a, b = seg[k - 1], seg[k]
+        cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (lengths[k - 1] * lengths[k])
+        u[k] = speed_mps * max(corner_min_frac, 1.0 - math.acos(min(1.0, max(-1.0, cos))) / math.pi)
     for k in range(1, n):  # forward: what acceleration can reach
         u[k] = min(u[k], math.sqrt(u[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1]))
     for k in range(n - 2, -1, -1):  # backward: what deceleration allows
         u[k] = min(u[k], math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k]))
-    return sum(_segment_time_s(float(lengths[k]), u[k], u[k + 1], speed_mps, accel_mps2) for k in range(n - 1))
+    return seg, [_segment_time_s(lengths[k], u[k], u[k + 1], speed_mps, accel_mps2) for k in range(n - 1)]
 
 
-def flight_polyline(points_m: np.ndarray, takes_off: bool, lands: bool, profile: FlightProfileConfig) -> np.ndarray:
-    """The controller's path of a flight through the planned base points: vertical take-off from a walk
-    start, the fly waypoints, an approach point above a walk end (the descent itself is in landing_J)."""
-    pts = [np.asarray(p, dtype=float) for p in np.asarray(points_m, dtype=float).reshape(-1, 3)]
-    up = np.array([0.0, 0.0, 1.0])
+def profile_time_s(points_m, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> float:
+    """Duration of the flight controller's reference along a polyline (``profile_edges``)."""
+    return sum(profile_edges(points_m, speed_mps, accel_mps2, corner_min_frac)[1])
+
+
+def flight_polyline(points_m, takes_off: bool, lands: bool, profile: FlightProfileConfig) -> list:
+    """The controller's path of a flight through the planned base points (a list of [x, y, z]): vertical
+    take-off from a walk start, the fly waypoints, an approach point above a walk end (the descent
+    itself is in landing_J)."""
+    pts = points_m.tolist() if isinstance(points_m, np.ndarray) else [list(map(float, q)) for q in points_m]
     out = [pts[0]]
     if takes_off:
-        out.append(pts[0] + profile.takeoff_height_m * up)
+        out.append([pts[0][0], pts[0][1], pts[0][2] + profile.takeoff_height_m])
     out.extend(pts[1:-1])
-    out.append(pts[-1] + profile.approach_height_m * up if lands else pts[-1])
-    return np.array(out)
+    last = pts[-1]
+    out.append([last[0], last[1], last[2] + profile.approach_height_m] if lands else last)
+    return out
 
 
-def flight_time_s(costs: CostConfig, points_m: np.ndarray, takes_off: bool, lands: bool) -> float:
+def flight_time_s(costs: CostConfig, points_m, takes_off: bool, lands: bool) -> float:
     """Seconds a flight through ``points_m`` takes: the controller's reference, or length / v_f without a profile."""
-    pts = np.asarray(points_m, dtype=float).reshape(-1, 3)
     p = costs.flight_profile
     if p is None:
-        return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) / costs.flight_speed_mps
-    return profile_time_s(flight_polyline(pts, takes_off, lands, p), costs.flight_speed_mps, p.accel_mps2, p.corner_min_frac)
+        pts = points_m.tolist() if isinstance(points_m, np.ndarray) else list(points_m)
+        return sum(math.dist(a, b) for a, b in zip(pts[:-1], pts[1:])) / costs.flight_speed_mps
+    return profile_time_s(flight_polyline(points_m, takes_off, lands, p), costs.flight_speed_mps, p.accel_mps2, p.corner_min_frac)
 
 
 def _overheads_s(costs: CostConfig) -> tuple[float, float]:
@@ -244,7 +250,7 @@ def weight_offset_J(model: EnergyModel, z_start_m: float, z_goal_m: float, start
 
 
 # ---------------------------------------------------------------- paths
-def runs_of(walking: np.ndarray) -> list[tuple[bool, int, int]]:
+def runs_of(walking) -> list[tuple[bool, int, int]]:
     """Maximal runs of edges of one locomotion: (walks, first waypoint, last waypoint)."""
     out: list[tuple[bool, int, int]] = []
     for i, w in enumerate(walking):
@@ -255,17 +261,24 @@ def runs_of(walking: np.ndarray) -> list[tuple[bool, int, int]]:
     return out
 
 
-def _heading(d: np.ndarray) -> Optional[float]:
-    return math.atan2(float(d[1]), float(d[0])) if math.hypot(float(d[0]), float(d[1])) > 1e-6 else None
+def _heading(a, b) -> Optional[float]:
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return math.atan2(dy, dx) if math.hypot(dx, dy) > 1e-6 else None
 
 
-def _arrival_heading(polyline: np.ndarray) -> Optional[float]:
-    """The heading a flight lands with: its last edge that is at least FLY_HEADING_MIN_FRAC horizontal."""
-    for d in np.diff(polyline, axis=0)[::-1]:
-        n = float(np.linalg.norm(d))
-        if n > 1e-6 and math.hypot(float(d[0]), float(d[1])) > FLY_HEADING_MIN_FRAC * n:
-            return _heading(d)
-    return None
+def _landed_heading(edges: list, times_s: list, heading: Optional[float], rate_radps: float) -> Optional[float]:
+    """The heading a flight lands with: from the one it took off with, the reference turns toward each
+    edge that is at least FLY_HEADING_MIN_FRAC horizontal, at most ``rate_radps`` for the time spent on it."""
+    for (dx, dy, dz), t in zip(edges, times_s):
+        horizontal = math.hypot(dx, dy)
+        if horizontal <= FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz):
+            continue
+        target = math.atan2(dy, dx)
+        if heading is None:
+            heading = target
+        else:
+            heading += max(-rate_radps * t, min(rate_radps * t, math.remainder(target - heading, 2.0 * math.pi)))
+    return heading
 
 
 def _turn_J(costs: CostConfig, before: Optional[float], after: Optional[float]) -> float:
@@ -278,35 +291,42 @@ def _turn_J(costs: CostConfig, before: Optional[float], after: Optional[float]) 
 def segment_breakdowns(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) -> list[EnergyBreakdown]:
     """The path's energy per segment (maximal runs of walk or fly edges, as the simulation cuts them);
     a flight carries the fixed terms of its take-off and landing, a walk its turns."""
-    p = np.asarray(positions_m, dtype=float).reshape(-1, 3)
-    m = np.asarray(modes).reshape(-1)
+    p = np.asarray(positions_m, dtype=float).reshape(-1, 3).tolist()
+    m = [int(k) for k in np.asarray(modes).reshape(-1)]
     if len(p) < 2:
         return []
     c = model.config
-    d = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    walking = edge_walks(m[:-1], m[1:])
     out = []
     arrival: Optional[float] = None  # heading at the end of the previous segment
-    for walks, i, j in runs_of(walking):
-        length = float(d[i:j].sum())
+    for walks, i, j in runs_of([m[k] == WALK and m[k + 1] == WALK for k in range(len(m) - 1)]):
+        pts = p[i : j + 1]
+        length = sum(math.dist(a, b) for a, b in zip(pts[:-1], pts[1:]))
         if walks:
             heading, turn_J = arrival, 0.0
-            for k in range(i, j):
-                h = _heading(p[k + 1] - p[k])
+            for a, b in zip(pts[:-1], pts[1:]):
+                h = _heading(a, b)
                 if h is not None:
                     turn_J += _turn_J(c, heading, h)
                     heading = h
             arrival = heading
             out.append(EnergyBreakdown(model.walk_J_per_m * length, 0.0, 0.0, 0.0, 0, length, 0.0, turn_J, c.walk_run_J, 0.0))
             continue
-        takes_off, lands = bool(m[i] == WALK), bool(m[j] == WALK)
-        mi, mj = m[i : j + 1][:-1], m[i : j + 1][1:]
-        ups = int(np.count_nonzero((mi == WALK) & (mj != WALK)))
-        downs = int(np.count_nonzero((mi != WALK) & (mj == WALK)))
-        fly_s = flight_time_s(c, p[i : j + 1], takes_off, lands)
-        poly = flight_polyline(p[i : j + 1], takes_off, lands, c.flight_profile) if c.flight_profile is not None else p[i : j + 1]
-        arrival = _arrival_heading(poly)
-        climb_m = float(np.maximum(np.diff(p[i : j + 1, 2]), 0.0).sum())
+        ms = m[i : j + 1]
+        takes_off, lands = ms[0] == WALK, ms[-1] == WALK
+        ups = sum(1 for a, b in zip(ms[:-1], ms[1:]) if a == WALK and b != WALK)
+        downs = sum(1 for a, b in zip(ms[:-1], ms[1:]) if a != WALK and b == WALK)
+        if arrival is None:  # the path starts with this flight: the start faces its first edge
+            arrival = next((h for h in (_heading(a, b) for a, b in zip(pts[:-1], pts[1:])) if h is not None), None)
+        prof = c.flight_profile
+        if prof is not None:
+            edges, times = profile_edges(flight_polyline(pts, takes_off, lands, prof), c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+            fly_s = sum(times)
+            arrival = _landed_heading(edges, times, arrival, prof.yaw_rate_radps)
+        else:
+            fly_s = length / c.flight_speed_mps
+            last = next((h for h in (_heading(a, b) for a, b in zip(pts[-2::-1], pts[::-1])) if h is not None), None)
+            arrival = last if last is not None else arrival
+        climb_m = sum(max(b[2] - a[2], 0.0) for a, b in zip(pts[:-1], pts[1:]))
         fixed = model.transition_J * (ups + downs) + c.takeoff_J * ups + c.landing_J * downs
         out.append(EnergyBreakdown(0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, ups + downs, 0.0, length, 0.0, 0.0, fly_s))
     return out

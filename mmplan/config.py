@@ -168,12 +168,15 @@ class FlightProfileConfig(ConfigModel):
     A flight's time is the trapezoidal speed profile along its polyline: vertical take-off by
     ``takeoff_height_m``, the fly waypoints, an approach point ``approach_height_m`` above the
     landing waypoint; at most ``flight_speed_mps``, ramps at ``accel_mps2``, each interior vertex
-    of turning angle θ passed at ``flight_speed_mps · max(corner_min_frac, 1 − θ/π)``."""
+    of turning angle θ passed at ``flight_speed_mps · max(corner_min_frac, 1 − θ/π)``.  The heading
+    turns toward each edge that is mostly horizontal at ``yaw_rate_radps`` while the reference is on
+    it: the heading a flight lands with, which the next walk may have to turn from."""
 
     accel_mps2: float = Field(0.8, gt=0)  # m/s^2, simulation.fly.accel_mps2
     takeoff_height_m: float = Field(0.3, ge=0)  # m, simulation.fly.takeoff_height_m
     approach_height_m: float = Field(0.3, ge=0)  # m, the approach point above a landing waypoint (simulation.fly.takeoff_height_m)
     corner_min_frac: float = Field(0.25, gt=0, le=1)  # -, sim.control_fly.CORNER_MIN_FRAC
+    yaw_rate_radps: float = Field(0.5, gt=0)  # rad/s, the heading reference's turn rate in flight (sim.control_fly.YAW_RATE_RADPS)
 
 
 class CostConfig(ConfigModel):

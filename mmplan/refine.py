@@ -116,8 +116,8 @@ class PathRefiner:
     @staticmethod
     def _windows(m: np.ndarray) -> list[tuple[int, int]]:
         """For each waypoint k, the waypoints [lo, hi] whose energy a move of k can change: the segments
-        of its two edges, the one after (its first turn follows the arrival heading) and the one before
-        (the context of the first)."""
+        of its two edges and two more on each side (a walk's first turn follows the heading the flight
+        before it landed with, which follows the heading it took off with)."""
         runs = runs_of(edge_walks(m[:-1], m[1:]))
         run_of_edge = np.zeros(len(m) - 1, dtype=int)
         for r, (_, i, j) in enumerate(runs):
@@ -125,7 +125,7 @@ class PathRefiner:
         out = [(0, 0)]
         for k in range(1, len(m) - 1):
             r1, r2 = run_of_edge[k - 1], run_of_edge[k]
-            out.append((runs[max(r1 - 1, 0)][1], runs[min(r2 + 1, len(runs) - 1)][2]))
+            out.append((runs[max(r1 - 2, 0)][1], runs[min(r2 + 2, len(runs) - 1)][2]))
         return out
 
     def local_moves(self, p: np.ndarray, m: np.ndarray) -> np.ndarray:

@@ -37,6 +37,8 @@ from mmplan.sim.rom_params import U, X
 
 LEFT_LEGS = (0, 2)  # FL, HL: hip frontal +90° folds them out to +y
 CORNER_MIN_FRAC = 0.25  # a corner of the reference is passed at no less than this fraction of the cruise speed (costs price it too)
+YAW_RATE_RADPS = 0.5  # rad/s, the heading reference turns toward a flight edge at most this fast (costs price the landed heading)
+HEADING_MIN_FRAC = 0.3  # the heading reference follows an edge only when this much of its direction is horizontal
 
 
 def uav_joints(phi_rad: float, leg_length_m: float, psi_rad: float = 0.0) -> np.ndarray:

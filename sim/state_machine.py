@@ -26,7 +26,7 @@ from mmplan.config_sim import SimulationConfig
 from mmplan.costs.energy import edge_walks
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
-from mmplan.sim.control_fly import FlightController, FlightReference, PolylineReference, fly_path_points, yaw_toward
+from mmplan.sim.control_fly import HEADING_MIN_FRAC, YAW_RATE_RADPS, FlightController, FlightReference, PolylineReference, fly_path_points, yaw_toward
 from mmplan.sim.control_walk import Period, WalkController, unicycle_command
 from mmplan.sim.frames import Surface, wrap_angle
 from mmplan.sim.rom_codegen import Buffered
@@ -353,8 +353,8 @@ class StateMachine:
             p, v, tangent = self.ref.advance(self.dt)
             a = (v - v_prev) / self.dt
             v_prev = v
-            if np.hypot(tangent[0], tangent[1]) > 0.3:
-                yaw_ref = yaw_toward(yaw_ref, float(np.arctan2(tangent[1], tangent[0])), 0.5, self.dt)
+            if np.hypot(tangent[0], tangent[1]) > HEADING_MIN_FRAC:
+                yaw_ref = yaw_toward(yaw_ref, float(np.arctan2(tangent[1], tangent[0])), YAW_RATE_RADPS, self.dt)
             R[k, FLY.ref_p], R[k, FLY.ref_v], R[k, FLY.ref_a], R[k, FLY.ref_yaw], R[k, FLY.ref_scale] = p, v, a, yaw_ref, 1.0
             kk = int(np.searchsorted(self.ref.cum, self.ref.s, side="right"))
             targets[k] = min(max(kk - 1, 1), len(seg.points) - 1)
@@ -438,8 +438,8 @@ class StateMachine:
         p, v, tangent = self.ref.advance(self.dt)
         a = (v - self.v_prev) / self.dt
         self.v_prev = v
-        if np.hypot(tangent[0], tangent[1]) > 0.3:
-            self.yaw_ref = yaw_toward(self.yaw_ref, float(np.arctan2(tangent[1], tangent[0])), 0.5, self.dt)
+        if np.hypot(tangent[0], tangent[1]) > HEADING_MIN_FRAC:
+            self.yaw_ref = yaw_toward(self.yaw_ref, float(np.arctan2(tangent[1], tangent[0])), YAW_RATE_RADPS, self.dt)
         T = self.fly.thrusts(x, FlightReference(p, v, a, self.yaw_ref))
         # which waypoint we are heading to (for the record): vertex count passed
         k = int(np.searchsorted(self.ref.cum, self.ref.s, side="right"))

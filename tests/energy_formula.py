@@ -25,12 +25,17 @@ def _turn(costs, before, after):
 
 def envelope_time_s(points, v_max, accel, corner_min_frac):
     """∫ ds / v(s), v(s) = min(v_max, min_k sqrt(v_k² + 2 a |s − s_k|)) along the polyline (README)."""
+    return sum(envelope_edge_times_s(points, v_max, accel, corner_min_frac)[1])
+
+
+def envelope_edge_times_s(points, v_max, accel, corner_min_frac):
+    """(the polyline's edges (start, end), the seconds of ∫ ds / v(s) on each)."""
     pts = [points[0]]
     for p in points[1:]:
         if math.dist(p, pts[-1]) > 1e-6:
             pts.append(p)
     if len(pts) < 2:
-        return 0.0
+        return [], []
     s = [0.0]
     for p, q in zip(pts[:-1], pts[1:]):
         s.append(s[-1] + math.dist(p, q))
@@ -45,7 +50,8 @@ def envelope_time_s(points, v_max, accel, corner_min_frac):
     def inv_speed(x):
         return 1.0 / min([v_max] + [math.sqrt(v * v + 2 * accel * abs(x - sk)) for v, sk in zip(limits, s)])
 
-    return sum(quad(inv_speed, a, b, limit=200, epsabs=1e-10, epsrel=1e-10)[0] for a, b in zip(s[:-1], s[1:]))
+    times = [quad(inv_speed, a, b, limit=200, epsabs=1e-10, epsrel=1e-10)[0] for a, b in zip(s[:-1], s[1:])]
+    return list(zip(pts[:-1], pts[1:])), times
 
 
 def readme_energy_J(costs, waypoints) -> dict:
@@ -82,9 +88,12 @@ def readme_energy_J(costs, waypoints) -> dict:
                 transition_J += c_t + (costs.takeoff_J if a == "walk" else costs.landing_J)
         climb_J += climb * sum(max(q[2] - p[2], 0.0) for p, q in zip(pts[:-1], pts[1:]))
         prof = costs.flight_profile
+        if arrival is None:  # a path that starts with a flight faces its first edge
+            arrival = next((h for h in (_heading(p, q) for p, q in zip(pts[:-1], pts[1:])) if h is not None), None)
         if prof is None:
-            poly = pts
             t = length / costs.flight_speed_mps
+            last = next((h for h in (_heading(p, q) for p, q in reversed(list(zip(pts[:-1], pts[1:])))) if h is not None), None)
+            arrival = last if last is not None else arrival
         else:
             poly = [pts[0]]
             if modes[0] == "walk":
@@ -92,14 +101,17 @@ def readme_energy_J(costs, waypoints) -> dict:
             poly += pts[1:-1]
             last = pts[-1]
             poly.append((last[0], last[1], last[2] + prof.approach_height_m) if modes[-1] == "walk" else last)
-            t = envelope_time_s(poly, costs.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+            edges, times = envelope_edge_times_s(poly, costs.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+            t = sum(times)
+            # the heading turns toward each mostly horizontal edge at the yaw rate, for the time spent on it
+            for (p, q), dt in zip(edges, times):
+                if math.hypot(q[0] - p[0], q[1] - p[1]) > 0.3 * math.dist(p, q):
+                    target = _heading(p, q)
+                    if arrival is None:
+                        arrival = target
+                    else:
+                        arrival += max(-prof.yaw_rate_radps * dt, min(prof.yaw_rate_radps * dt, math.remainder(target - arrival, 2 * math.pi)))
         fly_J += costs.hover_power_W * t
-        arrival = None
-        for p, q in reversed(list(zip(poly[:-1], poly[1:]))):
-            n = math.dist(p, q)
-            if n > 1e-6 and math.hypot(q[0] - p[0], q[1] - p[1]) > 0.3 * n:
-                arrival = _heading(p, q)
-                break
     total = walk_J + fly_J + climb_J + transition_J + turn_J + run_J
     return {"walk_J": walk_J, "fly_J": fly_J, "climb_J": climb_J, "transition_J": transition_J, "turn_J": turn_J, "walk_run_J": run_J, "total_J": total}
 
