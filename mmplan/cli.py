@@ -230,7 +230,7 @@ def format_simulation(report) -> str:
         fl = b["flight_s"]
         lines.append(
             f"  energy budget: {b['profile_J']:.1f} J for the plan flown at the controller's profile ({fl['profile']:.1f} s of flight"
-            f" against {fl['planned']:.1f} s at v_f, x{b['profile_over_planned']:.3f}); simulated/profile {b['simulated_over_profile']:.3f},"
+            f" against {fl['planned']:.1f} s planned, x{b['profile_over_planned']:.3f}); simulated/profile {b['simulated_over_profile']:.3f},"
             f" {'within' if b['within_band'] else 'OUTSIDE'} +-{100 * b['band_frac']:.0f}%, i.e. simulated/planned in"
             f" [{b['band_simulated_over_planned'][0]:.3f}, {b['band_simulated_over_planned'][1]:.3f}] (summary.json: energy_budget, energy_explanation)"
         )

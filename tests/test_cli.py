@@ -5,12 +5,13 @@ import sys
 import numpy as np
 import pytest
 
-from mmplan.config import load_experiment
+from mmplan.config import CostConfig, load_experiment
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.validity import edge_rejection
 from mmplan.world import World
 from tests.conftest import CONFIGS, ENVIRONMENTS
+from tests.energy_formula import readme_energy_J
 
 
 def run(*args, cwd=None):
@@ -38,17 +39,10 @@ def test_plan_writes_a_complete_json(env, tmp_path):
     assert set(modes) == {"walk", "fly"}
     # the energy can be recomputed from the JSON alone, with the README's formula
     c = d["cost_model"]
-    p = np.array([w["position"] for w in d["waypoints"]])
-    total = 0.0
-    for i in range(len(p) - 1):
-        dist = float(np.linalg.norm(p[i + 1] - p[i]))
-        if modes[i] == modes[i + 1] == "walk":
-            total += c["walk_power_W"] * dist / c["walk_speed_mps"]
-        else:
-            total += c["hover_power_W"] * dist / c["flight_speed_mps"] + c["mass_kg"] * c["gravity_mps2"] * max(p[i + 1, 2] - p[i, 2], 0.0)
-        if modes[i] != modes[i + 1]:
-            total += c["transition_power_W"] * c["transition_time_s"]
-    assert total == pytest.approx(d["energy_J"], rel=1e-9)
+    costs = CostConfig(**{k: v for k, v in c.items() if k in CostConfig.model_fields})
+    readme = readme_energy_J(costs, [(tuple(w["position"]), w["mode"]) for w in d["waypoints"]])
+    assert readme["total_J"] == pytest.approx(d["energy_J"], rel=1e-9)
+    assert b["walk_J"] == pytest.approx(readme["walk_J"] + readme["walk_run_J"] + readme["turn_J"], rel=1e-9)
     # collision-free and mode-consistent, judged from the JSON against the experiment's world
     e = load_experiment(CONFIGS / f"{env}.yaml")
     world, shape = World.from_experiment(e), RobotShape.from_config(e.robot)
