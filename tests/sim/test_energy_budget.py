@@ -72,3 +72,23 @@ def test_band_and_ratios():
 def test_cost_model_without_the_needed_keys_is_refused():
     with pytest.raises(ConfigError, match="hover_power_W"):
         energy_budget(segments_of(_plan()), {"walk_J_per_m": 1.0}, SimulationConfig(), WALK_MPS, FLY_MPS, COM_M, 0.3, [], [], [], DT)
+
+
+@pytest.mark.slow
+def test_env_a_simulates_within_5_percent_of_its_plan(tmp_path):
+    """The acceptance of issue 10 on env A: the calibrated plan is a prediction the simulation confirms."""
+    from mmplan.config import load_experiment
+    from mmplan.planner import plan
+    from mmplan.sim.tracking import simulate_experiment
+    from tests.conftest import CONFIGS
+
+    e = load_experiment(CONFIGS / "env_a.yaml")
+    result = plan(e)
+    rep = simulate_experiment(e, result, tmp_path, progress=False, figures=False)
+    assert rep.reached and rep.power_model == "electrical"
+    assert rep.energy_ratio == pytest.approx(1.0, abs=0.05)
+    for s in rep.energy_budget["segments"]:
+        assert s["simulated_J"] == pytest.approx(s["planned_J"], rel=0.10), s
+    walk = rep.energy_budget["walk_J_per_m"]
+    assert walk["planned"] == pytest.approx(walk["simulated"], rel=0.05)
+    assert sum(s["planned_J"] for s in rep.energy_budget["segments"]) == pytest.approx(result.energy_J, rel=1e-12)
