@@ -288,17 +288,28 @@ def _turn_J(costs: CostConfig, before: Optional[float], after: Optional[float]) 
     return costs.turn_J_per_rad * angle if angle > costs.turn_in_place_rad else 0.0
 
 
-def segment_breakdowns(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) -> list[EnergyBreakdown]:
+def segment_breakdowns(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray, heading_in: Optional[float] = None) -> list[EnergyBreakdown]:
     """The path's energy per segment (maximal runs of walk or fly edges, as the simulation cuts them);
-    a flight carries the fixed terms of its take-off and landing, a walk its turns."""
+    a flight carries the fixed terms of its take-off and landing, a walk its turns.  ``heading_in``:
+    the heading the robot arrives with at the first waypoint (None: it faces the first edge)."""
+    return [b for b, _ in _segments(model, positions_m, modes, heading_in)]
+
+
+def segment_headings(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) -> list[Optional[float]]:
+    """The heading the robot arrives with at the start of each segment (``segment_breakdowns``)."""
+    return [h for _, h in _segments(model, positions_m, modes, None)]
+
+
+def _segments(model: EnergyModel, positions_m, modes, heading_in: Optional[float]) -> list[tuple[EnergyBreakdown, Optional[float]]]:
     p = np.asarray(positions_m, dtype=float).reshape(-1, 3).tolist()
     m = [int(k) for k in np.asarray(modes).reshape(-1)]
     if len(p) < 2:
         return []
     c = model.config
     out = []
-    arrival: Optional[float] = None  # heading at the end of the previous segment
+    arrival: Optional[float] = heading_in  # heading at the end of the previous segment
     for walks, i, j in runs_of([m[k] == WALK and m[k + 1] == WALK for k in range(len(m) - 1)]):
+        arrived = arrival
         pts = p[i : j + 1]
         length = sum(math.dist(a, b) for a, b in zip(pts[:-1], pts[1:]))
         if walks:
@@ -309,7 +320,7 @@ def segment_breakdowns(model: EnergyModel, positions_m: np.ndarray, modes: np.nd
                     turn_J += _turn_J(c, heading, h)
                     heading = h
             arrival = heading
-            out.append(EnergyBreakdown(model.walk_J_per_m * length, 0.0, 0.0, 0.0, 0, length, 0.0, turn_J, c.walk_run_J, 0.0))
+            out.append((EnergyBreakdown(model.walk_J_per_m * length, 0.0, 0.0, 0.0, 0, length, 0.0, turn_J, c.walk_run_J, 0.0), arrived))
             continue
         ms = m[i : j + 1]
         takes_off, lands = ms[0] == WALK, ms[-1] == WALK
@@ -328,7 +339,7 @@ def segment_breakdowns(model: EnergyModel, positions_m: np.ndarray, modes: np.nd
             arrival = last if last is not None else arrival
         climb_m = sum(max(b[2] - a[2], 0.0) for a, b in zip(pts[:-1], pts[1:]))
         fixed = model.transition_J * (ups + downs) + c.takeoff_J * ups + c.landing_J * downs
-        out.append(EnergyBreakdown(0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, ups + downs, 0.0, length, 0.0, 0.0, fly_s))
+        out.append((EnergyBreakdown(0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, ups + downs, 0.0, length, 0.0, 0.0, fly_s), arrived))
     return out
 
 
@@ -337,9 +348,9 @@ def segment_energies_J(model: EnergyModel, positions_m: np.ndarray, modes: np.nd
     return [b.total_J for b in segment_breakdowns(model, positions_m, modes)]
 
 
-def path_energy(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) -> EnergyBreakdown:
+def path_energy(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray, heading_in: Optional[float] = None) -> EnergyBreakdown:
     """Directed energy of a waypoint sequence, term by term (the number the planner reports)."""
-    parts = segment_breakdowns(model, positions_m, modes)
+    parts = segment_breakdowns(model, positions_m, modes, heading_in)
     if not parts:
         return EMPTY_BREAKDOWN
     return EnergyBreakdown(

@@ -84,9 +84,9 @@ class RotorConfig(ConfigModel):
 
 
 class TrotGaitConfig(ConfigModel):
-    """Closed-loop trot used to calibrate walking power (sim/gait.py, compiled with the model)."""
+    """Walking speed of the tracking controller, and the reference trot compiled with the model (sim/gait.py)."""
 
-    speed_mps: float = Field(0.3, gt=0)  # m/s, forward speed (the planner's walking speed)
+    speed_mps: float = Field(0.3, gt=0)  # m/s, forward speed: the walking controller's command (and the cost table's walk_speed_mps)
     period_s: float = Field(0.4, gt=0)  # s, one full gait cycle (engineering estimate, 2.5 Hz trot)
     duty_factor: float = Field(0.6, gt=0.5, lt=1)  # -, stance fraction; > 0.5 gives four-foot support phases
     step_height_m: float = Field(0.05, gt=0)  # m, swing-foot clearance
@@ -120,19 +120,6 @@ class TransitionConfig(ConfigModel):
     extend_s: float = Field(0.5, gt=0)  # s, crouch length <-> flight length
     settle_s: float = Field(0.3, ge=0)  # s, hold at the start and at the end of each sequence
     control_period_s: float = Field(1e-3, gt=0)  # s
-
-
-class HoverConfig(ConfigModel):
-    """Hover run that gives P_f (PD altitude/attitude controller at the control rate)."""
-
-    height_m: float = Field(1.0, gt=0)  # m, COM height of the hover
-    duration_s: float = Field(3.0, gt=0)  # s
-    control_period_s: float = Field(2e-3, gt=0)  # s
-    initial_tilt_rad: float = Field(0.05, ge=0, lt=0.5)  # rad, roll/pitch disturbance the controller must reject
-    kp_z: float = Field(40.0, ge=0)  # 1/s^2, altitude gain
-    kd_z: float = Field(12.0, ge=0)  # 1/s
-    kp_att: float = Field(60.0, ge=0)  # 1/s^2, roll/pitch/yaw gain
-    kd_att: float = Field(14.0, ge=0)  # 1/s
 
 
 class ModelConfig(ConfigModel):
@@ -173,7 +160,6 @@ class ModelConfig(ConfigModel):
     pitch_limit_rad: float = Field(math.radians(85.0), gt=0, lt=math.pi / 2)
     gait: TrotGaitConfig = TrotGaitConfig()
     transition: TransitionConfig = TransitionConfig()
-    hover: HoverConfig = HoverConfig()
     # m/s, cruise speed v_f written to the cost table.  Not from the ROM (which
     # has no aerodynamic drag): engineering estimate, the planner's default.
     flight_speed_mps: float = Field(1.0, gt=0)

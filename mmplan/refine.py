@@ -35,7 +35,7 @@ from typing import Optional
 
 import numpy as np
 
-from mmplan.costs.energy import EnergyModel, edge_walks, path_energy, runs_of
+from mmplan.costs.energy import EnergyModel, edge_walks, path_energy, runs_of, segment_headings
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.validity import edge_rejection, state_is_valid
@@ -93,8 +93,8 @@ class PathRefiner:
             is None
         )
 
-    def _energy_J(self, p: np.ndarray, m: np.ndarray) -> float:
-        return path_energy(self._energy, p, m).total_J
+    def _energy_J(self, p: np.ndarray, m: np.ndarray, heading_in=None) -> float:
+        return path_energy(self._energy, p, m, heading_in).total_J
 
     def shortcut(self, p: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """From each kept waypoint, jump to the farthest later one whose direct edge is valid and
@@ -114,18 +114,19 @@ class PathRefiner:
         return p[keep], m[keep]
 
     @staticmethod
-    def _windows(m: np.ndarray) -> list[tuple[int, int]]:
-        """For each waypoint k, the waypoints [lo, hi] whose energy a move of k can change: the segments
-        of its two edges and two more on each side (a walk's first turn follows the heading the flight
-        before it landed with, which follows the heading it took off with)."""
+    def _windows(m: np.ndarray) -> list[tuple[int, int, int]]:
+        """For each waypoint k, (first segment, first waypoint, last waypoint) of the stretch whose
+        energy a move of k can change: the segments of its two edges and the two after them (a walk's
+        first turn follows the heading the flight before it landed with, which follows the heading it
+        took off with).  The first segment starts with the heading the path arrives there with."""
         runs = runs_of(edge_walks(m[:-1], m[1:]))
         run_of_edge = np.zeros(len(m) - 1, dtype=int)
         for r, (_, i, j) in enumerate(runs):
             run_of_edge[i:j] = r
-        out = [(0, 0)]
+        out = [(0, 0, 0)]
         for k in range(1, len(m) - 1):
             r1, r2 = run_of_edge[k - 1], run_of_edge[k]
-            out.append((runs[max(r1 - 2, 0)][1], runs[min(r2 + 2, len(runs) - 1)][2]))
+            out.append((int(r1), runs[r1][1], runs[min(r2 + 2, len(runs) - 1)][2]))
         return out
 
     def local_moves(self, p: np.ndarray, m: np.ndarray) -> np.ndarray:
@@ -136,20 +137,21 @@ class PathRefiner:
         step = self._settings.initial_step_m
         sweeps = 0
         windows = self._windows(m) if len(p) > 2 else []
+        headings = segment_headings(self._energy, p, m)
         while step >= self._settings.min_step_m and sweeps < self._settings.max_sweeps and len(p) > 2 and not self._budget.spent:
             sweeps += 1
             improved = False
             for k in range(1, len(p) - 1):
                 directions = _PLANAR if m[k] == Mode.WALK.index else _SPATIAL  # walk waypoints stay on their surface
-                lo, hi = windows[k]
+                run, lo, hi = windows[k]
                 window = p[lo : hi + 1].copy()
                 mw = m[lo : hi + 1]
-                current = self._energy_J(window, mw)
+                current = self._energy_J(window, mw, headings[run])
                 trials = p[k] + step * directions
                 energies = []
                 for trial in trials:
                     window[k - lo] = trial
-                    energies.append(self._energy_J(window, mw))
+                    energies.append(self._energy_J(window, mw, headings[run]))
                 # validity is the expensive part: check candidates cheapest first, stop at the first valid one
                 for i in np.argsort(energies):
                     if energies[i] >= current:
@@ -157,6 +159,7 @@ class PathRefiner:
                     if self._move_ok(p, m, k, trials[i]):
                         p[k] = trials[i]
                         improved = True
+                        headings = segment_headings(self._energy, p, m)
                         break
             if not improved:
                 step /= 2.0

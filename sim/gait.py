@@ -1,8 +1,9 @@
-"""Reference gaits for the ROM: trot (closed loop, compiled), transformations, hover.
+"""A reference trot for the ROM (closed loop, compiled with the model), and the UAV leg pose.
 
-These are the gaits the cost calibration (``costs/calibrate.py``) and the
-real-time benchmark run; the walking controller the tracking stack uses lives
-elsewhere (``sim/control*.py``).
+The real-time benchmark (``benchmarks/rom_realtime.py``) and the ROM's convergence tests run
+this trot; the planner's costs come from the tracking stack instead (``costs/calibrate.py``:
+the walking controller with the RG in ``sim/control_walk.py``, its transformations and the
+flight controller).
 
 Trot (body-frame references, PD through leg lengths, compiled with the model)
 ---------------------------------------------------------------------------
@@ -34,14 +35,12 @@ compiled rollout (``rom.trot_rollout``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mmplan.config_model import HoverConfig, TransitionConfig, TrotGaitConfig
-from mmplan.errors import ModelError
-from mmplan.sim.rom_params import LEG_SIDE, NU
+from mmplan.config_model import TrotGaitConfig
+from mmplan.sim.rom_params import LEG_SIDE
 
 if TYPE_CHECKING:
     from mmplan.sim.rom import ReducedOrderModel
@@ -49,21 +48,6 @@ if TYPE_CHECKING:
 # swing-phase offset of each leg (FL, FR, HL, HR) as a fraction of the period
 TROT_OFFSETS = (0.0, 0.5, 0.5, 0.0)
 N_GAIT_PARAMS = 12
-
-
-@dataclass(frozen=True)
-class Schedule:
-    """Control times ``t_s`` (K,), inputs ``U`` (K, 28), control period ``period_s``."""
-
-    t_s: np.ndarray
-    U: np.ndarray
-    period_s: float
-
-    def steps_per_input(self, dt_s: float) -> int:
-        n = self.period_s / dt_s
-        if abs(n - round(n)) > 1e-6 or round(n) < 1:
-            raise ModelError(f"control period {self.period_s} s is not a whole number of integration steps of {dt_s} s")
-        return int(round(n))
 
 
 def pack_gait(g: TrotGaitConfig, stand_sink_m: float) -> np.ndarray:
@@ -125,69 +109,7 @@ def trot_controller_sx(ca, t, x, G, hips, lmin, lmax):
 
 
 # ---------------------------------------------------------------------------
-# transformations
-# ---------------------------------------------------------------------------
-
-
-def _smooth(s: np.ndarray) -> np.ndarray:
-    s = np.clip(s, 0.0, 1.0)
-    return 3 * s**2 - 2 * s**3
-
-
-def _joint_path(rom: ReducedOrderModel, c: TransitionConfig, t: np.ndarray, stand_l: float, to_air: bool) -> np.ndarray:
-    """Joint references (K, 12) of a transformation (legs straight, psi = 0).
-
-    Legged -> aerial: l stand -> crouch (crouch_s), phi 0 -> +-90 deg
-    (reorient_s), l crouch -> flight (extend_s), with ``settle_s`` holds at
-    both ends.  Aerial -> legged runs the same path backwards in time.
-    """
-    total = 2 * c.settle_s + c.crouch_s + c.reorient_s + c.extend_s
-    tt = t if to_air else total - t
-    a = tt - c.settle_s
-    s_crouch = _smooth(a / c.crouch_s)
-    s_turn = _smooth((a - c.crouch_s) / c.reorient_s)
-    s_ext = _smooth((a - c.crouch_s - c.reorient_s) / c.extend_s)
-    ell = stand_l + (c.crouch_leg_length_m - stand_l) * s_crouch + (c.flight_leg_length_m - c.crouch_leg_length_m) * s_ext
-    q = np.zeros((t.size, 12))
-    for i in range(4):
-        q[:, 3 * i] = LEG_SIDE[i] * (math.pi / 2) * s_turn
-        q[:, 3 * i + 1] = 0.0
-        q[:, 3 * i + 2] = ell
-    return q
-
-
-def transition_duration_s(c: TransitionConfig) -> float:
-    """Length of one transformation sequence (s)."""
-    return 2 * c.settle_s + c.crouch_s + c.reorient_s + c.extend_s
-
-
-def transition_schedule(rom: ReducedOrderModel, c: TransitionConfig, to_air: bool) -> Schedule:
-    """Inputs of the legged->aerial (``to_air``) or aerial->legged sequence; no thrust."""
-    n = int(round(transition_duration_s(c) / c.control_period_s))
-    t = np.arange(n) * c.control_period_s
-    stand_l = rom.standing_state()[1][2]
-    eps = 1e-5
-    tm = t + 0.5 * c.control_period_s
-    q = _joint_path(rom, c, tm, stand_l, to_air)
-    qd = (_joint_path(rom, c, tm + eps, stand_l, to_air) - _joint_path(rom, c, tm - eps, stand_l, to_air)) / (2 * eps)
-    U = np.zeros((n, NU))
-    U[:, :12] = q
-    U[:, 12:24] = qd
-    return Schedule(t_s=t, U=U, period_s=c.control_period_s)
-
-
-def resting_on_skids_state(rom: ReducedOrderModel) -> np.ndarray:
-    """Body resting on its landing skids (static skid compression), at rest."""
-    z0 = rom.surface_height(0.0, 0.0)
-    skid_z = min(s[2] for s in rom.cfg.skids_m)
-    pen = rom.mass_kg * rom.gravity_mps2 / (4 * rom.cfg.ground.k_p_N_per_m)
-    x = np.zeros(12)
-    x[2] = z0 - skid_z - pen
-    return x
-
-
-# ---------------------------------------------------------------------------
-# hover
+# the UAV configuration
 # ---------------------------------------------------------------------------
 
 
@@ -198,24 +120,3 @@ def aerial_joints(rom: ReducedOrderModel, flight_leg_length_m: float) -> np.ndar
         q[3 * i] = LEG_SIDE[i] * math.pi / 2
         q[3 * i + 2] = flight_leg_length_m
     return q
-
-
-def hover_thrusts_N(rom: ReducedOrderModel, h: HoverConfig, x: np.ndarray, z_ref_m: float, thrusters_body: np.ndarray) -> np.ndarray:
-    """PD hover law: collective thrust from altitude, differential thrust from attitude.
-
-    Desired body-frame wrench ``[F_z, tau_x, tau_y, tau_z]`` = ``m (g + kp_z e_z - kd_z zdot) / (cos r cos p)``
-    and ``I (-kp_att theta - kd_att thetadot)``; mapped to the four rotor thrusts
-    through the allocation matrix of the thruster positions (x_i, y_i) and the
-    reaction-torque ratio (yaw), solved in least squares.
-    """
-    m, g = rom.mass_kg, rom.gravity_mps2
-    roll, pitch = x[3], x[4]
-    tilt = max(math.cos(roll) * math.cos(pitch), 0.3)
-    fz = m * (g + h.kp_z * (z_ref_m - x[2]) - h.kd_z * x[8]) / tilt
-    inertia = np.diag(rom.inertia)
-    tau = inertia * (-h.kp_att * x[3:6] - h.kd_att * x[9:12])
-    k_tau = rom.cfg.rotor.torque_per_thrust_m
-    spin = np.asarray(rom.cfg.rotor.spin, dtype=float)
-    A = np.vstack([np.ones(4), thrusters_body[:, 1], -thrusters_body[:, 0], -spin * k_tau])
-    thrust = np.linalg.lstsq(A, np.array([fz, tau[0], tau[1], tau[2]]), rcond=None)[0]
-    return np.clip(thrust, 0.0, rom.cfg.rotor.max_thrust_N)

@@ -110,7 +110,7 @@ def test_standing_still_costs_copper_loss_only_electrically():
 
 
 def test_the_cost_config_owns_the_default_kind():
-    assert CostConfig().power_model.kind == "mechanical"  # until the tracking-stack calibration re-prices the table
+    assert CostConfig().power_model.kind == "electrical"  # the default since the tracking-stack calibration prices the table electrically
     assert PowerModelConfig().kind == "electrical"
     assert ReducedOrderModel(MODEL).power_model == CostConfig().power_model
     with pytest.raises(ConfigError, match="PowerModelConfig"):
