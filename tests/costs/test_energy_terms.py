@@ -140,3 +140,19 @@ def test_heuristic_stays_admissible_with_the_calibrated_terms(seed):
         ok = np.isfinite(cost)
         h = np.array([heuristic_J(MODEL, pos[i], modes[i], pos[goal], modes[goal]) for i in np.flatnonzero(ok)])
         assert np.all(h <= cost[ok] + 1e-9)
+
+
+def test_a_short_last_flight_edge_lands_before_the_heading_has_turned():
+    """The flight controller turns its heading at yaw_rate_radps: a hop that turns 90 degrees on a
+    short last edge lands partly turned, and the walk after it turns the rest in place."""
+    from mmplan.costs.energy import flight_polyline, profile_edges
+
+    p = np.array([[0, 0, 0], [4, 0, 0.0], [4, 0.5, 0.0], [4, 3.0, 0.0]])
+    m = np.array([W, F, W, W])
+    edges, times = profile_edges(flight_polyline(p[:3], True, True, PROFILE), 1.0, 0.8, 0.25)
+    turned = PROFILE.yaw_rate_radps * times[-1]  # only the last edge heads +y
+    assert 0 < turned < math.pi / 2 - COSTS.turn_in_place_rad
+    walk_after = segment_breakdowns(MODEL, p, m)[-1]
+    assert walk_after.turn_J == pytest.approx(COSTS.turn_J_per_rad * (math.pi / 2 - turned), rel=1e-9)
+    readme = readme_energy_J(COSTS, [(tuple(q), "walk" if k == W else "fly") for q, k in zip(p, m)])
+    assert readme["turn_J"] == pytest.approx(walk_after.turn_J, rel=1e-6)
