@@ -115,19 +115,19 @@ def unwalkable_near(regions: Sequence, p_a_m, p_b_m, margin_m: float) -> str | N
     return None
 
 
-def path_time_s(model, positions_m: np.ndarray, modes: np.ndarray) -> tuple[float, float, float]:
-    """(walk, fly, transformation) time in s of a waypoint sequence at the planner's speeds: walking
-    each piece at its surface's trot (``walk_factor``), flying at v_f, transition_time_s a change."""
+def path_time_s(model, positions_m: np.ndarray, modes: np.ndarray) -> tuple[float, float]:
+    """(walk, transformation) time in s of a waypoint sequence at the planner's speeds: walking
+    each piece at its surface's trot (``walk_factor``), transition_time_s a change.  The flight
+    time is the energy breakdown's ``fly_s`` (the flight controller's reference)."""
     from mmplan.costs.energy import edge_walks
 
     p = np.asarray(positions_m, float).reshape(-1, 3)
     m = np.asarray(modes).reshape(-1)
     if len(p) < 2:
-        return 0.0, 0.0, 0.0
+        return 0.0, 0.0
     c = model.config
     d = np.linalg.norm(np.diff(p, axis=0), axis=1)
     walking = edge_walks(m[:-1], m[1:])
     factors = walk_factors(model.walk_regions, p[:-1][walking], p[1:][walking])
     walk_s = float(np.sum(d[walking] * factors)) / c.walk_speed_mps
-    fly_s = float(np.sum(d[~walking])) / c.flight_speed_mps
-    return walk_s, fly_s, c.transition_time_s * int(np.count_nonzero(m[:-1] != m[1:]))
+    return walk_s, c.transition_time_s * int(np.count_nonzero(m[:-1] != m[1:]))

@@ -61,7 +61,7 @@ def _plan(experiment: Experiment, args, **kwargs):
 def format_plan(result, experiment: Experiment) -> str:
     import dataclasses
 
-    from mmplan.costs.energy import EnergyModel, path_energy
+    from mmplan.costs.energy import EnergyModel, segment_energies_J
     from mmplan.costs.surfaces import path_time_s
     from mmplan.world import walk_regions
 
@@ -79,23 +79,22 @@ def format_plan(result, experiment: Experiment) -> str:
     lines.append(f"path: {len(r.waypoints)} waypoints, {len(r.segments())} segments")
     model = dataclasses.replace(EnergyModel.from_config(experiment.costs), walk_regions=walk_regions(experiment))  # the planner's pricing
     pos = r.positions()
-    modes = r.mode_indices()
+    energies = segment_energies_J(model, pos, r.mode_indices())
     for n, seg in enumerate(r.segments(), 1):
-        e = path_energy(model, pos[seg.first : seg.last + 1], modes[seg.first : seg.last + 1])
         a, b = pos[seg.first], pos[seg.last]
         lines.append(
             f"  {n:2d}. {seg.mode.value:4s} {seg.length_m:6.2f} m  "
             f"[{a[0]:5.2f} {a[1]:5.2f} {a[2]:4.2f}] -> [{b[0]:5.2f} {b[1]:5.2f} {b[2]:4.2f}]  "
-            f"{e.walk_J + e.fly_J + e.climb_J:8.1f} J"
+            f"{energies[n - 1]:8.1f} J"
         )
     b = r.breakdown
     lines.append(
-        f"energy: {r.energy_J:.1f} J = walk {b.walk_J:.1f} + fly {b.fly_J:.1f} + climb {b.climb_J:.1f}"
-        f" + transitions {b.transition_J:.1f} ({b.transitions})"
+        f"energy: {r.energy_J:.1f} J = walk {b.walk_J:.1f} + walk start/stop {b.walk_run_J:.1f} + turns {b.turn_J:.1f}"
+        f" + fly {b.fly_J:.1f} ({b.fly_s:.1f} s) + climb {b.climb_J:.1f} + transitions {b.transition_J:.1f} ({b.transitions})"
     )
     lines.append(f"distance: walk {b.walk_m:.2f} m, fly {b.fly_m:.2f} m")
-    walk_s, fly_s, trans_s = path_time_s(model, pos, modes)
-    lines.append(f"time to goal: {walk_s + fly_s + trans_s:.1f} s at the planner's speeds (walk {walk_s:.1f} s, fly {fly_s:.1f} s, transformations {trans_s:.1f} s)")
+    walk_s, trans_s = path_time_s(model, pos, r.mode_indices())
+    lines.append(f"time to goal: {walk_s + b.fly_s + trans_s:.1f} s at the planner's speeds (walk {walk_s:.1f} s, fly {b.fly_s:.1f} s, transformations {trans_s:.1f} s)")
     if experiment.planner.refine and r.roadmap_energy_J > 0:  # 0: goal = start
         lines.append(f"A* path on the roadmap: {r.roadmap_energy_J:.1f} J before refinement ({100 * (1 - r.energy_J / r.roadmap_energy_J):.1f}% saved)")
     t = r.timing_s
@@ -121,22 +120,57 @@ def cmd_compare(args) -> int:
     experiment = _experiment(args)
     if args.json is not None:
         check_output_file(args.json, "--json")
+    out = None
+    if args.simulate:
+        experiment.check_costs_match_model()  # before planning: nothing is written for a mismatch
+        out = check_output_dir(args.out, "--out") if args.out is not None else check_output_dir(
+            Path(experiment.simulation.output_dir) / f"{experiment.name}_compare", "simulation.output_dir"
+        )
+    elif args.out is not None:
+        raise ConfigError("--out: only with --simulate (where the two simulations are written)")
     rows = []
     for label, modes in (("multi-modal", (Mode.WALK, Mode.FLY)), ("flight only", (Mode.FLY,)), ("walking only", (Mode.WALK,))):
         r = _plan(experiment, args, modes=modes)
         rows.append((label, r))
+    simulated = {}
+    if out is not None:
+        from mmplan.sim.tracking import simulate_experiment
+
+        for label, r in rows[:2]:
+            if r.solved:
+                folder = out / label.replace(" ", "_").replace("-", "_")
+                simulated[label] = simulate_experiment(experiment, r, folder, progress=True, figures=False)
     print(f"{experiment.name}: seed {experiment.planner.seed}, N_w = {experiment.planner.walk_nodes}, N_f = {experiment.planner.fly_nodes}, R = {experiment.planner.radius:g} m")
-    print(f"{'':14s} {'energy [J]':>11s} {'walk [m]':>9s} {'fly [m]':>8s} {'trans.':>6s} {'time [s]':>9s}")
+    sim_head = f" {'simulated [J]':>14s} {'sim/plan':>8s}" if out is not None else ""
+    print(f"{'':14s} {'energy [J]':>11s}{sim_head} {'walk [m]':>9s} {'fly [m]':>8s} {'trans.':>6s} {'time [s]':>9s}")
     for label, r in rows:
         energy = f"{r.energy_J:11.1f}" if r.solved else f"{'no path':>11s}"
+        sim = ""
+        if out is not None:
+            rep = simulated.get(label)
+            sim = f" {rep.energy_J:14.1f} {rep.energy_ratio:8.3f}" if rep is not None else f" {'-':>14s} {'-':>8s}"
         b = r.breakdown
-        print(f"{label:14s} {energy} {b.walk_m:9.2f} {b.fly_m:8.2f} {b.transitions:6d} {r.timing_s['total']:9.3f}")
+        print(f"{label:14s} {energy}{sim} {b.walk_m:9.2f} {b.fly_m:8.2f} {b.transitions:6d} {r.timing_s['total']:9.3f}")
     mm, fly = rows[0][1], rows[1][1]
     if mm.solved and fly.solved:
         paper = " (paper, env A: 32%, 9600 J vs 14200 J)" if experiment.name == PAPER_ENV else ""
-        print(f"multi-modal saves {100 * (1 - mm.energy_J / fly.energy_J):.1f}% of the flight-only energy{paper}")
+        saving = f"multi-modal saves {100 * (1 - mm.energy_J / fly.energy_J):.1f}% of the flight-only energy"
+        if len(simulated) == 2:
+            sim_mm, sim_fly = simulated["multi-modal"], simulated["flight only"]
+            saving = (
+                f"multi-modal saves {100 * (1 - mm.energy_J / fly.energy_J):.1f}% planned,"
+                f" {100 * (1 - sim_mm.energy_J / sim_fly.energy_J):.1f}% simulated of the flight-only energy"
+            )
+            reached = " and ".join(f"{k} {'reached' if v.reached else 'did NOT reach'} the goal" for k, v in simulated.items())
+            print(f"simulated ({sim_mm.power_model} power model): {reached}; written to {out}/")
+        print(saving + paper)
     if args.json is not None:
-        write_json_atomic(args.json, {label: r.to_dict() for label, r in rows})
+        doc = {label: r.to_dict() for label, r in rows}
+        for label, rep in simulated.items():
+            doc[label]["simulation"] = {"energy_J": rep.energy_J, "energy_ratio": rep.energy_ratio, "reached": rep.reached, "summary": rep.files["summary"]}
+        write_json_atomic(args.json, doc)
+    if "multi-modal" in simulated and not simulated["multi-modal"].reached:
+        return 1  # as `simulate`: the tracked multi-modal plan missed its goal
     return 0 if mm.solved else 1
 
 
@@ -162,12 +196,15 @@ def cmd_costs_calibrate(args) -> int:
     from mmplan.config import validate_model_overrides
     from mmplan.costs.calibrate import DEFAULT_TABLE, format_report, run_calibration
 
-    # the experiment's model and power model, else the built-in ones with the --set model.* overrides
+    # the experiment's model, simulation and power model, else the built-in ones with the --set model.* overrides
     experiment = _experiment(args) if args.experiment is not None else None
     model = experiment.model if experiment is not None else validate_model_overrides(args.set or [])
     out = check_output_file(args.out if args.out is not None else USER_COST_TABLE, "--out")
     packaged = Path(os.path.realpath(out)) == Path(os.path.realpath(DEFAULT_TABLE))
-    report = run_calibration(model, out, experiment.costs.power_model if experiment is not None else None)
+    if experiment is None:
+        report = run_calibration(model, out)
+    else:
+        report = run_calibration(model, out, experiment.costs.power_model, experiment.simulation)
     print(format_report(report))
     if packaged:
         print(f"wrote {out} (the packaged table: the planner's default costs from now on)")
@@ -200,7 +237,7 @@ def format_simulation(report) -> str:
         fl = b["flight_s"]
         lines.append(
             f"  energy budget: {b['profile_J']:.1f} J for the plan flown at the controller's profile ({fl['profile']:.1f} s of flight"
-            f" against {fl['planned']:.1f} s at v_f, x{b['profile_over_planned']:.3f}); simulated/profile {b['simulated_over_profile']:.3f},"
+            f" against {fl['planned']:.1f} s planned, x{b['profile_over_planned']:.3f}); simulated/profile {b['simulated_over_profile']:.3f},"
             f" {'within' if b['within_band'] else 'OUTSIDE'} +-{100 * b['band_frac']:.0f}%, i.e. simulated/planned in"
             f" [{b['band_simulated_over_planned'][0]:.3f}, {b['band_simulated_over_planned'][1]:.3f}] (summary.json: energy_budget, energy_explanation)"
         )
@@ -378,6 +415,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="multi-modal against flight-only and walking-only, side by side")
     experiment_args(p)
     p.add_argument("--json", metavar="FILE", help="write all three results as JSON")
+    p.add_argument("--simulate", action="store_true", help="also track the multi-modal and the flight-only plan; print planned and simulated saving")
+    p.add_argument("--out", metavar="DIR", help="with --simulate: where the two simulations go (default: simulation.output_dir/NAME_compare)")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("view", help="plan, then show world, roadmap, path and the animated robot in Meshcat")
@@ -408,7 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_figures)
 
     costs = sub.add_parser("costs", help="energy cost model").add_subparsers(dest="costs_command", required=True)
-    p = costs.add_parser("calibrate", help="derive walking, transition and hover costs from the reduced-order model")
+    p = costs.add_parser("calibrate", help="derive the planner's energy costs from the tracking controllers on the reduced-order model")
     p.add_argument("experiment", nargs="?", help="experiment whose model: section to use (default: the built-in model)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a field, e.g. model.mass_kg=5 (without EXP: model.* only)")
     p.add_argument(

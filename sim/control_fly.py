@@ -36,6 +36,9 @@ from mmplan.sim.frames import R_WB, wrap_angle
 from mmplan.sim.rom_params import U, X
 
 LEFT_LEGS = (0, 2)  # FL, HL: hip frontal +90° folds them out to +y
+CORNER_MIN_FRAC = 0.25  # a corner of the reference is passed at no less than this fraction of the cruise speed (costs price it too)
+YAW_RATE_RADPS = 0.5  # rad/s, the heading reference turns toward a flight edge at most this fast (costs price the landed heading)
+HEADING_MIN_FRAC = 0.3  # the heading reference follows an edge only when this much of its direction is horizontal
 
 
 def uav_joints(phi_rad: float, leg_length_m: float, psi_rad: float = 0.0) -> np.ndarray:
@@ -76,7 +79,7 @@ class FlightReference:
 class PolylineReference:
     """Moves a reference point along ``points`` (n, 3) at up to ``speed`` with trapezoidal ramps."""
 
-    def __init__(self, points: Sequence[np.ndarray], speed_mps: float, accel_mps2: float, corner_min_frac: float = 0.25):
+    def __init__(self, points: Sequence[np.ndarray], speed_mps: float, accel_mps2: float, corner_min_frac: float = CORNER_MIN_FRAC):
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         keep = [0]
         for k in range(1, len(pts)):
@@ -172,14 +175,15 @@ class FlightController:
         a[2] = max(a[2], -0.7 * self.g)
         f_W = self.mass * (a + np.array([0.0, 0.0, self.g]))
         z_b = f_W / np.linalg.norm(f_W)
-        x_c = np.array([np.cos(ref.yaw), np.sin(ref.yaw), 0.0])
+        # roll and pitch in the frame of the current heading: a yaw lagging its reference must not turn the tilt
+        x_c = np.array([np.cos(th[2]), np.sin(th[2]), 0.0])
         y_b = np.cross(z_b, x_c)
         y_b /= np.linalg.norm(y_b)
         x_b = np.cross(y_b, z_b)
         Rd = np.column_stack([x_b, y_b, z_b])
         roll_d = float(np.arctan2(Rd[2, 1], Rd[2, 2]))
         pitch_d = float(-np.arcsin(np.clip(Rd[2, 0], -1.0, 1.0)))
-        yaw_d = float(np.arctan2(Rd[1, 0], Rd[0, 0]))
+        yaw_d = float(ref.yaw)
         F = float(f_W @ R_WB(th)[:, 2]) * thrust_scale
         e = np.array([roll_d - th[0], pitch_d - th[1], wrap_angle(yaw_d - th[2])])
         kp = np.array([c.kp_att, c.kp_att, c.kp_yaw])

@@ -26,7 +26,7 @@ from mmplan.config_sim import SimulationConfig
 from mmplan.costs.energy import edge_walks
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
-from mmplan.sim.control_fly import FlightController, FlightReference, PolylineReference, fly_path_points, yaw_toward
+from mmplan.sim.control_fly import HEADING_MIN_FRAC, YAW_RATE_RADPS, FlightController, FlightReference, PolylineReference, fly_path_points, yaw_toward
 from mmplan.sim.control_walk import Period, WalkController, unicycle_command
 from mmplan.sim.frames import Surface, wrap_angle
 from mmplan.sim.rom_codegen import Buffered
@@ -204,6 +204,14 @@ class StateMachine:
         self.q = np.asarray(q_k, float).copy()
         self._enter_walk(t_s, x)
 
+    def _after_landing(self, t_s: float, x: np.ndarray) -> None:
+        """Standing again after a flight: walk the next segment, or done when the flight landed on the goal."""
+        if self.seg == len(self.segments) - 1:
+            self.phase = Phase.DONE
+            return
+        self.seg += 1
+        self._enter_walk(t_s, x)
+
     def _enter_walk(self, t_s: float, x: np.ndarray) -> None:
         self.phase = Phase.WALK
         self.t_phase = t_s
@@ -230,8 +238,7 @@ class StateMachine:
             q, qd, _ = self.routine.at(t_s - self.t_phase)
             self.q = q
             if self.routine.done(t_s - self.t_phase):
-                self.seg += 1
-                self._enter_walk(t_s, x)
+                self._after_landing(t_s, x)
             return StepOutput(np.concatenate([q, qd, np.zeros(4)]), Phase.TO_GROUND, self.seg, self.target)
         return StepOutput(np.concatenate([self.q, np.zeros(12), np.zeros(4)]), Phase.DONE, self.seg, self.target)
 
@@ -342,8 +349,7 @@ class StateMachine:
             if phase is Phase.TO_AIR:
                 self._enter_fly(times_s[done_at], x_at)
             else:
-                self.seg += 1
-                self._enter_walk(times_s[done_at], x_at)
+                self._after_landing(times_s[done_at], x_at)
         n = U.shape[0]
         return Block(phase, seg, U, X, Y[:, : E.size], Y[:, E.size :], np.full(n, target), np.zeros(n, dtype=bool), np.zeros((n, 4), dtype=bool))
 
@@ -358,8 +364,8 @@ class StateMachine:
             p, v, tangent = self.ref.advance(self.dt)
             a = (v - v_prev) / self.dt
             v_prev = v
-            if np.hypot(tangent[0], tangent[1]) > 0.3:
-                yaw_ref = yaw_toward(yaw_ref, float(np.arctan2(tangent[1], tangent[0])), 0.5, self.dt)
+            if np.hypot(tangent[0], tangent[1]) > HEADING_MIN_FRAC:
+                yaw_ref = yaw_toward(yaw_ref, float(np.arctan2(tangent[1], tangent[0])), YAW_RATE_RADPS, self.dt)
             R[k, FLY.ref_p], R[k, FLY.ref_v], R[k, FLY.ref_a], R[k, FLY.ref_yaw], R[k, FLY.ref_scale] = p, v, a, yaw_ref, 1.0
             kk = int(np.searchsorted(self.ref.cum, self.ref.s, side="right"))
             targets[k] = min(max(kk - 1, 1), len(seg.points) - 1)
@@ -443,8 +449,8 @@ class StateMachine:
         p, v, tangent = self.ref.advance(self.dt)
         a = (v - self.v_prev) / self.dt
         self.v_prev = v
-        if np.hypot(tangent[0], tangent[1]) > 0.3:
-            self.yaw_ref = yaw_toward(self.yaw_ref, float(np.arctan2(tangent[1], tangent[0])), 0.5, self.dt)
+        if np.hypot(tangent[0], tangent[1]) > HEADING_MIN_FRAC:
+            self.yaw_ref = yaw_toward(self.yaw_ref, float(np.arctan2(tangent[1], tangent[0])), YAW_RATE_RADPS, self.dt)
         T = self.fly.thrusts(x, FlightReference(p, v, a, self.yaw_ref))
         # which waypoint we are heading to (for the record): vertex count passed
         k = int(np.searchsorted(self.ref.cum, self.ref.s, side="right"))

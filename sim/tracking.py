@@ -53,7 +53,7 @@ from mmplan.sim.rg import friction_cone_margin_N
 from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.rom_params import E, energy_columns
 from mmplan.sim.state_machine import PHASES, Block, Phase, SimWaypoint, StateMachine, checked_waypoints
-from mmplan.world import friction_regions
+from mmplan.world import friction_regions, walk_regions
 
 
 PROGRESS_EVERY_S = 5.0  # s of wall time between progress lines when stderr is not a terminal
@@ -586,6 +586,7 @@ def simulate_experiment(
         segs = energy_budget(
             sm.segments, cost_model, sim_cfg, rom.cfg.gait.speed_mps, rom.cfg.flight_speed_mps, sm.com_offset_m(Phase.FLY), sm.thrust_off_s,
             st.energy_by_segment_J, st.time_by_segment_s, st.airborne_by_segment_s, 1.0 / sim_cfg.control_rate_Hz,
+            walk_regions(experiment),
         )
         budget = budget_summary(segs, sim_cfg.energy_band_frac)
         explanation = explain(budget, sim_cfg)
