@@ -228,7 +228,7 @@ def test_compiled_and_reference_loops_agree_walking_onto_a_wet_patch():
     from mmplan.sim.tracking import build_rom, track_path
 
     cfg = SimulationConfig()
-    wps = [{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [1.6, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}]
+    wps = waypoints_from_records([{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [1.6, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}])
     surfaces = ((0.0, (-5.0, -5.0, 5.0, 5.0)), (0.0, (0.6, -5.0, 5.0, 5.0)))
     friction = ((0.6, 0.54), (0.25, 0.2))
     runs = {}
