@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -43,7 +44,7 @@ def test_energy_pays_each_piece_at_its_surface_and_the_heuristic_stays_admissibl
     exp = _experiment([WET])
     regions = walk_regions(exp)
     plain = EnergyModel.from_config(exp.costs)
-    model = EnergyModel(plain.walk_J_per_m, plain.fly_J_per_m, plain.weight_N, plain.transition_J, plain.config, regions)
+    model = dataclasses.replace(plain, walk_regions=regions)
     a, b = np.array([2.0, 5.0, 0.0]), np.array([9.0, 5.0, 0.0])
     w = Mode.WALK.index
     f = exp.costs.walk_speed_mps / 0.2

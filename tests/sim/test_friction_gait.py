@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mmplan.config_model import ModelConfig
+from mmplan.config_power import PowerModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.control_walk import WalkController
 from mmplan.sim.friction_gait import gait_limit
@@ -14,7 +15,7 @@ from mmplan.sim.tracking import build_rom
 
 def test_a_good_surface_holds_the_full_trot_and_ice_holds_none():
     model, sim = ModelConfig(), SimulationConfig()
-    good, trials = gait_limit(model, sim, 0.54, speeds=[0.3], yaw_rates=[0.15, 0.3])
+    good, trials = gait_limit(model, sim, 0.54, speeds=[0.3], yaw_rates=[0.15, 0.3], power_model=PowerModelConfig(kind="mechanical"))
     assert good.walkable and good.speed_mps == 0.3 and good.yaw_rate_radps == 0.3
     assert all(t.violations == 0 and t.max_slip_mps <= sim.slip_speed_mps for t in trials)
     assert 2.0 < good.energy_per_m_J < 10.0  # joint work per metre of the tracking trot
