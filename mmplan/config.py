@@ -121,8 +121,11 @@ class PlannerConfig(ConfigModel):
     # rounds of improvement after the first path: samples near the path and the boxes it grazes, re-query
     improve: int = Field(4, strict=True, ge=0, le=100)
     improve_samples: int = Field(150, strict=True, ge=1, le=1_000_000)  # new nodes per improvement round
+    # s, optional wall-clock cap on the improvement rounds (no round starts after it); like
+    # refine_time_s, a setting under which a seed may not fix the path
+    improve_time_s: Optional[float] = Field(None, strict=True, gt=0)
 
-    @field_validator("radius", "walk_density_per_m2", "fly_density_per_m3", "refine_min_step_m", "refine_time_s")
+    @field_validator("radius", "walk_density_per_m2", "fly_density_per_m3", "refine_min_step_m", "refine_time_s", "improve_time_s")
     @classmethod
     def _finite(cls, v):
         if v is not None and not math.isfinite(v):

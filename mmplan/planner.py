@@ -12,10 +12,17 @@ How the pieces meet OMPL's PRM:
   motion validator rejects pairs never screened (longer than R);
 - every candidate edge among drawn nodes is decided in one vectorised pass
   (``batch_edge_validity``, ``edge_weights_J``) before PRM runs, so its
-  motion validator and objective answer from a table; start and goal are
-  screened the same way when a query adds them to the graph;
+  motion validator and objective answer from a table (``EdgeTable``, which
+  knows PRM's state objects by identity: a callback reads no coordinates);
+  start and goal are screened the same way when a query adds them to the graph;
 - after the first path, improvement rounds add nodes near it (``improvement_nodes``)
   the same way and query again;
+- queries are isolated: when a query ends its start, goal and improvement
+  states are hidden (no new edge reaches them).  PRM cannot remove states, so
+  they stay in its graph; a path that avoids them is also the optimum of the
+  graph without them, and when A*'s path passes one, PRM's graph is rebuilt
+  from the edge table without them (``_rebuild``) and A* runs again.  A
+  query's answer does not depend on the queries before it;
 - the query runs PRM's own A* with ``motionCostHeuristic``.  PRM.solve with a
   Python objective deadlocks unless it is given an always-terminating
   condition, under which PRM connects start and goal and returns A*'s path as
@@ -42,13 +49,13 @@ from tqdm import tqdm
 from mmplan.config import AUTO, CostConfig, Experiment, PlannerConfig, PoseConfig, RobotConfig, WorldConfig, parse_modes, require_experiment
 from mmplan.config_base import short_repr
 from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_walks, edge_weights_J, path_energy
-from mmplan.costs.objective import EnergyObjective
 from mmplan.errors import ConfigError, WorldError
 from mmplan.modes import Mode
 from mmplan.refine import PathRefiner, RefineSettings
 from mmplan.roadmap_file import RoadmapFile, load_roadmap
 from mmplan.result import NO_PATH, SOLVED, PlanResult, Roadmap, Waypoint
 from mmplan.statespaces.robot import RobotShape
+from mmplan.statespaces.roadmap_objective import RoadmapObjective
 from mmplan.statespaces.sampler import NodeFeed, NodeSet, draw_nodes
 from mmplan.statespaces.setup import prm_planner, space_information
 from mmplan.statespaces.space import NON_POSITION_DISTANCE_MAX, read_mode, read_position, write_state
@@ -89,8 +96,9 @@ class MultiModalPlanner:
         self._given_nodes = nodes
         self._given_edges = None if edges is None else np.asarray(edges, dtype=np.int64).reshape(-1, 2)
         self.timing_s: dict[str, float] = {}
-        self._incumbents: dict[tuple, tuple] = {}
+        self.rebuilds = 0  # times PRM's graph was rebuilt without earlier queries' states
         self._built = False
+        self._roadmap: Optional[Roadmap] = None
 
     @staticmethod
     def from_experiment(experiment: Experiment, batch_edges: bool = True) -> "MultiModalPlanner":
@@ -169,30 +177,29 @@ class MultiModalPlanner:
         self.nodes = NodeSet(drawn.positions_m[keep], drawn.yaws_rad[keep], drawn.modes[keep], drawn.surface_ids[keep], drawn.attempts)
         self.timing_s["sampling"] = time.perf_counter() - t
 
-        # Every state PRM's graph holds, in the order PRM added it: roadmap nodes and query states.
+        # Every state PRM's graph holds, in the order PRM added it: roadmap nodes, then per query its
+        # start, goal and improvement samples; the table's state ids are the same indices.
         self._graph = _GraphStates()
         self._node_edges: list[np.ndarray] = []
-        self.table = EdgeTable(np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, bool), np.zeros(0))
+        self.table = EdgeTable(decides=self.batch_edges)
         self._feed = NodeFeed(self.nodes)
         self._space, self._si, self._validator = space_information(self.world, self.shape, self.config.radius, self.modes, self.table, self._feed)
-        self._objective = EnergyObjective(self._si, self.energy, self.table)
+        self._objective = RoadmapObjective(self._si, self.energy, self.table)
         self._prm = prm_planner(self._si, self._objective)
-        k_next = self._add_states(self.nodes.positions_m, self.nodes.modes, self.nodes.surface_ids, is_node=True)
+        k_next = self._add_states(self.nodes.positions_m, self.nodes.yaws_rad, self.nodes.modes, self.nodes.surface_ids, is_node=True)
 
         t = time.perf_counter()
         self._grow(k_next, progress)
         self.timing_s["ompl_roadmap"] = time.perf_counter() - t
         self.timing_s["roadmap"] = sum(self.timing_s[k] for k in ("sampling", "neighbours", "state_checks", "motion_checks", "costs", "ompl_roadmap"))
         self._built = True
-        # what results report as the roadmap: the one built (improvement rounds add to the planner's graph)
-        self._built_roadmap = self.roadmap
         return self
 
-    def _add_states(self, positions: np.ndarray, modes: np.ndarray, surface_ids: np.ndarray, is_node: bool) -> np.ndarray:
-        """Screen the candidate edges of new graph states against every state PRM holds.
+    def _add_states(self, positions: np.ndarray, yaws: np.ndarray, modes: np.ndarray, surface_ids: np.ndarray, is_node: bool) -> np.ndarray:
+        """Screen the candidate edges of new graph states against every visible state PRM holds.
 
-        Returns, per new state, how many earlier states lie within R (plus the
-        distance's non-positional part): the k that PRM's k-nearest strategy
+        Returns, per new state, how many earlier states in PRM's graph (hidden ones too) lie within
+        R (plus the distance's non-positional part): the k that PRM's k-nearest strategy
         needs for that state, so each milestone tries exactly its R-ball."""
         g = self._graph
         n0 = len(g)
@@ -201,13 +208,15 @@ class MultiModalPlanner:
         can_transform = np.ones(len(positions), dtype=bool)
         if Mode.FLY in self.modes and np.any(walk):
             can_transform[walk] = transform_clearance(self.world, self.shape, positions[walk])
-        g.append(positions, modes, surface_ids, can_transform, is_node)
+        g.append(positions, yaws, modes, surface_ids, can_transform, is_node)
+        self.table.add_states(positions, modes)
         self.timing_s["state_checks"] += time.perf_counter() - t
 
         t = time.perf_counter()
         p = g.positions_m
-        pairs = _pairs_with_new(p, n0, self.config.radius + NON_POSITION_DISTANCE_MAX)
+        pairs = _pairs_with_new(p, n0, self.config.radius + NON_POSITION_DISTANCE_MAX, np.flatnonzero(g.in_graph[:n0]))
         k_next = np.bincount(pairs[:, 1] - n0, minlength=len(positions))
+        pairs = pairs[~self.table.hidden[pairs[:, 0]]]
         self.timing_s["neighbours"] += time.perf_counter() - t
         if not self.batch_edges:
             return k_next
@@ -224,7 +233,7 @@ class MultiModalPlanner:
         t = time.perf_counter()
         ok = pairs[valid]
         weights = edge_weights_J(self.energy, p[ok[:, 0]], g.modes[ok[:, 0]], p[ok[:, 1]], g.modes[ok[:, 1]])
-        self.table.extend(positions, ok, np.ones(len(ok), bool), weights)
+        self.table.add_edges(ok, weights)
         both_nodes = g.is_node[ok[:, 0]] & g.is_node[ok[:, 1]]
         self._node_edges.append(g.node_index[ok[both_nodes]])
         self.timing_s["costs"] += time.perf_counter() - t
@@ -250,7 +259,11 @@ class MultiModalPlanner:
                     current[0] = k
                 return False
 
-            prm.growRoadmapPtc(ob.PlannerTerminationCondition(done))
+            self.table.bind = True  # every state PRM hands checkMotion here is a milestone it keeps
+            try:
+                prm.growRoadmapPtc(ob.PlannerTerminationCondition(done))
+            finally:
+                self.table.bind = False
 
     @property
     def edges(self) -> np.ndarray:
@@ -264,16 +277,22 @@ class MultiModalPlanner:
         """Undirected edges (i, j), i < j, of PRM's graph between roadmap nodes, in node-set indices."""
         pd = ob.PlannerData(self._si)
         self._prm.getPlannerData(pd)
-        index = {tuple(map(float, q)): i for i, q in enumerate(self.nodes.positions_m)}
-        ids = [index.get(read_position(pd.getVertex(v).getState())) for v in range(pd.numVertices())]
+        index = {(*map(float, q), int(m)): i for i, (q, m) in enumerate(zip(self.nodes.positions_m, self.nodes.modes))}
+        states = [pd.getVertex(v).getState() for v in range(pd.numVertices())]
+        ids = [index.get((*read_position(st), read_mode(st).index)) for st in states]
         edges = {tuple(sorted((ids[v], ids[u]))) for v in range(pd.numVertices()) for u in pd.getEdges(v) if ids[v] is not None and ids[u] is not None}
         return np.array(sorted(edges), dtype=np.int64).reshape(-1, 2)
 
     @property
     def roadmap(self) -> Roadmap:
-        """The planner's graph now: the built roadmap plus any improvement nodes."""
+        """The roadmap as built (queries' states and improvement samples are not part of it)."""
         self.build()
-        return Roadmap(self.nodes.positions_m.copy(), self.nodes.modes.copy(), self.edges.copy())
+        if self._roadmap is None:
+            arrays = [a.copy() for a in (self.nodes.positions_m, self.nodes.modes, self.edges)]
+            for a in arrays:
+                a.setflags(write=False)  # shared by every result of this planner
+            self._roadmap = Roadmap(*arrays)
+        return self._roadmap
 
     @property
     def space_information(self) -> ob.SpaceInformation:
@@ -314,7 +333,9 @@ class MultiModalPlanner:
     def query(self, start: PoseConfig, goal: PoseConfig) -> PlanResult:
         """Energy-optimal path from start to goal on the roadmap (A* with the energy heuristic),
         refined, then improved for ``planner.improve`` rounds (samples near the path and the
-        boxes it grazes join the roadmap, which is queried again)."""
+        boxes it grazes join PRM's graph, which is queried again), or until
+        ``planner.improve_time_s`` has passed.  The query's states are hidden when it ends, so
+        the answer does not depend on earlier queries."""
         self.check_query_state(start, "start")
         self.check_query_state(goal, "goal")
         self.build()
@@ -322,6 +343,13 @@ class MultiModalPlanner:
             timing = dict(self.timing_s, query=0.0, refine=0.0, improve=0.0, total=self.timing_s["roadmap"])
             waypoints = (Waypoint(np.array(start.position, float), start.yaw, start.mode), Waypoint(np.array(goal.position, float), goal.yaw, goal.mode))
             return self._solved(waypoints, timing, 0.0, 0.0, ())
+        first_state = len(self.table)
+        try:
+            return self._query(start, goal)
+        finally:
+            self.table.hide(np.arange(first_state, len(self.table)))
+
+    def _query(self, start: PoseConfig, goal: PoseConfig) -> PlanResult:
         t = time.perf_counter()
         found = self._astar(start, goal)
         query_s = time.perf_counter() - t
@@ -333,21 +361,20 @@ class MultiModalPlanner:
         positions, modes = self._refine(positions, modes)
         refine_s = time.perf_counter() - t
         best = (path_energy(self.energy, positions, modes).total_J, positions, modes)
-        # the best path found so far for this start and goal: asking again never makes it worse
-        key = (tuple(start.position), start.mode, tuple(goal.position), goal.mode)
-        known = self._incumbents.get(key)
-        if known is not None and known[0] < best[0]:
-            best = known
-        rounds = [{"round": 0, "energy_J": best[0], "nodes": len(self.nodes), "time_s": query_s + refine_s}]
+        n_states = len(self.nodes)
+        rounds = [{"round": 0, "energy_J": best[0], "nodes": n_states, "time_s": query_s + refine_s}]
+        cap_s = self.config.improve_time_s
         t_improve = time.perf_counter()
         for round_index in range(1, self.config.improve + 1):
+            if cap_s is not None and time.perf_counter() - t_improve >= cap_s:
+                break
             t = time.perf_counter()
             extra = improvement_nodes(self.world, self.shape, best[1], best[2], self.config, round_index)
             if len(extra):
                 self._feed.extend(extra)
-                self.nodes = self._feed.nodes
-                k_next = self._add_states(extra.positions_m, extra.modes, extra.surface_ids, is_node=True)
+                k_next = self._add_states(extra.positions_m, extra.yaws_rad, extra.modes, extra.surface_ids, is_node=False)
                 self._grow(k_next)
+                n_states += len(extra)
             found = self._astar(start, goal)
             if not isinstance(found, PlanResult):
                 p, m, weight_J = found
@@ -356,9 +383,8 @@ class MultiModalPlanner:
                 energy = path_energy(self.energy, p, m).total_J
                 if energy < best[0]:
                     best = (energy, p, m)
-            rounds.append({"round": round_index, "energy_J": best[0], "nodes": len(self.nodes), "time_s": time.perf_counter() - t})
+            rounds.append({"round": round_index, "energy_J": best[0], "nodes": n_states, "time_s": time.perf_counter() - t})
         improve_s = time.perf_counter() - t_improve
-        self._incumbents[key] = best
         timing = dict(self.timing_s, query=query_s, refine=refine_s, improve=improve_s, total=self.timing_s["roadmap"] + query_s + refine_s + improve_s)
         waypoints = self._waypoints(best[1], best[2], start, goal)
         return self._solved(waypoints, timing, weight_J, roadmap_energy_J, tuple(rounds))
@@ -380,7 +406,25 @@ class MultiModalPlanner:
         qm = np.array([start.mode.index, goal.mode.index], dtype=np.int64)
         r = self.shape.walk.turn_radius_m
         qs = np.array([self.world.surface_under(p, r).surface_id if m == Mode.WALK.index else -1 for p, m in zip(q, qm)], dtype=np.int64)
-        k_next = self._add_states(q, qm, qs, is_node=False)
+        k_next = self._add_states(q, np.array([start.yaw, goal.yaw]), qm, qs, is_node=False)
+        found = self._solve(start, goal, k_next)
+        if found is not None and found[2]:
+            # the path passes an earlier query's state: drop them all from PRM's graph and search again
+            self._rebuild()
+            found = self._solve(start, goal, k_next)
+        if found is None:
+            query_s = time.perf_counter() - t
+            timing = dict(self.timing_s, query=query_s, refine=0.0, improve=0.0, total=self.timing_s["roadmap"] + query_s)
+            result = self._no_path(start, goal, timing)
+            self._prm.clearQuery()
+            return result
+        positions, modes, _, weight_J = found
+        self._prm.clearQuery()
+        return positions, modes, weight_J
+
+    def _solve(self, start: PoseConfig, goal: PoseConfig, k_next: np.ndarray):
+        """PRM.solve with start and goal (the graph's last two states): (positions, modes, whether
+        the path passes a hidden state, Σ weights), or None."""
         self._prm.setMaxNearestNeighbors(max(int(k_next.max()), 1))
         self._objective.clear_heuristic_cache()
         pdef = ob.ProblemDefinition(self._si)
@@ -391,23 +435,34 @@ class MultiModalPlanner:
         write_state(g, goal.position, goal.yaw, goal.mode)
         pdef.setStartAndGoalStates(s, g, 1e-9)
         self._prm.setProblemDefinition(pdef)
-        self._prm.solve(ob.plannerAlwaysTerminatingCondition())
+        self.table.bind = True  # PRM adds start and goal as milestones it keeps
+        try:
+            self._prm.solve(ob.plannerAlwaysTerminatingCondition())
+        finally:
+            self.table.bind = False
         path = pdef.getSolutionPath() if pdef.hasSolution() else None
-        reached = path is not None and pdef.getSolutionDifference() <= 1e-9
-        states = []
-        if path is not None:
-            states = [(read_position(path.getState(i)), read_mode(path.getState(i))) for i in range(path.getStateCount())]
-        if not reached:
-            query_s = time.perf_counter() - t
-            timing = dict(self.timing_s, query=query_s, refine=0.0, improve=0.0, total=self.timing_s["roadmap"] + query_s)
-            result = self._no_path(start, goal, timing)
-            self._prm.clearQuery()
-            return result
-        weight_J = float(path.cost(self._objective).value())
-        self._prm.clearQuery()
-        positions = np.array([p for p, _ in states])
-        modes = np.array([m.index for _, m in states])
-        return positions, modes, weight_J
+        if path is None or pdef.getSolutionDifference() > 1e-9:
+            return None
+        states = [path.getState(i) for i in range(path.getStateCount())]
+        positions = np.array([read_position(st) for st in states])
+        modes = np.array([read_mode(st).index for st in states])
+        return positions, modes, any(self._hidden(st) for st in states), float(path.cost(self._objective).value())
+
+    def _rebuild(self) -> None:
+        """PRM's graph again, without hidden states: the roadmap nodes and this query's states, in
+        the order they were added, each trying its R-ball (edges from the table); the query's
+        start and goal just added are left to PRM.solve, which adds them again."""
+        g = self._graph
+        keep = np.flatnonzero(~self.table.hidden[: len(g) - 2])
+        self.table.forget_objects()  # before PRM frees the states they point to
+        self._prm.clear()
+        g.in_graph[: len(g) - 2] = False
+        g.in_graph[keep] = True
+        p = g.positions_m[keep]
+        self._feed.restart(NodeSet(p, g.yaws_rad[keep], g.modes[keep], g.surface_ids[keep], 0))
+        pairs = _pairs_with_new(p, 0, self.config.radius + NON_POSITION_DISTANCE_MAX, np.zeros(0, np.int64))
+        self._grow(np.bincount(pairs[:, 1], minlength=len(p)))
+        self.rebuilds += 1
 
     def _waypoints(self, positions: np.ndarray, modes: np.ndarray, start: PoseConfig, goal: PoseConfig) -> tuple[Waypoint, ...]:
         pts = [np.array(p, dtype=float) for p in positions]
@@ -423,7 +478,7 @@ class MultiModalPlanner:
 
     def _common(self) -> dict:
         return dict(
-            roadmap=self._built_roadmap,
+            roadmap=self.roadmap,
             cost_model=self.energy.to_dict(),
             robot={**self.shape.to_dict(), "safety_margin_m": self.world.margin_m},
             seed=self.config.seed,
@@ -494,29 +549,36 @@ class MultiModalPlanner:
         while queue:
             v = queue.popleft()
             for u in list(pd.getEdges(v)) + list(pd.getIncomingEdges(v)):
-                if u not in seen:
+                if u not in seen and not self._hidden(pd.getVertex(u).getState()):
                     seen.add(u)
                     queue.append(u)
         out = {}
         for v in seen:
             st = pd.getVertex(v).getState()
-            out[read_position(st)] = read_mode(st)
+            if not self._hidden(st):
+                out[read_position(st)] = read_mode(st)
         return out
 
+    def _hidden(self, state) -> bool:
+        i = self.table.state_id(state)
+        return i is not None and self.table.is_hidden(i)
 
-def _pairs_with_new(p: np.ndarray, n0: int, reach_m: float) -> np.ndarray:
+
+def _pairs_with_new(p: np.ndarray, n0: int, reach_m: float, earlier: np.ndarray) -> np.ndarray:
     """(m, 2) pairs (i, j), i < j, j >= n0, of points ``p`` within ``reach_m``: the new points
-    p[n0:] against every earlier one (a ball query per new point) and against each other."""
+    p[n0:] against the earlier ones with indices ``earlier`` (a ball query per new point) and
+    against each other."""
     new = p[n0:]
     out = [np.zeros((0, 2), np.int64)]
     if len(new) > 1:
         out.append(cKDTree(new).query_pairs(reach_m, output_type="ndarray").astype(np.int64) + n0)
-    if n0 > 0 and len(new):
-        hits = cKDTree(new).query_ball_tree(cKDTree(p[:n0]), reach_m) if len(new) > 64 else cKDTree(p[:n0]).query_ball_point(new, reach_m)
+    if len(earlier) and len(new):
+        old = p[earlier]
+        hits = cKDTree(new).query_ball_tree(cKDTree(old), reach_m) if len(new) > 64 else cKDTree(old).query_ball_point(new, reach_m)
         counts = np.array([len(h) for h in hits], dtype=np.int64)
         if counts.sum():
-            earlier = np.concatenate([np.asarray(h, dtype=np.int64) for h in hits if len(h)])
-            out.append(np.stack([earlier, np.repeat(np.arange(n0, len(p), dtype=np.int64), counts)], axis=1))
+            found = earlier[np.concatenate([np.asarray(h, dtype=np.int64) for h in hits if len(h)])]
+            out.append(np.stack([found, np.repeat(np.arange(n0, len(p), dtype=np.int64), counts)], axis=1))
     pairs = np.concatenate(out)
     # PRM adds states in index order: sort by the later end, then the earlier one (a fixed order)
     return pairs[np.lexsort((pairs[:, 0], pairs[:, 1]))]
@@ -527,19 +589,23 @@ class _GraphStates:
 
     def __init__(self):
         self.positions_m = np.zeros((0, 3))
+        self.yaws_rad = np.zeros(0)
         self.modes = np.zeros(0, np.int64)
         self.surface_ids = np.zeros(0, np.int64)
         self.can_transform = np.zeros(0, bool)
         self.is_node = np.zeros(0, bool)
         self.node_index = np.zeros(0, np.int64)  # index in the roadmap's node set (-1 for query states)
+        self.in_graph = np.zeros(0, bool)  # in PRM's graph now (a rebuild leaves hidden states out)
         self._n_nodes = 0
 
     def __len__(self) -> int:
         return len(self.positions_m)
 
-    def append(self, positions, modes, surface_ids, can_transform, is_node: bool) -> None:
+    def append(self, positions, yaws, modes, surface_ids, can_transform, is_node: bool) -> None:
         n = len(positions)
         self.positions_m = np.concatenate([self.positions_m, np.asarray(positions, float).reshape(-1, 3)])
+        self.yaws_rad = np.concatenate([self.yaws_rad, yaws])
+        self.in_graph = np.concatenate([self.in_graph, np.ones(n, bool)])
         self.modes = np.concatenate([self.modes, modes])
         self.surface_ids = np.concatenate([self.surface_ids, surface_ids])
         self.can_transform = np.concatenate([self.can_transform, can_transform])

@@ -83,10 +83,11 @@ def draw_nodes(world: World, shape: RobotShape, n_walk: int, n_fly: int, rng: np
 
 
 class NodeFeed:
-    """The node set PRM takes its milestones from, in order; ``extend`` appends more (improvement rounds).
+    """The node set PRM takes its milestones from, in order; ``extend`` appends more (improvement
+    rounds), ``restart`` starts over with another set (PRM's graph cleared and built again).
 
     Shared by every sampler OMPL allocates (PRM re-allocates its sampler whenever it is set up
-    again), so the sequence never restarts."""
+    again), so the sequence continues across them."""
 
     def __init__(self, nodes: NodeSet):
         self.nodes = nodes
@@ -101,6 +102,10 @@ class NodeFeed:
             np.concatenate([n.surface_ids, more.surface_ids]),
             n.attempts + more.attempts,
         )
+
+    def restart(self, nodes: NodeSet) -> None:
+        self.nodes = nodes
+        self.next = 0
 
     @property
     def exhausted(self) -> bool:

@@ -11,7 +11,6 @@ from typing import Iterable, Optional
 import ompl.base as ob
 import ompl.geometric as og
 
-from mmplan.costs.energy import EnergyModel
 from mmplan.costs.objective import EnergyObjective
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape

@@ -218,9 +218,9 @@ class WorldValidityChecker(ob.StateValidityChecker):
 class MultiModalMotionValidator(ob.MotionValidator):
     """OMPL MotionValidator for walk, fly and transition edges.
 
-    Edges between roadmap nodes are answered from ``table`` (decided in one
-    vectorised pass when the roadmap is drawn); any other edge (start and
-    goal connections) goes through fcl via ``edge_rejection``.
+    Edges between states the table decides (roadmap nodes, query states and
+    improvement samples, screened in one vectorised pass) are answered from
+    ``table``; any other edge goes through fcl via ``edge_rejection``.
     """
 
     def __init__(self, si, world: World, shape: RobotShape, radius_m: float, allowed_modes, table: "EdgeTable"):
@@ -234,63 +234,117 @@ class MultiModalMotionValidator(ob.MotionValidator):
         self.direct_checks = 0
 
     def checkMotion(self, s1, s2) -> bool:
-        pa, pb = read_position(s1), read_position(s2)
-        known = self._table.lookup(pa, pb)
+        known = self._table.lookup(s1, s2)
         if known is not None:
             self.table_checks += 1
             return known
         self.direct_checks += 1
-        return edge_rejection(self._world, self._shape, self._radius_m, self._allowed, pa, read_mode(s1), pb, read_mode(s2)) is None
+        return edge_rejection(self._world, self._shape, self._radius_m, self._allowed, read_position(s1), read_mode(s1), read_position(s2), read_mode(s2)) is None
+
+
+_PAIR_SHIFT = 32  # a pair (i, j), i < j, of state ids is the one int i << 32 | j (dict keys: ints hash fastest)
 
 
 class EdgeTable:
-    """Validity and weight of every candidate edge among known states (roadmap nodes, query states).
+    """Validity and weight of the screened candidate edges among the states PRM's graph holds.
 
-    States are keyed by their exact base position (continuous random draws
-    never coincide); ``lookup`` returns None for a pair it does not know.
-    ``extend`` adds states (query states, improvement samples) and their
-    screened candidate edges.
+    Each state added gets an id (roadmap nodes, query states, improvement samples, in order).
+    OMPL hands the callbacks the state objects PRM stores, the same Python object for the same
+    state as long as one is kept, so while ``bind`` is on (PRM adding milestones) a state is
+    remembered by identity and its position and mode are read only the first time; otherwise it
+    is found by (position, mode): a state at another state's position in another mode is another
+    state.  Two states at one position in one mode share an id (the same edges), unless the first
+    is hidden (an earlier query's): then the newcomer takes the key over.
+
+    With ``decides`` (the vectorised screen ran) every pair of known states the table holds no
+    edge for is invalid (never screened: longer than R, or involving a hidden state); without it
+    ``lookup`` returns None and fcl decides.
     """
 
-    def __init__(self, positions_m: np.ndarray, pairs: np.ndarray, valid: np.ndarray, weights_J: np.ndarray):
-        self._index: dict[tuple, int] = {}
-        self._valid: dict[tuple[int, int], float] = {}
-        self._canon: list[int] = []  # id of each added state: its own, or the first one at its position
-        self.n_nodes = 0
-        self.extend(positions_m, pairs, valid, weights_J)
+    def __init__(self, decides: bool = True):
+        self.decides = decides
+        self.bind = False
+        self.positions_m = np.zeros((0, 3))
+        self.modes = np.zeros(0, np.int64)
+        self.hidden = np.zeros(0, bool)
+        self._hidden: set[int] = set()
+        self._by_key: dict[tuple, int] = {}
+        self._by_object: dict = {}  # OMPL state object -> id (keeps the object, so it stays the one OMPL hands out)
+        self._canon = np.zeros(0, np.int64)  # per id: the id its edges are stored under
+        self._valid: dict[int, float] = {}
 
-    def extend(self, positions_m: np.ndarray, pairs: np.ndarray, valid: np.ndarray, weights_J: np.ndarray) -> None:
-        """Add states ``positions_m`` (ids n_nodes, n_nodes + 1, ...; ``pairs`` index that numbering).
+    def __len__(self) -> int:
+        return len(self.modes)
 
-        A position already known keeps its first id; pairs naming the new one are stored under it."""
-        for p in positions_m:
-            key = tuple(map(float, p))
-            self._canon.append(self._index.setdefault(key, len(self._canon)))
-        self.n_nodes = len(self._canon)
-        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)[np.asarray(valid, dtype=bool)]
-        canon = np.asarray(self._canon, dtype=np.int64)[pairs] if len(pairs) else pairs
-        lo, hi = np.minimum(canon[:, 0], canon[:, 1]), np.maximum(canon[:, 0], canon[:, 1])
-        self._valid.update(zip(zip(lo.tolist(), hi.tolist()), np.asarray(weights_J, dtype=float)[np.asarray(valid, dtype=bool)].tolist()))
+    def add_states(self, positions_m: np.ndarray, modes: np.ndarray) -> None:
+        """Add states (ids len(self), len(self) + 1, ...)."""
+        positions_m = np.asarray(positions_m, float).reshape(-1, 3)
+        modes = np.asarray(modes, np.int64).reshape(-1)
+        n0 = len(self)
+        canon = np.arange(n0, n0 + len(modes))
+        for k, (p, m) in enumerate(zip(positions_m.tolist(), modes.tolist())):
+            key = (p[0], p[1], p[2], m)
+            first = self._by_key.get(key)
+            if first is None or first in self._hidden:
+                self._by_key[key] = n0 + k
+            else:
+                canon[k] = first
+        self.positions_m = np.concatenate([self.positions_m, positions_m])
+        self.modes = np.concatenate([self.modes, modes])
+        self.hidden = np.concatenate([self.hidden, np.zeros(len(modes), bool)])
+        self._canon = np.concatenate([self._canon, canon])
 
-    def _key(self, pa, pb) -> Optional[tuple[int, int]]:
-        i = self._index.get(pa)
-        j = self._index.get(pb)
+    def add_edges(self, pairs: np.ndarray, weights_J: np.ndarray) -> None:
+        """Valid edges (ids) and their symmetric weights."""
+        pairs = self._canon[np.asarray(pairs, np.int64).reshape(-1, 2)]
+        lo, hi = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
+        self._valid.update(zip(((lo << _PAIR_SHIFT) | hi).tolist(), np.asarray(weights_J, float).tolist()))
+
+    def hide(self, ids: np.ndarray) -> None:
+        """Hide states (a finished query's): ``hidden`` marks them, and no new state shares their id.
+
+        ``is_hidden`` answers for the ids ``state_id`` returns: a state sharing a visible state's
+        id (same position and mode) is that state, as far as edges go."""
+        ids = np.asarray(ids, np.int64)
+        self.hidden[ids] = True
+        self._hidden.update(ids[self._canon[ids] == ids].tolist())
+
+    def is_hidden(self, i: int) -> bool:
+        return i in self._hidden
+
+    def state_id(self, state) -> Optional[int]:
+        """The id of an OMPL state (the first one's, for states at one position in one mode), or
+        None for a state the table does not hold."""
+        i = self._by_object.get(state)
+        if i is not None:
+            return i
+        p = read_position(state)
+        i = self._by_key.get((p[0], p[1], p[2], state[1].value))
+        if i is not None and self.bind:
+            self._by_object[state] = i
+        return i
+
+    def _pair(self, s1, s2) -> Optional[int]:
+        i, j = self.state_id(s1), self.state_id(s2)
         if i is None or j is None:
             return None
-        return (i, j) if i < j else (j, i)
+        return (i << _PAIR_SHIFT) | j if i < j else (j << _PAIR_SHIFT) | i
 
-    def lookup(self, pa, pb) -> Optional[bool]:
-        key = self._key(pa, pb)
-        if key is None:
+    def lookup(self, s1, s2) -> Optional[bool]:
+        """Whether the edge between two OMPL states is valid; None when the table cannot say."""
+        if not self.decides:
             return None
-        if key in self._valid:
-            return True
-        # Pairs never screened are farther apart than R: invalid by the length rule.
-        return False
+        key = self._pair(s1, s2)
+        return None if key is None else key in self._valid
 
-    def weight(self, pa, pb) -> Optional[float]:
-        key = self._key(pa, pb)
+    def weight(self, s1, s2) -> Optional[float]:
+        """The symmetric weight of a valid edge the table holds, else None."""
+        key = self._pair(s1, s2)
         return None if key is None else self._valid.get(key)
+
+    def forget_objects(self) -> None:
+        """Drop the remembered OMPL state objects (before PRM frees its states)."""
+        self._by_object.clear()
 
     @property
     def n_valid(self) -> int:

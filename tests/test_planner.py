@@ -52,7 +52,7 @@ def test_ompl_roadmap_is_the_batch_decided_graph(minimal_experiment):
 
 
 def test_astar_returns_the_dijkstra_optimum(minimal_experiment):
-    e = minimal_experiment
+    e = minimal_experiment.model_copy(update={"planner": minimal_experiment.planner.model_copy(update={"improve": 0})})  # A* on the roadmap as built
     planner = MultiModalPlanner.from_experiment(e).build()
     result = planner.query(e.start, e.goal)
     P, M = planner.nodes.positions_m, planner.nodes.modes

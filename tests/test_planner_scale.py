@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from mmplan.costs.energy import weight_offset_J
 from mmplan.config import PAPER_FLY_DENSITY_PER_M3, PAPER_WALK_DENSITY_PER_M2, PlannerConfig, PoseConfig, experiment_from_dict, load_experiment
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
@@ -143,3 +144,50 @@ def test_cli_goal_equal_to_start_and_a_roadmap_too_big(tmp_path):
     huge = subprocess.run([*cli, "--set", "planner.walk_nodes=1000000000", "--json", str(tmp_path / "p.json")], capture_output=True, text=True, timeout=300)
     assert huge.returncode == 2 and huge.stderr.count("\n") == 1 and "planner.walk_nodes = 1000000000" in huge.stderr
     assert not (tmp_path / "p.json").exists()
+
+
+def test_a_query_does_not_depend_on_the_queries_before_it(minimal_experiment):
+    """Improvement samples, starts and goals of earlier queries stay in PRM's graph (it cannot remove
+    states), but a query's answer is the one a fresh planner gives, bit for bit, in any order."""
+    e = _with(minimal_experiment, improve=2, improve_samples=100)
+    goals = [PoseConfig(position=(17, 17, 2)), PoseConfig(position=(5, 15, 3), mode=Mode.FLY), PoseConfig(position=(18, 3, 0))]
+
+    def answer(r):
+        return r.energy_J, [(w.position.tolist(), w.mode) for w in r.waypoints], [x["energy_J"] for x in r.improvement]
+
+    alone = [answer(MultiModalPlanner.from_experiment(e).query(e.start, g)) for g in goals]
+    rebuilds = 0
+    for order in ((0, 1, 2), (2, 1, 0), (1, 0, 1)):
+        planner = MultiModalPlanner.from_experiment(e).build()
+        for k in order:
+            assert answer(planner.query(e.start, goals[k])) == alone[k], (order, k)
+        rebuilds += planner.rebuilds
+        assert planner.roadmap.n_nodes == 600  # the roadmap as built
+    assert rebuilds > 0  # some later query's path met an earlier query's samples: PRM's graph was rebuilt without them
+
+
+def test_improvement_stops_at_its_wall_clock_cap(minimal_experiment):
+    uncapped = plan(_with(minimal_experiment, improve=3, improve_samples=60))
+    assert [r["round"] for r in uncapped.improvement] == [0, 1, 2, 3]
+    capped = plan(_with(minimal_experiment, improve=3, improve_samples=60, improve_time_s=1e-9))
+    assert [r["round"] for r in capped.improvement] == [0]  # no round starts after the cap
+    assert capped.energy_J == capped.improvement[0]["energy_J"] >= uncapped.energy_J
+    with pytest.raises(ConfigError, match="planner.improve_time_s"):
+        experiment_from_dict(dict(MINIMAL, planner={"improve_time_s": 0}), "x.yaml")
+
+
+def test_a_query_state_at_a_node_position_in_the_other_mode_is_its_own_state(minimal_experiment):
+    """A fly goal exactly at a walk node's base point: its edges are fly edges (fly body, flight
+    energy), not the walk node's, so A*'s weights are the path's energy and every edge is valid."""
+    e = _with(minimal_experiment, improve=0, refine=False)
+    planner = MultiModalPlanner.from_experiment(e).build()
+    walk = np.flatnonzero(planner.nodes.modes == Mode.WALK.index)
+    node = next(i for i in walk if state_is_valid(planner.world, planner.shape, planner.nodes.positions_m[i], Mode.FLY) and planner.nodes.positions_m[i][0] > 12)
+    for mode in (Mode.FLY, Mode.WALK):
+        goal = PoseConfig(position=tuple(planner.nodes.positions_m[node]), mode=mode)
+        r = planner.query(e.start, goal)
+        assert r.solved and r.waypoints[-1].mode is mode
+        offset = weight_offset_J(planner.energy, e.start.position[2], goal.position[2])
+        assert r.roadmap_energy_J == pytest.approx(r.roadmap_weight_J + offset, rel=1e-9)
+        for a, b in zip(r.waypoints, r.waypoints[1:]):
+            assert edge_rejection(planner.world, planner.shape, 4.0, planner.modes, a.position, a.mode, b.position, b.mode) is None

@@ -110,7 +110,7 @@ def _world_diagonal_m(world: World) -> float:
 
 def _setup_si(world: World, shape: RobotShape, modes: Sequence[Mode], nodes: Optional[NodeSet]):
     """SpaceInformation with our checker and a motion validator without a length limit (fcl per edge)."""
-    empty = EdgeTable(np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, bool), np.zeros(0))
+    empty = EdgeTable(decides=False)
     return space_information(world, shape, _world_diagonal_m(world) + 1.0, modes, empty, None if nodes is None else NodeFeed(nodes))
 
 

@@ -1,7 +1,7 @@
 """The OMPL objective answers with the energy model's numbers (kills costs/objective.py's mutants).
 
-motionCost is the symmetric roadmap weight, taken from the edge table when
-the table knows the pair and computed otherwise; the heuristic is heuristic_J;
+motionCost is the symmetric roadmap weight (the planner's subclass that takes it
+from the edge table is tested in tests/statespaces/test_edge_table.py); the heuristic is heuristic_J;
 states cost nothing and the objective is symmetric (PRM relies on both).
 """
 
@@ -14,7 +14,6 @@ from mmplan.costs.energy import EnergyModel, edge_weights_J, heuristic_J
 from mmplan.costs.objective import EnergyObjective
 from mmplan.modes import Mode
 from mmplan.statespaces.space import make_state_space, write_state
-from mmplan.statespaces.validity import EdgeTable
 from mmplan.world import World
 
 MODEL = EnergyModel.from_config(CostConfig())
@@ -47,19 +46,3 @@ def test_motion_cost_and_heuristic_are_the_energy_models(space):
         assert h > 0
     assert objective.stateCost(_state(sp, A, Mode.WALK)).value() == 0.0
     assert objective.isSymmetric() is True
-
-
-def test_motion_cost_comes_from_the_edge_table_when_it_knows_the_pair(space):
-    sp, si = space
-    positions = np.array([A, B, C])
-    table = EdgeTable(positions, np.array([[0, 1], [1, 2]]), np.array([True, False]), np.array([123.5, 77.0]))
-    objective = EnergyObjective(si, MODEL, table)
-    a, b, c = _state(sp, A, Mode.WALK), _state(sp, B, Mode.FLY), _state(sp, C, Mode.FLY)
-    assert objective.motionCost(a, b).value() == 123.5  # the table's weight, whatever the model says
-    assert objective.motionCost(b, a).value() == 123.5
-    # a pair the table holds as invalid, or does not know: the model's weight
-    want_bc = edge_weights_J(MODEL, np.array(B), [Mode.FLY.index], np.array(C), [Mode.FLY.index])[0]
-    assert objective.motionCost(b, c).value() == pytest.approx(want_bc, rel=1e-12)
-    other = _state(sp, (2.0, 2.0, 1.0), Mode.FLY)
-    want = edge_weights_J(MODEL, np.array(A), [Mode.WALK.index], np.array((2.0, 2.0, 1.0)), [Mode.FLY.index])[0]
-    assert objective.motionCost(a, other).value() == pytest.approx(want, rel=1e-12)

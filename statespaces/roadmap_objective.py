@@ -1,0 +1,45 @@
+"""The energy objective on PRM's graph: roadmap weights from the edge table.
+
+OMPL's PRM asks ``motionCost`` once per edge it adds and ``motionCostHeuristic``
+for every state A* reaches.  Both find the states in the planner's
+``EdgeTable`` (by identity, so a callback reads no coordinates once a state is
+known), which answers a screened edge's weight without recomputing it.
+"""
+
+from __future__ import annotations
+
+import ompl.base as ob
+
+from mmplan.costs.energy import EnergyModel, heuristic_J
+from mmplan.costs.objective import EnergyObjective
+from mmplan.statespaces.validity import EdgeTable
+
+
+class RoadmapObjective(EnergyObjective):
+    def __init__(self, si: ob.SpaceInformation, model: EnergyModel, table: EdgeTable):
+        super().__init__(si, model)
+        self._table = table
+        self._to_goal: dict[int, float] = {}  # state id -> heuristic to the goal state ``_goal``
+        self._goal = -1
+
+    def motionCost(self, s1, s2) -> ob.Cost:
+        w = self._table.weight(s1, s2)
+        return super().motionCost(s1, s2) if w is None else ob.Cost(w)
+
+    def motionCostHeuristic(self, s1, s2) -> ob.Cost:
+        t = self._table
+        i, j = t.state_id(s1), t.state_id(s2)
+        if i is None or j is None:
+            return super().motionCostHeuristic(s1, s2)
+        if j != self._goal:
+            self._to_goal.clear()
+            self._goal = j
+        h = self._to_goal.get(i)
+        if h is None:
+            h = self._to_goal[i] = heuristic_J(self._model, t.positions_m[i], int(t.modes[i]), t.positions_m[j], int(t.modes[j]))
+        return ob.Cost(h)
+
+    def clear_heuristic_cache(self) -> None:
+        super().clear_heuristic_cache()
+        self._to_goal.clear()
+        self._goal = -1
