@@ -580,8 +580,11 @@ def _pairs_with_new(p: np.ndarray, n0: int, reach_m: float, earlier: np.ndarray)
             found = earlier[np.concatenate([np.asarray(h, dtype=np.int64) for h in hits if len(h)])]
             out.append(np.stack([found, np.repeat(np.arange(n0, len(p), dtype=np.int64), counts)], axis=1))
     pairs = np.concatenate(out)
-    # PRM adds states in index order: sort by the later end, then the earlier one (a fixed order)
-    return pairs[np.lexsort((pairs[:, 0], pairs[:, 1]))]
+    # PRM adds states in index order: sort by the later end, then the earlier one (a fixed order),
+    # as one int64 key per pair (pairs are distinct): a plain sort, several times faster than lexsort
+    n = np.int64(len(p))
+    key = np.sort(pairs[:, 1] * n + pairs[:, 0])
+    return np.stack([key % n, key // n], axis=1)
 
 
 class _GraphStates:

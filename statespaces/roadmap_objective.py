@@ -19,11 +19,12 @@ class RoadmapObjective(EnergyObjective):
     def __init__(self, si: ob.SpaceInformation, model: EnergyModel, table: EdgeTable):
         super().__init__(si, model)
         self._table = table
+        self._weight = table.weight  # bound once: PRM calls motionCost for every edge it adds
         self._to_goal: dict[int, float] = {}  # state id -> heuristic to the goal state ``_goal``
         self._goal = -1
 
     def motionCost(self, s1, s2) -> ob.Cost:
-        w = self._table.weight(s1, s2)
+        w = self._weight(s1, s2)
         return super().motionCost(s1, s2) if w is None else ob.Cost(w)
 
     def motionCostHeuristic(self, s1, s2) -> ob.Cost:

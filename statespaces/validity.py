@@ -230,11 +230,12 @@ class MultiModalMotionValidator(ob.MotionValidator):
         self._radius_m = radius_m
         self._allowed = tuple(allowed_modes)
         self._table = table
+        self._lookup = table.lookup  # bound once: PRM calls checkMotion for every candidate edge
         self.table_checks = 0
         self.direct_checks = 0
 
     def checkMotion(self, s1, s2) -> bool:
-        known = self._table.lookup(s1, s2)
+        known = self._lookup(s1, s2)
         if known is not None:
             self.table_checks += 1
             return known
@@ -272,6 +273,8 @@ class EdgeTable:
         self._by_object: dict = {}  # OMPL state object -> id (keeps the object, so it stays the one OMPL hands out)
         self._canon = np.zeros(0, np.int64)  # per id: the id its edges are stored under
         self._valid: dict[int, float] = {}
+        # the last valid edge ``lookup`` answered for bound states: PRM asks its weight right after
+        self._last: tuple = (None, None, 0.0)
 
     def __len__(self) -> int:
         return len(self.modes)
@@ -324,27 +327,41 @@ class EdgeTable:
             self._by_object[state] = i
         return i
 
-    def _pair(self, s1, s2) -> Optional[int]:
-        i, j = self.state_id(s1), self.state_id(s2)
-        if i is None or j is None:
-            return None
-        return (i << _PAIR_SHIFT) | j if i < j else (j << _PAIR_SHIFT) | i
-
+    # lookup and weight run once per candidate edge while PRM builds: kept to a few dict reads
     def lookup(self, s1, s2) -> Optional[bool]:
         """Whether the edge between two OMPL states is valid; None when the table cannot say."""
         if not self.decides:
             return None
-        key = self._pair(s1, s2)
-        return None if key is None else key in self._valid
+        ids = self._by_object
+        i = ids.get(s1)
+        if i is None:
+            i = self.state_id(s1)
+        j = ids.get(s2)
+        if j is None:
+            j = self.state_id(s2)
+        if i is None or j is None:
+            return None
+        w = self._valid.get((i << _PAIR_SHIFT) | j if i < j else (j << _PAIR_SHIFT) | i)
+        if w is None:
+            return False
+        if self.bind:
+            self._last = (s1, s2, w)
+        return True
 
     def weight(self, s1, s2) -> Optional[float]:
         """The symmetric weight of a valid edge the table holds, else None."""
-        key = self._pair(s1, s2)
-        return None if key is None else self._valid.get(key)
+        last = self._last
+        if last[0] is s1 and last[1] is s2:
+            return last[2]
+        i, j = self.state_id(s1), self.state_id(s2)
+        if i is None or j is None:
+            return None
+        return self._valid.get((i << _PAIR_SHIFT) | j if i < j else (j << _PAIR_SHIFT) | i)
 
     def forget_objects(self) -> None:
         """Drop the remembered OMPL state objects (before PRM frees its states)."""
         self._by_object.clear()
+        self._last = (None, None, 0.0)
 
     @property
     def n_valid(self) -> int:
