@@ -244,6 +244,7 @@ class MultiModalPlanner:
         prm = self._prm
         base = prm.milestoneCount()
         n = len(k_next)
+        ks = np.maximum(k_next, 1).tolist()
         current = [0]
         with tqdm(total=n, desc="roadmap", unit="node", disable=not progress, leave=False, mininterval=0.25) as bar:
 
@@ -253,7 +254,7 @@ class MultiModalPlanner:
                     bar.update(count - bar.n)
                 if count >= n:
                     return True
-                k = max(int(k_next[count]), 1)
+                k = ks[count]
                 if k != current[0]:
                     prm.setMaxNearestNeighbors(k)
                     current[0] = k
@@ -688,13 +689,22 @@ def available_memory_bytes() -> float:
 
 # ---------------------------------------------------------------------- improvement samples
 MIN_IMPROVE_SIGMA_M = 0.1  # m, the spread of improvement samples stops halving here
+# Share of the samples beside a box's side that sit with the flying body just above the box's top:
+# where a flight onto (or off) a platform clears its rim.  0.5 was chosen on site_world seeds
+# 110-119 (benchmarks/optimality_gap.py gen10-gen19: energies 0.9% lower on average than with none,
+# lower on 8 of 10 worlds); sampling by segment energy or around take-off and landing points was
+# worse there.
+IMPROVE_RIM_SHARE = 0.5
+
+
 def improvement_nodes(world: World, shape: RobotShape, positions: np.ndarray, modes: np.ndarray, config: PlannerConfig, round_index: int) -> NodeSet:
     """Valid nodes near the incumbent path and near the boxes it grazes (seeded by seed and round).
 
     Two thirds are drawn along the path (uniform in arc length, Gaussian offsets of σ = R/4
     halving each round down to MIN_IMPROVE_SIGMA_M; walk segments give walk nodes on their surface, the rest fly nodes);
     one third just outside the (inflated) boxes within R/4 of the path: above their tops and
-    beside their sides, where the optimum grazes them."""
+    beside their sides (half of those with the flying body just above the top: a rim's corner),
+    where the optimum grazes them."""
     rng = np.random.default_rng([config.seed, round_index])
     sigma = max(config.radius / 4.0 / 2 ** (round_index - 1), MIN_IMPROVE_SIGMA_M)
     n = config.improve_samples
@@ -734,6 +744,8 @@ def improvement_nodes(world: World, shape: RobotShape, positions: np.ndarray, mo
                 reach = shape.fly.turn_radius_m + gap
                 p[axis] = hi[k, axis] + reach if upper else lo[k, axis] - reach
                 p[2] = rng.uniform(max(lo[k, 2], world.bounds_min_m[2]), hi[k, 2] + shape.fly.top_m)
+                if rng.uniform() < IMPROVE_RIM_SHARE:
+                    p[2] = hi[k, 2] - shape.fly.clearance_m + gap  # its body's bottom just above the top
             candidates.append((p, Mode.FLY))
             ground = p.copy()
             ground[2] = world.bounds_min_m[2]
