@@ -691,9 +691,10 @@ def available_memory_bytes() -> float:
 MIN_IMPROVE_SIGMA_M = 0.1  # m, the spread of improvement samples stops halving here
 # Share of the samples beside a box's side that sit with the flying body just above the box's top:
 # where a flight onto (or off) a platform clears its rim.  0.5 was chosen on site_world seeds
-# 110-119 (benchmarks/optimality_gap.py gen10-gen19: energies 0.9% lower on average than with none,
-# lower on 8 of 10 worlds); sampling by segment energy or around take-off and landing points was
-# worse there.
+# 110-119 (benchmarks/optimality_gap.py gen10-gen19: energies 0.7% lower on average than with none,
+# lower on 7 of 10 worlds, higher on 1; 0.33 stayed in gen13's local optimum) and keeps env A, B, C
+# within 1% of the grid; sampling by segment energy or around take-off and landing points, slower
+# shrinking or 200 samples a round were worse on gen10-gen19.
 IMPROVE_RIM_SHARE = 0.5
 
 
@@ -706,6 +707,7 @@ def improvement_nodes(world: World, shape: RobotShape, positions: np.ndarray, mo
     beside their sides (half of those with the flying body just above the top: a rim's corner),
     where the optimum grazes them."""
     rng = np.random.default_rng([config.seed, round_index])
+    rim_rng = np.random.default_rng([config.seed, round_index, 1])  # its own stream: the other draws stay as they were
     sigma = max(config.radius / 4.0 / 2 ** (round_index - 1), MIN_IMPROVE_SIGMA_M)
     n = config.improve_samples
     n_path = (2 * n) // 3
@@ -744,7 +746,7 @@ def improvement_nodes(world: World, shape: RobotShape, positions: np.ndarray, mo
                 reach = shape.fly.turn_radius_m + gap
                 p[axis] = hi[k, axis] + reach if upper else lo[k, axis] - reach
                 p[2] = rng.uniform(max(lo[k, 2], world.bounds_min_m[2]), hi[k, 2] + shape.fly.top_m)
-                if rng.uniform() < IMPROVE_RIM_SHARE:
+                if rim_rng.uniform() < IMPROVE_RIM_SHARE:
                     p[2] = hi[k, 2] - shape.fly.clearance_m + gap  # its body's bottom just above the top
             candidates.append((p, Mode.FLY))
             ground = p.copy()
