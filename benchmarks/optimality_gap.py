@@ -4,8 +4,9 @@
 
 Worlds: the shipped env A, B, C and generated ones (``genK``: ``benchmarks/site_world.py`` at seed
 100 + K, 20 x 20 x 8 m with 8 boxes, 30% walkable).  gen0-gen4 were looked at when the default
-``planner.refine_min_step_m`` was chosen; gen5-gen9 (the default ``--worlds``) were not used for
-any tuning.  Per world:
+``planner.refine_min_step_m`` was chosen, gen5-gen9 reported with it, gen10-gen19 used to choose the
+improvement samples' rim share; gen20-gen24 (the default ``--worlds``) were not used for any tuning.
+Per world:
 
 - defaults: what a user gets without touching a knob (``auto`` node counts, refinement, improvement);
 - paper raw: N_w = N_f = 300, R = 4 m, no refinement, no improvement (the paper's A* path);
@@ -60,7 +61,7 @@ def grid_key(e) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--worlds", default="env_a,env_b,env_c,gen5,gen6,gen7,gen8,gen9")
+    parser.add_argument("--worlds", default="env_a,env_b,env_c,gen20,gen21,gen22,gen23,gen24")
     parser.add_argument("--json", metavar="FILE")
     parser.add_argument("--grid-cache", metavar="FILE")
     args = parser.parse_args()
