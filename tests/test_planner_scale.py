@@ -191,3 +191,25 @@ def test_a_query_state_at_a_node_position_in_the_other_mode_is_its_own_state(min
         assert r.roadmap_energy_J == pytest.approx(r.roadmap_weight_J + offset, rel=1e-9)
         for a, b in zip(r.waypoints, r.waypoints[1:]):
             assert edge_rejection(planner.world, planner.shape, 4.0, planner.modes, a.position, a.mode, b.position, b.mode) is None
+
+
+def test_improvement_samples_include_rim_corners_beside_the_boxes_the_path_grazes(minimal_experiment):
+    """Half of the samples beside a box put the flying body just above its top: where a flight
+    over the wall (or onto a platform) clears it."""
+    from mmplan.planner import improvement_nodes
+
+    planner = MultiModalPlanner.from_experiment(minimal_experiment)
+    world, shape = planner.world, planner.shape
+    path = np.array([[8.0, 6.0, 0.0], [8.5, 6.0, 4.5], [11.5, 6.0, 4.5], [12.0, 6.0, 0.0]])
+    modes = np.array([Mode.WALK.index, Mode.FLY.index, Mode.FLY.index, Mode.WALK.index])
+    config = minimal_experiment.planner.model_copy(update={"improve_samples": 300})
+    nodes = improvement_nodes(world, shape, path, modes, config, 4)  # round 4: gaps up to R/4 / 8 = 0.125 m
+    wall = 0  # the first box: centre (10, 10, 2), 1 x 12 x 4 m, inflated by the margin
+    top = world.box_center_m[wall, 2] + world.box_half_m[wall, 2]
+    fly = nodes.positions_m[nodes.modes == Mode.FLY.index]
+    beside = np.abs(fly[:, 0] - 10.0) > world.box_half_m[wall, 0] + shape.fly.turn_radius_m - 1e-9
+    bottom = fly[:, 2] + shape.fly.clearance_m
+    corner = beside & (bottom > top) & (bottom <= top + config.radius / 32.0)
+    assert corner.sum() >= 15  # uniform heights beside the wall would put about 2 there
+    again = improvement_nodes(world, shape, path, modes, config, 4)
+    assert np.array_equal(again.positions_m, nodes.positions_m)  # seeded by seed and round
