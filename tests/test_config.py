@@ -49,7 +49,7 @@ def test_experiment_is_frozen(minimal_experiment):
     "override, expected",
     [
         ("planner.walk_node=3", "unknown key 'walk_node' in planner (did you mean 'walk_nodes'?)"),
-        ("planner.xyz=3", "unknown key 'xyz' in planner (valid: fly_density_per_m3, fly_nodes, improve, improve_samples, modes, radius, refine, refine_max_checks, refine_min_step_m, refine_time_s, seed, walk_density_per_m2, walk_nodes)"),
+        ("planner.xyz=3", "unknown key 'xyz' in planner (valid: fly_density_per_m3, fly_nodes, improve, improve_samples, improve_time_s, modes, radius, refine, refine_max_checks, refine_min_step_m, refine_time_s, seed, walk_density_per_m2, walk_nodes)"),
         ("planner.walk_nodes=-5", "planner.walk_nodes = -5"),
         ("planner.radius=-1", "planner.radius = -1"),
         ("planner.radius=abc", "planner.radius = 'abc'"),
