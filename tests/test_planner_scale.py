@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from mmplan.costs.energy import weight_offset_J
 from mmplan.config import PAPER_FLY_DENSITY_PER_M3, PAPER_WALK_DENSITY_PER_M2, PlannerConfig, PoseConfig, experiment_from_dict, load_experiment
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
@@ -143,3 +144,72 @@ def test_cli_goal_equal_to_start_and_a_roadmap_too_big(tmp_path):
     huge = subprocess.run([*cli, "--set", "planner.walk_nodes=1000000000", "--json", str(tmp_path / "p.json")], capture_output=True, text=True, timeout=300)
     assert huge.returncode == 2 and huge.stderr.count("\n") == 1 and "planner.walk_nodes = 1000000000" in huge.stderr
     assert not (tmp_path / "p.json").exists()
+
+
+def test_a_query_does_not_depend_on_the_queries_before_it(minimal_experiment):
+    """Improvement samples, starts and goals of earlier queries stay in PRM's graph (it cannot remove
+    states), but a query's answer is the one a fresh planner gives, bit for bit, in any order."""
+    e = _with(minimal_experiment, improve=2, improve_samples=100)
+    goals = [PoseConfig(position=(17, 17, 2)), PoseConfig(position=(5, 15, 3), mode=Mode.FLY), PoseConfig(position=(18, 3, 0))]
+
+    def answer(r):
+        return r.energy_J, [(w.position.tolist(), w.mode) for w in r.waypoints], [x["energy_J"] for x in r.improvement]
+
+    alone = [answer(MultiModalPlanner.from_experiment(e).query(e.start, g)) for g in goals]
+    rebuilds = 0
+    for order in ((0, 1, 2), (2, 1, 0), (1, 0, 1)):
+        planner = MultiModalPlanner.from_experiment(e).build()
+        for k in order:
+            assert answer(planner.query(e.start, goals[k])) == alone[k], (order, k)
+        rebuilds += planner.rebuilds
+        assert planner.roadmap.n_nodes == 600  # the roadmap as built
+    assert rebuilds > 0  # some later query's path met an earlier query's samples: PRM's graph was rebuilt without them
+
+
+def test_improvement_stops_at_its_wall_clock_cap(minimal_experiment):
+    uncapped = plan(_with(minimal_experiment, improve=3, improve_samples=60))
+    assert [r["round"] for r in uncapped.improvement] == [0, 1, 2, 3]
+    capped = plan(_with(minimal_experiment, improve=3, improve_samples=60, improve_time_s=1e-9))
+    assert [r["round"] for r in capped.improvement] == [0]  # no round starts after the cap
+    assert capped.energy_J == capped.improvement[0]["energy_J"] >= uncapped.energy_J
+    with pytest.raises(ConfigError, match="planner.improve_time_s"):
+        experiment_from_dict(dict(MINIMAL, planner={"improve_time_s": 0}), "x.yaml")
+
+
+def test_a_query_state_at_a_node_position_in_the_other_mode_is_its_own_state(minimal_experiment):
+    """A fly goal exactly at a walk node's base point: its edges are fly edges (fly body, flight
+    energy), not the walk node's, so A*'s weights are the path's energy and every edge is valid."""
+    e = _with(minimal_experiment, improve=0, refine=False)
+    planner = MultiModalPlanner.from_experiment(e).build()
+    walk = np.flatnonzero(planner.nodes.modes == Mode.WALK.index)
+    node = next(i for i in walk if state_is_valid(planner.world, planner.shape, planner.nodes.positions_m[i], Mode.FLY) and planner.nodes.positions_m[i][0] > 12)
+    for mode in (Mode.FLY, Mode.WALK):
+        goal = PoseConfig(position=tuple(planner.nodes.positions_m[node]), mode=mode)
+        r = planner.query(e.start, goal)
+        assert r.solved and r.waypoints[-1].mode is mode
+        offset = weight_offset_J(planner.energy, e.start.position[2], goal.position[2])
+        assert r.roadmap_energy_J == pytest.approx(r.roadmap_weight_J + offset, rel=1e-9)
+        for a, b in zip(r.waypoints, r.waypoints[1:]):
+            assert edge_rejection(planner.world, planner.shape, 4.0, planner.modes, a.position, a.mode, b.position, b.mode) is None
+
+
+def test_improvement_samples_include_rim_corners_beside_the_boxes_the_path_grazes(minimal_experiment):
+    """Half of the samples beside a box put the flying body just above its top: where a flight
+    over the wall (or onto a platform) clears it."""
+    from mmplan.planner import improvement_nodes
+
+    planner = MultiModalPlanner.from_experiment(minimal_experiment)
+    world, shape = planner.world, planner.shape
+    path = np.array([[8.0, 6.0, 0.0], [8.5, 6.0, 4.5], [11.5, 6.0, 4.5], [12.0, 6.0, 0.0]])
+    modes = np.array([Mode.WALK.index, Mode.FLY.index, Mode.FLY.index, Mode.WALK.index])
+    config = minimal_experiment.planner.model_copy(update={"improve_samples": 300})
+    nodes = improvement_nodes(world, shape, path, modes, config, 4)  # round 4: gaps up to R/4 / 8 = 0.125 m
+    wall = 0  # the first box: centre (10, 10, 2), 1 x 12 x 4 m, inflated by the margin
+    top = world.box_center_m[wall, 2] + world.box_half_m[wall, 2]
+    fly = nodes.positions_m[nodes.modes == Mode.FLY.index]
+    beside = np.abs(fly[:, 0] - 10.0) > world.box_half_m[wall, 0] + shape.fly.turn_radius_m - 1e-9
+    bottom = fly[:, 2] + shape.fly.clearance_m
+    corner = beside & (bottom > top) & (bottom <= top + config.radius / 32.0)
+    assert corner.sum() >= 15  # uniform heights beside the wall would put about 2 there
+    again = improvement_nodes(world, shape, path, modes, config, 4)
+    assert np.array_equal(again.positions_m, nodes.positions_m)  # seeded by seed and round
