@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from mmplan.costs.energy import weight_offset_J
+from mmplan.costs.energy import edge_energy_J, weight_offset_J
 from mmplan.config import PAPER_FLY_DENSITY_PER_M3, PAPER_WALK_DENSITY_PER_M2, PlannerConfig, PoseConfig, experiment_from_dict, load_experiment
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
@@ -187,8 +187,10 @@ def test_a_query_state_at_a_node_position_in_the_other_mode_is_its_own_state(min
         goal = PoseConfig(position=tuple(planner.nodes.positions_m[node]), mode=mode)
         r = planner.query(e.start, goal)
         assert r.solved and r.waypoints[-1].mode is mode
-        offset = weight_offset_J(planner.energy, e.start.position[2], goal.position[2])
-        assert r.roadmap_energy_J == pytest.approx(r.roadmap_weight_J + offset, rel=1e-9)
+        offset = weight_offset_J(planner.energy, e.start.position[2], goal.position[2], e.start.mode.index, mode.index)
+        pp, mm = r.positions(), r.mode_indices()  # refine=False: the waypoints are A*'s roadmap path
+        directed = sum(edge_energy_J(planner.energy, pp[i], mm[i], pp[i + 1], mm[i + 1]) for i in range(len(pp) - 1))
+        assert directed == pytest.approx(r.roadmap_weight_J + offset, rel=1e-9)
         for a, b in zip(r.waypoints, r.waypoints[1:]):
             assert edge_rejection(planner.world, planner.shape, 4.0, planner.modes, a.position, a.mode, b.position, b.mode) is None
 
