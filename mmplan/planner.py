@@ -366,7 +366,8 @@ class MultiModalPlanner:
         t = time.perf_counter()
         positions, modes = self._refine(positions, modes)
         refine_s = time.perf_counter() - t
-        best = (path_energy(self.energy, positions, modes).total_J, positions, modes)
+        # the winning round's refined path, with its A* path's weight and energy (what the JSON reports beside it)
+        best = (path_energy(self.energy, positions, modes).total_J, positions, modes, weight_J, roadmap_energy_J)
         n_states = len(self.nodes)
         rounds = [{"round": 0, "energy_J": best[0], "nodes": n_states, "time_s": query_s + refine_s}]
         cap_s = self.config.improve_time_s
@@ -383,17 +384,17 @@ class MultiModalPlanner:
                 n_states += len(extra)
             found = self._astar(start, goal)
             if not isinstance(found, PlanResult):
-                p, m, weight_J = found
-                roadmap_energy_J = path_energy(self.energy, p, m).total_J
+                p, m, round_weight_J = found
+                round_roadmap_J = path_energy(self.energy, p, m).total_J
                 p, m = self._refine(p, m)
                 energy = path_energy(self.energy, p, m).total_J
                 if energy < best[0]:
-                    best = (energy, p, m)
+                    best = (energy, p, m, round_weight_J, round_roadmap_J)
             rounds.append({"round": round_index, "energy_J": best[0], "nodes": n_states, "time_s": time.perf_counter() - t})
         improve_s = time.perf_counter() - t_improve
         timing = dict(self.timing_s, query=query_s, refine=refine_s, improve=improve_s, total=self.timing_s["roadmap"] + query_s + refine_s + improve_s)
         waypoints = self._waypoints(best[1], best[2], start, goal)
-        return self._solved(waypoints, timing, weight_J, roadmap_energy_J, tuple(rounds))
+        return self._solved(waypoints, timing, best[3], best[4], tuple(rounds))
 
     def _refine(self, positions: np.ndarray, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if not self.config.refine:
