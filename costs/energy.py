@@ -320,7 +320,8 @@ def _segments(model: EnergyModel, positions_m, modes, heading_in: Optional[float
                     turn_J += _turn_J(c, heading, h)
                     heading = h
             arrival = heading
-            out.append((EnergyBreakdown(model.walk_J_per_m * length, 0.0, 0.0, 0.0, 0, length, 0.0, turn_J, c.walk_run_J, 0.0), arrived))
+            run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
+            out.append((EnergyBreakdown(model.walk_J_per_m * length, 0.0, 0.0, 0.0, 0, length, 0.0, turn_J, run_J, 0.0), arrived))
             continue
         ms = m[i : j + 1]
         takes_off, lands = ms[0] == WALK, ms[-1] == WALK

@@ -194,10 +194,7 @@ def cmd_costs_calibrate(args) -> int:
     model = experiment.model if experiment is not None else validate_model_overrides(args.set or [])
     out = check_output_file(args.out if args.out is not None else USER_COST_TABLE, "--out")
     packaged = Path(os.path.realpath(out)) == Path(os.path.realpath(DEFAULT_TABLE))
-    if experiment is None:
-        report = run_calibration(model, out)
-    else:
-        report = run_calibration(model, out, experiment.costs.power_model, experiment.simulation)
+    report = run_calibration(model, out, *((experiment.costs.power_model, experiment.simulation) if experiment is not None else (None,)))
     print(format_report(report))
     if packaged:
         print(f"wrote {out} (the packaged table: the planner's default costs from now on)")

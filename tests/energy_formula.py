@@ -74,7 +74,7 @@ def readme_energy_J(costs, waypoints) -> dict:
         length = sum(math.dist(p, q) for p, q in zip(pts[:-1], pts[1:]))
         if walks:
             walk_J += costs.walk_power_W * length / costs.walk_speed_mps
-            run_J += costs.walk_run_J
+            run_J += costs.walk_run_J if length > 0 else 0.0
             heading = arrival
             for p, q in zip(pts[:-1], pts[1:]):
                 h = _heading(p, q)

@@ -97,7 +97,7 @@ def test_costs_default_to_the_calibrated_table_and_the_experiment_wins():
     from mmplan.config import packaged_cost_table
 
     table = packaged_cost_table()
-    assert table["source"].startswith("calibrated from the reduced-order model")
+    assert table["source"].startswith("calibrated on the tracking stack")
     e = experiment_from_dict(MINIMAL, "x.yaml")
     assert e.costs.walk_power_W == table["walk_power_W"] and e.costs.source == table["source"]
     e = experiment_from_dict(MINIMAL, "x.yaml", ["costs.walk_power_W=60"])

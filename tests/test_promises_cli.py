@@ -102,8 +102,9 @@ def test_bench_compare_runs_bit_star_on_the_same_objective(tmp_path, hop_yaml):
     assert bit["solved"], bit
     # it hopped the wall (its graph size is not read: BIT*'s planner data leak nanobind objects)
     assert bit["fly_m"] > 0 and bit["graph_states"] is None
-    # the same energy objective: start and goal at one height, so the objective's cost is the energy
-    assert np.isfinite(bit["energy_J"]) and bit["energy_J"] == pytest.approx(bit["cost"], rel=1e-9)
+    # the same energy objective: the edge model A* optimises (start and goal at one height and on the ground, so
+    # no offset); the reported energy adds what depends on neighbouring edges (turns, the flight profile's corners)
+    assert np.isfinite(bit["energy_J"]) and bit["energy_J"] == pytest.approx(bit["cost"], rel=0.1)
     assert "BIT" in proc.stdout and "geometric_BITstar" in log.read_text()
 
 
@@ -114,10 +115,10 @@ def test_costs_calibrate_writes_a_table_the_planner_can_use(tmp_path):
     assert f"wrote {out}" in proc.stdout
     table = yaml.safe_load(out.read_text())
     costs = CostConfig(**table)
-    assert costs.source.startswith("calibrated from the reduced-order model")
+    assert costs.source.startswith("calibrated on the tracking stack")
     assert 0 < costs.walk_power_W / costs.walk_speed_mps < costs.hover_power_W / costs.flight_speed_mps  # walking is the cheap mode
     # the printed summary is the table's
-    assert f"P_f (hover)             = {costs.hover_power_W:.1f} W" in proc.stdout
+    assert f"P_f (flight)            = {costs.hover_power_W:.1f} W" in proc.stdout
     experiment = experiment_from_dict({**HOP, "costs": table}, "hop.yaml")
     result = mmplan.plan(experiment)
     assert result.solved and result.cost_model["hover_power_W"] == costs.hover_power_W

@@ -118,13 +118,11 @@ def test_small_mission_reaches_goal_through_every_phase(small_run):
     budget = rep.energy_budget
     assert budget["within_band"], rep.energy_explanation
     assert budget["simulated_J"] == pytest.approx(rep.energy_J, rel=1e-9)
-    assert budget["flight_s"]["profile"] > budget["flight_s"]["planned"]
-    # flight costs hover power over the time flown: the speed ramps and the tilt add a few per cent
-    # (+1.7 % here), hence 5 %; landing ramps the thrust off, so it costs at most hover power
-    from mmplan.sim.rom import ReducedOrderModel
-
-    model = ReducedOrderModel(exp.model)
-    hover_W = 4 * float(model.rotor_power_W(model.hover_thrust_N()))
+    # the calibrated plan prices the flight controller's own reference
+    assert budget["flight_s"]["profile"] == pytest.approx(budget["flight_s"]["planned"], rel=1e-12)
+    # flight costs the calibrated flight power (rotors and hips) over the time flown: the speed ramps and
+    # the tilt add a few per cent, hence 5 %; landing ramps the thrust off, so it costs at most that power
+    hover_W = exp.costs.hover_power_W
     traj = np.load(out / "trajectory.npz")
     names = list(traj["phase_names"])
     seconds = {p: float(np.sum(traj["phase"] == names.index(p))) / exp.simulation.record_rate_Hz for p in ("fly", "land")}
@@ -135,11 +133,11 @@ def test_small_mission_reaches_goal_through_every_phase(small_run):
 
 
 def test_small_mission_reports_both_power_models(small_run):
-    """The default (costs.power_model) is the mechanical model; the electrical one costs more, joints and rotors alike."""
+    """The default (costs.power_model) is the electrical model; it costs more than the mechanical one, joints and rotors alike."""
     exp, rep, out = small_run
     both = rep.energy_by_power_model
-    assert rep.power_model == exp.costs.power_model.kind == "mechanical"
-    assert rep.energy_J == pytest.approx(both["mechanical_J"], rel=1e-9)
+    assert rep.power_model == exp.costs.power_model.kind == "electrical"
+    assert rep.energy_J == pytest.approx(both["electrical_J"], rel=1e-9)
     assert both["mechanical_J"] == pytest.approx(both["mechanical"]["joints_J"] + both["mechanical"]["rotors_J"], rel=1e-12)
     assert both["electrical_J"] == pytest.approx(both["electrical"]["joints_J"] + both["electrical"]["rotors_J"], rel=1e-12)
     drive = exp.costs.power_model.rotor_drive.drive_efficiency
@@ -147,7 +145,7 @@ def test_small_mission_reports_both_power_models(small_run):
     # copper losses: holding the body up and the hips holding the thrust moment cost far more than the positive work
     assert both["electrical"]["joints_J"] > 5 * both["mechanical"]["joints_J"] > 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["energy_by_power_model"] == both and summary["power_model"] == "mechanical"  # JSON keeps floats exactly
+    assert summary["energy_by_power_model"] == both and summary["power_model"] == "electrical"  # JSON keeps floats exactly
 
 
 def test_the_electrical_kind_integrates_the_electrical_columns_of_the_same_run():
