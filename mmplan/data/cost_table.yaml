@@ -11,7 +11,7 @@ climb_J_per_m: 7.2504
 takeoff_J: 91.2543
 landing_J: 1008.63
 walk_run_J: 24.1017
-turn_J_per_rad: 50.3815
+turn_J_per_rad: 50.4577
 turn_in_place_rad: 0.35
 flight_profile:
   accel_mps2: 0.8
@@ -19,7 +19,7 @@ flight_profile:
   approach_height_m: 0.3
   corner_min_frac: 0.25
   yaw_rate_radps: 0.5
-source: 'calibrated on the tracking stack (electrical power): walk 103.21 J/m at 0.3 m/s + 24.1 J a segment, turn 50.4 J/rad, flight 916.1 W along the controller''s reference at 1.0 m/s, take-off 128.4 J, landing 1045.8 J, climb 7.3 J/m, dt 0.00025 s'
+source: 'calibrated on the tracking stack (electrical power): walk 103.21 J/m at 0.3 m/s + 24.1 J a segment, turn 50.5 J/rad, flight 916.1 W along the controller''s reference at 1.0 m/s, take-off 128.4 J, landing 1045.8 J, climb 7.3 J/m, dt 0.00025 s'
 power_model:
   kind: electrical
   joint:
