@@ -1,4 +1,4 @@
-"""The energy model as pure functions (numpy in, numpy out): what the planner optimises and reports.
+"""The energy model as pure functions: what the planner optimises and reports.
 
 Two levels, both from one ``CostConfig``:
 
@@ -13,7 +13,7 @@ Two levels, both from one ``CostConfig``:
 Δt_to and Δt_land are the flight controller's take-off and landing overheads over cruising at v_f
 (vertical take-off, speed ramps, approach; ``flight_profile``, zero without it), taken on a long
 straight flight.  OMPL's PRM stores one weight per undirected edge, so the roadmap holds the
-symmetric part  w = C_w + c_f·d + ½·c_z·|Δz| + (T + L)/2 on a mode change.  Height changes only
+symmetric part  w = c_w·d walking, c_f·d + ½·c_z·|Δz| flying, plus (T + L)/2 on a mode change.  Height changes only
 happen in flight, so along any path Σ max(Δz, 0) = (Σ|Δz| + z_goal − z_start)/2, and a path
 takes off once more than it lands when it ends in the air and starts on the ground (and vice
 versa): the directed total is Σ w + ½ c_z (z_goal − z_start) + ½ (T − L)([goal flies] − [start flies]),
@@ -21,9 +21,9 @@ a constant per query, which leaves A*'s choice of path unchanged.
 
 **Paths** (what the planner reports and refinement minimises, ``path_energy``).  The path is cut
 into segments like the simulation's (consecutive fly edges form one flight).  A walk segment costs
-c_w · length + ``walk_run_J`` (start and stop) + ``turn_J_per_rad`` · |θ| for each heading change
+c_w · length + ``walk_run_J`` (start and stop, if it moves) + ``turn_J_per_rad`` · |θ| for each heading change
 θ beyond ``turn_in_place_rad`` (at its interior waypoints, and at its first one after a landing,
-against the heading the flight arrived with).  A flight costs P_f times the duration of the
+against the heading the flight landed with: the controller's heading reference, rate-limited).  A flight costs P_f times the duration of the
 controller's reference along its polyline (``flight_time_s``; d / v_f without ``flight_profile``)
 plus the climb and the fixed terms of its mode changes.  Without the calibrated terms (the
 defaults) both levels are the paper's model and agree edge by edge.
