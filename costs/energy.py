@@ -38,6 +38,7 @@ from typing import Optional
 import numpy as np
 
 from mmplan.config import CostConfig, FlightProfileConfig
+from mmplan.costs.surfaces import cheapest_walk_factor, walk_factor, walk_factors
 from mmplan.modes import Mode
 
 WALK = Mode.WALK.index
@@ -150,6 +151,9 @@ class EnergyModel:
     takeoff_edge_J: float  # T, the fixed energy of a walk -> fly edge (A*)
     landing_edge_J: float  # L, the fixed energy of a fly -> walk edge (A*)
     config: CostConfig
+    # the world's friction regions (mmplan.world.walk_regions): walking pays each piece of an edge
+    # at its surface's speed (costs.surfaces); () prices every surface alike
+    walk_regions: tuple = ()
 
     @staticmethod
     def from_config(c: CostConfig) -> "EnergyModel":
@@ -228,7 +232,8 @@ def edge_weights_J(model: EnergyModel, p_a_m: np.ndarray, mode_a: np.ndarray, p_
     walking = edge_walks(mode_a, mode_b)
     changes = mode_a != mode_b
     flight = model.fly_J_per_m * d + 0.5 * model.climb_J_per_m * dz
-    return np.where(walking, model.walk_J_per_m * d, flight) + np.where(changes, model.change_weight_J, 0.0)
+    walk = model.walk_J_per_m * d * walk_factors(model.walk_regions, p_a_m, p_b_m)
+    return np.where(walking, walk, flight) + np.where(changes, model.change_weight_J, 0.0)
 
 
 def edge_energy_J(model: EnergyModel, p_a_m, mode_a: int, p_b_m, mode_b: int) -> float:
@@ -236,7 +241,7 @@ def edge_energy_J(model: EnergyModel, p_a_m, mode_a: int, p_b_m, mode_b: int) ->
     dx, dy, dz = (float(p_b_m[0]) - float(p_a_m[0]), float(p_b_m[1]) - float(p_a_m[1]), float(p_b_m[2]) - float(p_a_m[2]))
     d = math.sqrt(dx * dx + dy * dy + dz * dz)
     if edge_walks(mode_a, mode_b):
-        return model.walk_J_per_m * d
+        return model.walk_J_per_m * d * (walk_factor(model.walk_regions, p_a_m, p_b_m) if model.walk_regions else 1.0)
     energy = model.fly_J_per_m * d + model.climb_J_per_m * max(dz, 0.0)
     if mode_a != mode_b:
         energy += model.takeoff_edge_J if mode_a == WALK else model.landing_edge_J
@@ -321,7 +326,9 @@ def _segments(model: EnergyModel, positions_m, modes, heading_in: Optional[float
                     heading = h
             arrival = heading
             run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
-            out.append((EnergyBreakdown(model.walk_J_per_m * length, 0.0, 0.0, 0.0, 0, length, 0.0, turn_J, run_J, 0.0), arrived))
+            # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
+            priced_m = sum(math.dist(a, b) * walk_factor(model.walk_regions, a, b) for a, b in zip(pts[:-1], pts[1:])) if model.walk_regions else length
+            out.append((EnergyBreakdown(model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, 0, length, 0.0, turn_J, run_J, 0.0), arrived))
             continue
         ms = m[i : j + 1]
         takes_off, lands = ms[0] == WALK, ms[-1] == WALK
@@ -397,7 +404,7 @@ def heuristic_J(model: EnergyModel, p_m, mode: int, goal_m, goal_mode: int) -> f
     g = np.asarray(goal_m, dtype=float)
     horizontal = float(np.hypot(g[0] - p[0], g[1] - p[1]))
     vertical = abs(float(g[2] - p[2]))
-    cw, cf = model.walk_J_per_m, model.fly_J_per_m
+    cw, cf = model.walk_J_per_m * cheapest_walk_factor(model.walk_regions), model.fly_J_per_m
     if cw >= cf:
         motion = cf * float(np.hypot(horizontal, vertical))
     else:

@@ -31,6 +31,7 @@ or the ``cost_model`` key of plan.json) and the state machine's segments.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass
 from typing import Sequence
 
@@ -123,16 +124,18 @@ def energy_budget(
     simulated_s: Sequence[float],
     airborne_s: Sequence[float],
     dt_s: float,
+    walk_regions: tuple = (),
 ) -> list[SegmentEnergy]:
     """Per-segment planned, profile and simulated energy (see the module doc).
 
     The planned energy of a segment is the planner's own (``costs.energy.segment_breakdowns`` with the
     plan's cost model).  ``walk_speed_mps`` / ``flight_speed_mps``: the controllers' commanded speeds
-    (``model.gait.speed_mps``, ``model.flight_speed_mps``)."""
+    (``model.gait.speed_mps``, ``model.flight_speed_mps``).  ``walk_regions``: the world's friction
+    regions (``mmplan.world.walk_regions``), so walking is priced per surface as the planner does."""
     c = _costs(cost_model)
     costs = _plan_costs(cost_model)
     pos, modes = _plan_path(segments)
-    planned = segment_breakdowns(EnergyModel.from_config(costs), pos, modes)
+    planned = segment_breakdowns(dataclasses.replace(EnergyModel.from_config(costs), walk_regions=tuple(walk_regions)), pos, modes)
     out = []
     for k, seg in enumerate(segments):
         pts = [np.asarray(p, float) for p in seg.points]

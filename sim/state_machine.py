@@ -402,7 +402,7 @@ class StateMachine:
         tol = (self.cfg.goal_tolerance_m * 0.6 if last_seg else wc.waypoint_tolerance_m) if final else wc.waypoint_tolerance_m
         tgt = seg.points[self.target]
         cmd = unicycle_command(
-            x[0:2], float(x[5]), tgt[0:2], self.rom.cfg.gait.speed_mps, wc.yaw_rate_max_radps, wc.heading_kp,
+            x[0:2], float(x[5]), tgt[0:2], self.walk.nominal_speed(x), wc.yaw_rate_max_radps, wc.heading_kp,
             wc.turn_in_place_rad, tol, stop_at_target=final, decel_mps2=wc.accel_mps2,
         )
         if cmd.reached and not final:
