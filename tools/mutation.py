@@ -1,17 +1,29 @@
-"""Mutation testing of the core modules with mutmut (pinned in the ``test`` extra).
+"""Mutation testing of the core modules with mutmut's mutation engine (mutmut pinned in the ``test`` extra).
 
-    python tools/mutation.py                      # every module below
-    python tools/mutation.py costs/energy.py      # one module
-    python tools/mutation.py --list               # modules and their test subsets
-    python tools/mutation.py M --resume DIR       # carry on in a kept sandbox (--keep)
+    python tools/mutation.py                          # every module below
+    python tools/mutation.py costs/energy.py          # one module
+    python tools/mutation.py --list                   # modules and their test subsets
+    python tools/mutation.py M --state F.json         # record every verdict in F; a re-run carries on from it
+    python tools/mutation.py M --jobs 2               # two sandboxes, two mutants at a time
 
-Each module is mutated in a throw-away copy of the work tree (never in
+Each module is mutated in throw-away copies of the work tree (never in
 place, so the tree stays importable and other runs are unaffected) and
 judged by a fast, targeted subset of the tests; the copy is imported
 through PYTHONPATH ahead of the editable install.  A function name after
-``::`` restricts mutation to that function (the walking controller's RG
-constraint).  Prints killed / survived / timed-out counts per module and
-the diff of every survivor (and of every mutant that timed out); ``--json F`` writes them too.
+``::`` restricts mutation to that function (the controller's constraint).
+
+mutmut 2.5.1 generates the mutants; this script runs them.  mutmut's own
+runner deadlocked on this machine (no test process, 0% CPU, after 50-150
+mutants), so each mutant's tests run here as one subprocess with a wall
+time limit (its process group killed when it is reached), output to
+/dev/null.  A test run that fails or errors (pytest exit 1 or 2) kills the
+mutant, one that passes (exit 0) lets it survive, one over the limit times out.
+
+With ``--state``, every verdict is written there as it is reached (atomically),
+so an interrupted run carries on where it stopped: killed and timed-out
+mutants are kept, survivors are tested again when the test files changed.
+Prints killed / survived / timed-out counts per module and the diff of every
+survivor (and of every mutant that timed out); ``--json F`` writes them too.
 docs/testing.md holds the latest results and why each survivor is harmless.
 """
 
@@ -19,15 +31,22 @@ from __future__ import annotations
 
 import argparse
 import ast
+import difflib
+import hashlib
 import json
 import os
+import queue
 import shutil
-import sqlite3
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
+
+from mutmut import Context, RelativeMutationID, list_mutations, mutate
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -35,16 +54,29 @@ ROOT = Path(__file__).resolve().parents[1]
 MODULES: dict[str, tuple[str, ...]] = {
     "costs/energy.py": ("tests/costs/test_energy.py", "tests/costs/test_energy_mutants.py"),
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
-    "statespaces/validity.py": ("tests/statespaces/test_validity.py", "tests/test_body_geometry.py", "tests/test_validity_mutants.py"),
-    "mmplan/world.py": ("tests/test_world.py", "tests/statespaces/test_validity.py", "tests/test_world_mutants.py"),
-    "mmplan/refine.py": ("tests/test_refine.py",),
-    "sim/rg.py": ("tests/sim/test_rg.py",),
+    "statespaces/validity.py": ("tests/test_validity_mutants.py", "tests/statespaces/test_validity.py", "tests/test_body_geometry.py"),
+    "mmplan/world.py": ("tests/test_world_mutants.py", "tests/test_world.py", "tests/statespaces/test_validity.py"),
+    "mmplan/refine.py": ("tests/test_refine_mutants.py", "tests/test_refine.py"),
+    "sim/rg.py": ("tests/sim/test_rg_mutants.py", "tests/sim/test_rg.py"),
     # the walking controller's friction constraint: the one pyramid the controller, the RG and the checks share
     "sim/rg.py::pyramid_faces": ("tests/sim/test_control_compiled.py", "tests/sim/test_rg.py"),
 }
 # the packages setuptools maps from top-level folders (pyproject: package-dir)
 MAPPED = {"costs": "costs", "statespaces": "statespaces", "sim": "sim"}
-STATUSES = ("ok_killed", "bad_survived", "bad_timeout", "ok_suspicious", "skipped", "untested")
+KILLED, SURVIVED, TIMEOUT = "killed", "survived", "timeout"
+
+
+@dataclass(frozen=True)
+class Mutant:
+    number: int  # 1-based, in mutmut's order over the module
+    mid: RelativeMutationID
+    diff: str
+
+    @property
+    def key(self) -> str:
+        """Stable while the mutated line is unchanged: its number, text and the mutation's index on it."""
+        digest = hashlib.sha1(self.mid.line.encode()).hexdigest()[:10]
+        return f"{self.mid.line_number + 1}:{self.mid.index}:{digest}"
 
 
 def _sandbox() -> Path:
@@ -64,57 +96,148 @@ def _sandbox() -> Path:
     return box
 
 
-def _function_patch(box: Path, path: str, function: str) -> Path:
-    """A patch that 'adds' the lines of ``function``: mutmut --use-patch-file then mutates only those."""
-    source = (box / path).read_text()
-    node = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, ast.FunctionDef) and n.name == function)
-    lines = source.splitlines()[node.lineno - 1 : node.end_lineno]
-    hunk = [f"--- {path}", f"+++ {path}", f"@@ -{node.lineno - 1},0 +{node.lineno},{len(lines)} @@", *("+" + line for line in lines)]
-    patch = box / f"{function}.patch"
-    patch.write_text("\n".join(hunk) + "\n")
-    return patch
+def mutants_of(path: str, source: str, function: str = "") -> list[Mutant]:
+    """Every mutant mutmut makes of ``source`` (only those inside ``function`` if given), with its diff."""
+    ids = list_mutations(Context(source=source, filename=path))
+    if function:
+        node = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, ast.FunctionDef) and n.name == function)
+        ids = [m for m in ids if node.lineno - 1 <= m.line_number <= node.end_lineno - 1]
+    out = []
+    for number, mid in enumerate(ids, 1):
+        mutated, _ = mutate(Context(source=source, filename=path, mutation_id=mid))
+        diff = difflib.unified_diff(source.splitlines(), mutated.splitlines(), path, path, n=0, lineterm="")
+        out.append(Mutant(number, mid, "\n".join(list(diff)[2:])))
+    return out
 
 
-def _results(box: Path) -> tuple[dict[str, int], list[dict]]:
-    con = sqlite3.connect(box / ".mutmut-cache")
-    counts = dict.fromkeys(STATUSES, 0)
-    for status, n in con.execute("select status, count(*) from Mutant group by status"):
-        counts[status] = n
-    survivors = []
-    for mid, line_no, line in con.execute(
-        "select m.id, l.line_number, l.line from Mutant m join Line l on m.line = l.id where m.status in ('bad_survived', 'bad_timeout') order by m.id"
-    ):
-        diff = subprocess.run([sys.executable, "-m", "mutmut", "show", str(mid)], cwd=box, capture_output=True, text=True).stdout
-        survivors.append({"id": mid, "line": line_no + 1, "source": line.strip(), "diff": diff.strip()})
-    return counts, survivors
+def _tests_hash(tests: list[str]) -> str:
+    h = hashlib.sha1()
+    for name in [*tests, "tests/conftest.py"]:
+        p = ROOT / name
+        if p.is_file():
+            h.update(p.read_bytes())
+    return h.hexdigest()
 
 
-def run_module(spec: str, resume: Path | None = None, keep: bool = False) -> dict:
-    """Mutate ``spec`` in a fresh sandbox, or carry on in ``resume`` (mutmut skips the mutants its cache holds)."""
-    path, _, function = spec.partition("::")
-    tests = MODULES[spec]
-    box = resume or _sandbox()
+class _State:
+    """Every verdict of one module, written through to ``path`` (if any) after each mutant."""
+
+    def __init__(self, path: Path | None, spec: str, tests_hash: str):
+        self.path, self.spec, self.tests_hash = path, spec, tests_hash
+        self.verdicts: dict[str, dict] = {}
+        if path and path.is_file():
+            data = json.loads(path.read_text())
+            if data.get("module") == spec:
+                self.verdicts = data["verdicts"]
+        self.lock = threading.Lock()
+
+    def pending(self, m: Mutant) -> bool:
+        v = self.verdicts.get(m.key)
+        return v is None or (v["status"] == SURVIVED and v["tests_hash"] != self.tests_hash)
+
+    def record(self, m: Mutant, status: str, seconds: float) -> None:
+        with self.lock:
+            self.verdicts[m.key] = {"status": status, "seconds": round(seconds, 1), "tests_hash": self.tests_hash}
+            if self.path:
+                tmp = self.path.with_suffix(self.path.suffix + ".tmp")
+                tmp.write_text(json.dumps({"module": self.spec, "verdicts": self.verdicts}, indent=1) + "\n")
+                os.replace(tmp, self.path)
+
+
+def _run_tests(box: Path, tests: list[str], limit_s: float | None) -> tuple[str, float]:
+    """KILLED / SURVIVED / TIMEOUT for the tests run in ``box`` as they stand, and their wall time."""
+    env = dict(os.environ, PYTHONPATH=str(box) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env.setdefault("MMPLAN_CACHE_DIR", str(Path(tempfile.gettempdir()) / "mmplan-cache-mutation"))
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--timeout", "300", *tests]
+    t = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=box, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        env = dict(os.environ, PYTHONPATH=str(box) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        env.setdefault("MMPLAN_CACHE_DIR", str(Path(tempfile.gettempdir()) / "mmplan-cache-mutation"))
-        present = [t for t in tests if (box / t).is_file()]
-        if not present:
-            raise SystemExit(f"{spec}: none of its tests exist: {' '.join(tests)}")
-        runner = f"{sys.executable} -m pytest -x -q -p no:cacheprovider --timeout 300 {' '.join(present)}"
-        args = [sys.executable, "-m", "mutmut", "run", "--paths-to-mutate", path, "--tests-dir", "tests", "--runner", runner, "--no-progress"]
-        if function:
-            args += ["--use-patch-file", str(_function_patch(box, path, function))]
-        print(f"{spec}: mutating in {box}", flush=True)
-        t = time.perf_counter()
-        proc = subprocess.run(args, cwd=box, env=env, capture_output=True, text=True)
-        wall_s = time.perf_counter() - t
-        if not (box / ".mutmut-cache").exists():
-            raise SystemExit(f"{spec}: mutmut did not run:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
-        counts, survivors = _results(box)
-        return {"module": spec, "tests": present, "counts": counts, "survivors": survivors, "wall_s": round(wall_s, 1)}
+        rc = proc.wait(timeout=limit_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        return TIMEOUT, time.perf_counter() - t
+    finally:
+        try:  # nothing a test started outlives its run
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    if rc == 0:
+        return SURVIVED, time.perf_counter() - t
+    if rc in (1, 2):  # tests failed / collection or import error
+        return KILLED, time.perf_counter() - t
+    raise SystemExit(f"pytest exited {rc} in {box} (usage error or no tests): {' '.join(cmd)}")
+
+
+def _drop_bytecode(file: Path) -> None:
+    """A mutant can have the size and mtime second of the source it replaces: never let Python reuse a stale .pyc."""
+    for pyc in (file.parent / "__pycache__").glob(f"{file.stem}.*.pyc"):
+        pyc.unlink(missing_ok=True)
+
+
+def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: bool = False) -> dict:
+    """Mutate ``spec`` in ``jobs`` fresh sandboxes, skipping the mutants whose verdict ``state_path`` holds."""
+    path, _, function = spec.partition("::")
+    tests = [t for t in MODULES[spec] if (ROOT / t).is_file()]
+    if not tests:
+        raise SystemExit(f"{spec}: none of its tests exist: {' '.join(MODULES[spec])}")
+    source = (ROOT / path).read_text()
+    mutants = mutants_of(path, source, function)
+    state = _State(state_path, spec, _tests_hash(tests))
+    todo = [m for m in mutants if state.pending(m)]
+    boxes = [_sandbox() for _ in range(max(1, min(jobs, len(todo))))]
+    print(f"{spec}: {len(mutants)} mutants, {len(todo)} to test, in {' '.join(map(str, boxes))}", flush=True)
+    t0 = time.perf_counter()
+    try:
+        status, base_s = _run_tests(boxes[0], tests, None)
+        if status != SURVIVED:
+            raise SystemExit(f"{spec}: the tests fail on the unmutated code: {' '.join(tests)}")
+        limit_s = max(60.0, 10.0 * base_s)
+        work: queue.Queue[Mutant] = queue.Queue()
+        for m in todo:
+            work.put(m)
+        done = [0]
+
+        def worker(box: Path) -> None:
+            target = box / path
+            while True:
+                try:
+                    m = work.get_nowait()
+                except queue.Empty:
+                    return
+                mutated, _ = mutate(Context(source=source, filename=path, mutation_id=m.mid))
+                target.write_text(mutated)
+                _drop_bytecode(target)
+                try:
+                    status, seconds = _run_tests(box, tests, limit_s)
+                finally:
+                    target.write_text(source)
+                    _drop_bytecode(target)
+                state.record(m, status, seconds)
+                with state.lock:
+                    done[0] += 1
+                    if status != KILLED or done[0] % 20 == 0:
+                        print(f"  [{done[0]}/{len(todo)}] mutant {m.number} (line {m.mid.line_number + 1}): {status} ({seconds:.0f} s)", flush=True)
+
+        threads = [threading.Thread(target=worker, args=(b,), daemon=True) for b in boxes]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
     finally:
         if not keep:
-            shutil.rmtree(box, ignore_errors=True)
+            for b in boxes:
+                shutil.rmtree(b, ignore_errors=True)
+    wall_s = time.perf_counter() - t0
+    counts = dict.fromkeys((KILLED, SURVIVED, TIMEOUT, "untested"), 0)
+    survivors = []
+    for m in mutants:
+        v = state.verdicts.get(m.key)
+        status = v["status"] if v else "untested"
+        counts[status] += 1
+        if status in (SURVIVED, TIMEOUT):
+            survivors.append({"id": m.number, "line": m.mid.line_number + 1, "status": status, "source": m.mid.line.strip(), "diff": m.diff})
+    return {"module": spec, "tests": tests, "mutants": len(mutants), "counts": counts, "survivors": survivors, "wall_s": round(wall_s, 1), "jobs": len(boxes)}
 
 
 def main(argv=None) -> int:
@@ -122,8 +245,9 @@ def main(argv=None) -> int:
     parser.add_argument("modules", nargs="*", help=f"default: all of {', '.join(MODULES)}")
     parser.add_argument("--list", action="store_true", help="print the modules and their test subsets")
     parser.add_argument("--json", metavar="FILE", help="write the results as JSON")
-    parser.add_argument("--keep", action="store_true", help="keep the sandbox (its .mutmut-cache holds every mutant's status)")
-    parser.add_argument("--resume", metavar="DIR", help="carry on in a kept sandbox, e.g. after an interrupted run (one module)")
+    parser.add_argument("--state", metavar="FILE", help="verdicts of one module, kept across runs (carry on after an interruption)")
+    parser.add_argument("--jobs", type=int, default=1, help="mutants tested at a time, each in its own sandbox (default 1)")
+    parser.add_argument("--keep", action="store_true", help="keep the sandboxes")
     args = parser.parse_args(argv)
     if args.list:
         for spec, tests in MODULES.items():
@@ -132,20 +256,22 @@ def main(argv=None) -> int:
     unknown = [m for m in args.modules if m not in MODULES]
     if unknown:
         parser.error(f"unknown module {unknown[0]!r} (valid: {', '.join(MODULES)})")
-    if args.resume and len(args.modules) != 1:
-        parser.error("--resume takes exactly one module")
+    if args.state and len(args.modules) != 1:
+        parser.error("--state takes exactly one module")
+    if args.jobs < 1:
+        parser.error(f"--jobs must be at least 1, got {args.jobs}")
     reports = []
     for spec in args.modules or list(MODULES):
-        r = run_module(spec, Path(args.resume) if args.resume else None, keep=args.keep or bool(args.resume))
+        r = run_module(spec, Path(args.state) if args.state else None, jobs=args.jobs, keep=args.keep)
         reports.append(r)
         c = r["counts"]
-        print(  # mutmut's "suspicious": killed, but the tests took much longer than unmutated
-            f"{spec}: {c['ok_killed'] + c['ok_suspicious']} killed ({c['ok_suspicious']} slowly), {c['bad_survived']} survived,"
-            f" {c['bad_timeout']} timed out ({r['wall_s']:.0f} s; tests: {' '.join(r['tests'])})",
+        print(
+            f"{spec}: {r['mutants']} mutants: {c[KILLED]} killed, {c[SURVIVED]} survived, {c[TIMEOUT]} timed out,"
+            f" {c['untested']} untested ({r['wall_s']:.0f} s, {r['jobs']} jobs; tests: {' '.join(r['tests'])})",
             flush=True,
         )
         for s in r["survivors"]:
-            print(f"  survivor {s['id']} at line {s['line']}: {s['source']}\n" + "\n".join("    " + x for x in s["diff"].splitlines()), flush=True)
+            print(f"  {s['status']} {s['id']} at line {s['line']}: {s['source']}\n" + "\n".join("    " + x for x in s["diff"].splitlines()), flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(reports, indent=2) + "\n")
     return 0

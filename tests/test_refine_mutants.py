@@ -1,0 +1,206 @@
+"""What path refinement promises, checked on a hand-made path (written to kill mmplan/refine.py's mutants).
+
+The world is 16 x 10 m with a 2 m wall across it at x = 8; the hand path
+walks with detours, takes off, flies over the wall with a detour and lands.
+The promises (module doc of mmplan/refine.py), each checked independently of
+the refiner's own loop:
+- the result is valid, starts and ends where the input does, keeps the mode
+  sequence and costs strictly less;
+- it is a local optimum: no valid shortcut is cheaper, and no valid compass
+  move (26 lattice directions, the 8 horizontal ones for walk waypoints) of
+  the last step length tried lowers the energy;
+- one sweep moves each interior waypoint at most once, by the initial step,
+  to the cheapest valid improvement;
+- the budget: ``max_checks`` edge checks, or ``time_s``, then the path stays as it is.
+"""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from mmplan.config import CostConfig, RobotConfig, WorldConfig
+from mmplan.costs.energy import EnergyModel, path_energy
+from mmplan.modes import Mode
+from mmplan.refine import PathRefiner, RefineSettings
+from mmplan.statespaces.robot import RobotShape
+from mmplan.statespaces.validity import edge_rejection, state_is_valid
+from mmplan.world import World
+
+WORLD = World(
+    WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [16, 10, 6]}, "boxes": [{"center": [8, 5, 1], "size": [1, 10, 2]}]}),
+    RobotConfig().safety_margin_m,
+)
+SHAPE = RobotShape.from_config(RobotConfig())
+ENERGY = EnergyModel.from_config(CostConfig())
+MODES = (Mode.WALK, Mode.FLY)
+W, F = Mode.WALK.index, Mode.FLY.index
+PATH = np.array(
+    [
+        [2.0, 5.0, 0.0],
+        [3.0, 3.5, 0.0],
+        [4.5, 6.0, 0.0],
+        [6.0, 5.0, 0.0],  # take off
+        [6.5, 4.0, 3.0],
+        [9.0, 6.5, 3.4],
+        [10.5, 5.0, 0.0],  # land
+        [12.0, 7.0, 0.0],
+        [14.0, 5.0, 0.0],
+    ]
+)
+MODES_OF_PATH = np.array([W, W, W, W, F, F, W, W, W])
+
+
+def _energy(p, m):
+    return path_energy(ENERGY, p, m).total_J
+
+
+def _edge_ok(a, ma, b, mb):
+    return edge_rejection(WORLD, SHAPE, np.inf, MODES, a, Mode.from_index(ma), b, Mode.from_index(mb)) is None
+
+
+def _valid(p, m):
+    return all(state_is_valid(WORLD, SHAPE, p[i], Mode.from_index(m[i])) for i in range(len(p))) and all(
+        _edge_ok(p[i], m[i], p[i + 1], m[i + 1]) for i in range(len(p) - 1)
+    )
+
+
+def _runs(m):
+    return [int(x) for i, x in enumerate(m) if i == 0 or x != m[i - 1]]
+
+
+def _directions(mode):
+    d = np.array([v for v in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(v)])
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    return d[d[:, 2] == 0.0] if mode == W else d
+
+
+def _refiner(**settings):
+    return PathRefiner(WORLD, SHAPE, ENERGY, MODES, RefineSettings(**settings))
+
+
+def test_the_hand_path_is_valid_and_detours():
+    assert _valid(PATH, MODES_OF_PATH)
+    assert len(_directions(W)) == 8 and len(_directions(F)) == 26
+
+
+def test_refinement_keeps_the_ends_and_modes_and_lowers_the_energy():
+    p, m = _refiner().refine(PATH, MODES_OF_PATH)
+    assert p[0].tolist() == PATH[0].tolist() and p[-1].tolist() == PATH[-1].tolist()
+    assert _runs(m.tolist()) == _runs(MODES_OF_PATH.tolist())
+    assert _valid(p, m)
+    assert _energy(p, m) < 0.9 * _energy(PATH, MODES_OF_PATH)
+    # the input arrays are left as they were
+    assert PATH[1].tolist() == [3.0, 3.5, 0.0]
+
+
+def _last_step(settings):
+    s = settings.initial_step_m
+    while s / 2.0 >= settings.min_step_m:
+        s /= 2.0
+    return s
+
+
+@pytest.mark.parametrize("settings", [RefineSettings(), RefineSettings(initial_step_m=0.4, min_step_m=0.1)])
+def test_the_refined_path_is_a_local_optimum(settings):
+    refiner = PathRefiner(WORLD, SHAPE, ENERGY, MODES, settings)
+    p_short, m = refiner.shortcut(PATH, MODES_OF_PATH)
+    p = refiner.local_moves(p_short, m)
+    assert refiner.checks_left > 0  # the budget did not stop it
+    energy = _energy(p, m)
+    step = _last_step(settings)
+    for k in range(1, len(p) - 1):
+        for d in _directions(m[k]):
+            trial = p.copy()
+            trial[k] = p[k] + step * d
+            if (
+                state_is_valid(WORLD, SHAPE, trial[k], Mode.from_index(m[k]))
+                and _edge_ok(trial[k - 1], m[k - 1], trial[k], m[k])
+                and _edge_ok(trial[k], m[k], trial[k + 1], m[k + 1])
+            ):
+                assert _energy(trial, m) >= energy - 1e-9, (k, d)
+    # and a step twice as long was tried too: the search did not stop early
+    assert step * 2.0 <= settings.initial_step_m + 1e-12
+    # the final shortcut pass leaves no cheaper valid shortcut
+    p2, m2 = refiner.refine(PATH, MODES_OF_PATH)
+    for i in range(len(p2)):
+        for j in range(i + 2, len(p2)):
+            direct = _energy(p2[[i, j]], m2[[i, j]])
+            if direct < _energy(p2[i : j + 1], m2[i : j + 1]):
+                assert not _edge_ok(p2[i], m2[i], p2[j], m2[j]), (i, j)
+
+
+def test_shortcut_jumps_to_the_farthest_valid_cheaper_waypoint():
+    p, m = _refiner().shortcut(PATH, MODES_OF_PATH)
+    # the walk detours go; the take-off point cannot be skipped (the wall), nor the landing point
+    kept = [PATH.tolist().index(q) for q in p.tolist()]
+    assert kept[0] == 0 and kept[-1] == len(PATH) - 1
+    assert m.tolist() == MODES_OF_PATH[kept].tolist()
+    for a, b in zip(kept, kept[1:]):
+        assert _edge_ok(PATH[a], MODES_OF_PATH[a], PATH[b], MODES_OF_PATH[b])
+        # no later waypoint beyond b was reachable from a by a valid, cheaper edge
+        for c in range(b + 1, len(PATH)):
+            cheaper = _energy(PATH[[a, c]], MODES_OF_PATH[[a, c]]) < _energy(PATH[a : c + 1], MODES_OF_PATH[a : c + 1])
+            assert not (cheaper and _edge_ok(PATH[a], MODES_OF_PATH[a], PATH[c], MODES_OF_PATH[c])), (a, c)
+    assert 1 not in kept and 2 not in kept  # the walking detours
+    assert len(kept) < len(PATH)
+
+
+def test_one_sweep_moves_each_waypoint_once_by_the_initial_step_to_the_cheapest_valid_improvement():
+    p0, m = _refiner().shortcut(PATH, MODES_OF_PATH)
+    for step in (0.5, 0.3):
+        refiner = _refiner(initial_step_m=step, max_sweeps=1)
+        p = refiner.local_moves(p0, m)
+        assert p0 is not p and p[0].tolist() == p0[0].tolist() and p[-1].tolist() == p0[-1].tolist()
+        moved = 0
+        for k in range(1, len(p) - 1):
+            dist = np.linalg.norm(p[k] - p0[k])
+            assert dist == pytest.approx(0.0, abs=1e-12) or dist == pytest.approx(step, rel=1e-12), (k, dist)
+            if m[k] == W:
+                assert p[k][2] == p0[k][2]  # walk waypoints stay on their surface
+            if dist > 0:
+                moved += 1
+                # the cheapest valid improvement, given the waypoints before it as already moved
+                best = None
+                for d in _directions(m[k]):
+                    trial = np.concatenate([p[:k], [p0[k] + step * d], p0[k + 1 :]])
+                    if (
+                        state_is_valid(WORLD, SHAPE, trial[k], Mode.from_index(m[k]))
+                        and _edge_ok(trial[k - 1], m[k - 1], trial[k], m[k])
+                        and _edge_ok(trial[k], m[k], trial[k + 1], m[k + 1])
+                    ):
+                        e = _energy(trial[k - 1 : k + 2], m[k - 1 : k + 2])
+                        best = e if best is None else min(best, e)
+                assert _energy(np.concatenate([p[: k + 1], p0[k + 1 :]])[k - 1 : k + 2], m[k - 1 : k + 2]) == pytest.approx(best, rel=1e-12)
+        assert moved >= 2
+
+
+def test_the_step_halves_down_to_min_step():
+    p0, m = _refiner().shortcut(PATH, MODES_OF_PATH)
+    coarse = _refiner(initial_step_m=0.5, min_step_m=0.5).local_moves(p0, m)
+    fine = _refiner(initial_step_m=0.5, min_step_m=0.05).local_moves(p0, m)
+    # with min_step = initial step, every move is a multiple of 0.5 in lattice steps: never finer
+    assert _energy(fine, m) < _energy(coarse, m) < _energy(p0, m)
+    nothing = _refiner(initial_step_m=0.5, min_step_m=0.6).local_moves(p0, m)
+    assert nothing.tolist() == p0.tolist()  # the first step is already below min_step
+
+
+def test_a_spent_budget_leaves_the_path_as_it_is():
+    p, m = _refiner(max_checks=0).refine(PATH, MODES_OF_PATH)
+    assert p.tolist() == PATH.tolist() and m.tolist() == MODES_OF_PATH.tolist()
+    p, m = _refiner(time_s=0.0).refine(PATH, MODES_OF_PATH)
+    assert p.tolist() == PATH.tolist()
+    # a budget of n checks: n are spent, and what was accepted before is kept
+    refiner = _refiner(max_checks=3)
+    p, m = refiner.refine(PATH, MODES_OF_PATH)
+    assert refiner.checks_left == 0 and _valid(p, m) and _energy(p, m) <= _energy(PATH, MODES_OF_PATH)
+    unlimited = _refiner(time_s=60.0)
+    assert unlimited.refine(PATH, MODES_OF_PATH)[0].tolist() == _refiner().refine(PATH, MODES_OF_PATH)[0].tolist()
+
+
+def test_each_refine_call_gets_a_fresh_budget():
+    refiner = _refiner(max_checks=40)
+    first = refiner.refine(PATH, MODES_OF_PATH)[0]
+    assert refiner.refine(PATH, MODES_OF_PATH)[0].tolist() == first.tolist()
+    assert refiner.checks_left == 0  # 40 checks do not finish this path, so each call spends them all
+    assert first.tolist() != PATH.tolist()
