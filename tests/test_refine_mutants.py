@@ -204,3 +204,62 @@ def test_each_refine_call_gets_a_fresh_budget():
     assert refiner.refine(PATH, MODES_OF_PATH)[0].tolist() == first.tolist()
     assert refiner.checks_left == 0  # 40 checks do not finish this path, so each call spends them all
     assert first.tolist() != PATH.tolist()
+
+
+OPEN = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [40, 140, 20]}}), 0.0)
+
+
+def _open_refiner(**settings):
+    return PathRefiner(OPEN, SHAPE, ENERGY, MODES, RefineSettings(**settings))
+
+
+def _perpendicular(d):
+    other = np.array([0.0, 0.0, 1.0]) if abs(d[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(d, other)
+    return u / np.linalg.norm(u)
+
+
+@pytest.mark.parametrize("mode", [W, F])
+def test_every_lattice_direction_is_tried(mode):
+    # k sits one step (0.5 m) from the straight line a-b, along lattice direction d: one sweep puts it on the line
+    for d in _directions(mode):
+        q = np.array([20.0, 70.0, 0.0 if mode == W else 10.0])
+        u = _perpendicular(d) if mode == F else np.array([-d[1], d[0], 0.0])
+        p = np.array([q - 3.0 * u, q - 0.5 * d, q + 3.0 * u])
+        m = np.array([mode] * 3)
+        out = _open_refiner(max_sweeps=1).local_moves(p, m)
+        assert out[1] == pytest.approx(q, abs=1e-12), d
+
+
+def test_the_planners_refinement_steps_from_half_a_metre_for_at_most_200_sweeps():
+    # the planner sets min_step_m, max_checks and time_s from its config; these two are RefineSettings' own
+    a, k, b = [10.0, 10.0, 0.0], [20.0, 130.0, 0.0], [30.0, 10.0, 0.0]
+    p, m = np.array([a, k, b]), np.array([W, W, W])
+    # straight down the symmetry axis towards the line a-b, one initial step per sweep
+    assert _open_refiner(max_sweeps=1).local_moves(p, m)[1].tolist() == [20.0, 129.5, 0.0]
+    assert _open_refiner().local_moves(p, m)[1].tolist() == [20.0, 30.0, 0.0]  # 200 sweeps, 100 m
+    assert _open_refiner(max_sweeps=400).local_moves(p, m)[1].tolist() == [20.0, 10.0, 0.0]
+
+
+def test_the_default_budget_is_the_planners_default():
+    from mmplan.config import PlannerConfig
+
+    assert _refiner().checks_left == PlannerConfig.model_fields["refine_max_checks"].default == 20000
+
+
+def test_settings_are_frozen():
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        RefineSettings().max_checks = 1
+
+
+def test_shortcut_may_jump_straight_to_the_goal():
+    zigzag = np.array([[2.0, 10.0, 0.0], [5.0, 14.0, 0.0], [9.0, 8.0, 0.0], [13.0, 15.0, 0.0], [18.0, 10.0, 0.0]])
+    p, m = _open_refiner().shortcut(zigzag, np.array([W] * 5))
+    assert p.tolist() == [zigzag[0].tolist(), zigzag[-1].tolist()] and m.tolist() == [W, W]
+    # walking to a flight's end: one take-off edge straight to it
+    mixed = np.array([W, W, F, F, F])
+    lifted = zigzag + np.array([0.0, 0.0, 1.0]) * (mixed == F)[:, None]
+    p, m = _open_refiner().shortcut(lifted, mixed)
+    assert p.tolist() == [lifted[0].tolist(), lifted[-1].tolist()] and m.tolist() == [W, F]

@@ -5,6 +5,7 @@
     python tools/mutation.py --list                   # modules and their test subsets
     python tools/mutation.py M --state F.json         # record every verdict in F; a re-run carries on from it
     python tools/mutation.py M --jobs 2               # two sandboxes, two mutants at a time
+    python tools/mutation.py M --ids 12,40            # (re)test only these mutants (numbers as printed)
 
 Each module is mutated in throw-away copies of the work tree (never in
 place, so the tree stays importable and other runs are unaffected) and
@@ -50,12 +51,21 @@ from mutmut import Context, RelativeMutationID, list_mutations, mutate
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# module (optionally ::function) -> the tests that judge its mutants
+# module (optionally ::function) -> the tests that judge its mutants (files or pytest node ids), fastest first:
+# pytest stops at the first failure, so a killed mutant costs the tests up to the one that kills it
 MODULES: dict[str, tuple[str, ...]] = {
     "costs/energy.py": ("tests/costs/test_energy.py", "tests/costs/test_energy_mutants.py"),
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
     "statespaces/validity.py": ("tests/test_validity_mutants.py", "tests/statespaces/test_validity.py", "tests/test_body_geometry.py"),
-    "mmplan/world.py": ("tests/test_world_mutants.py", "tests/test_world.py", "tests/statespaces/test_validity.py"),
+    "mmplan/world.py": (
+        "tests/test_world_mutants.py",
+        "tests/test_world.py",
+        "tests/statespaces/test_validity.py::test_edge_rules",
+        "tests/statespaces/test_validity.py::test_state_rules_name_the_reason",
+        # the batch and one-edge sweeps against fcl, both modes, with and without the margin's rims
+        "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes0-True]",
+        "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes0-False]",
+    ),
     "mmplan/refine.py": ("tests/test_refine_mutants.py", "tests/test_refine.py"),
     "sim/rg.py": ("tests/sim/test_rg_mutants.py", "tests/sim/test_rg.py"),
     # the walking controller's friction constraint: the one pyramid the controller, the RG and the checks share
@@ -113,7 +123,7 @@ def mutants_of(path: str, source: str, function: str = "") -> list[Mutant]:
 def _tests_hash(tests: list[str]) -> str:
     h = hashlib.sha1()
     for name in [*tests, "tests/conftest.py"]:
-        p = ROOT / name
+        p = ROOT / name.partition("::")[0]
         if p.is_file():
             h.update(p.read_bytes())
     return h.hexdigest()
@@ -175,16 +185,19 @@ def _drop_bytecode(file: Path) -> None:
         pyc.unlink(missing_ok=True)
 
 
-def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: bool = False) -> dict:
-    """Mutate ``spec`` in ``jobs`` fresh sandboxes, skipping the mutants whose verdict ``state_path`` holds."""
+def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: bool = False, ids: set[int] | None = None) -> dict:
+    """Mutate ``spec`` in ``jobs`` fresh sandboxes, skipping the mutants whose verdict ``state_path`` holds
+    (``ids``: test exactly these mutants, whatever their verdict)."""
     path, _, function = spec.partition("::")
-    tests = [t for t in MODULES[spec] if (ROOT / t).is_file()]
+    tests = [t for t in MODULES[spec] if (ROOT / t.partition("::")[0]).is_file()]
     if not tests:
         raise SystemExit(f"{spec}: none of its tests exist: {' '.join(MODULES[spec])}")
     source = (ROOT / path).read_text()
     mutants = mutants_of(path, source, function)
     state = _State(state_path, spec, _tests_hash(tests))
-    todo = [m for m in mutants if state.pending(m)]
+    if ids and not ids <= {m.number for m in mutants}:
+        raise SystemExit(f"{spec}: no mutant {min(ids - {m.number for m in mutants})} (there are {len(mutants)})")
+    todo = [m for m in mutants if m.number in ids] if ids else [m for m in mutants if state.pending(m)]
     boxes = [_sandbox() for _ in range(max(1, min(jobs, len(todo))))]
     print(f"{spec}: {len(mutants)} mutants, {len(todo)} to test, in {' '.join(map(str, boxes))}", flush=True)
     t0 = time.perf_counter()
@@ -248,6 +261,7 @@ def main(argv=None) -> int:
     parser.add_argument("--state", metavar="FILE", help="verdicts of one module, kept across runs (carry on after an interruption)")
     parser.add_argument("--jobs", type=int, default=1, help="mutants tested at a time, each in its own sandbox (default 1)")
     parser.add_argument("--keep", action="store_true", help="keep the sandboxes")
+    parser.add_argument("--ids", help="comma-separated mutant numbers to (re)test, e.g. the survivors of a run (one module)")
     args = parser.parse_args(argv)
     if args.list:
         for spec, tests in MODULES.items():
@@ -258,11 +272,17 @@ def main(argv=None) -> int:
         parser.error(f"unknown module {unknown[0]!r} (valid: {', '.join(MODULES)})")
     if args.state and len(args.modules) != 1:
         parser.error("--state takes exactly one module")
+    try:
+        ids = {int(x) for x in args.ids.split(",")} if args.ids else None
+    except ValueError:
+        parser.error(f"--ids must be comma-separated mutant numbers, got {args.ids!r}")
+    if ids and len(args.modules) != 1:
+        parser.error("--ids takes exactly one module")
     if args.jobs < 1:
         parser.error(f"--jobs must be at least 1, got {args.jobs}")
     reports = []
     for spec in args.modules or list(MODULES):
-        r = run_module(spec, Path(args.state) if args.state else None, jobs=args.jobs, keep=args.keep)
+        r = run_module(spec, Path(args.state) if args.state else None, jobs=args.jobs, keep=args.keep, ids=ids)
         reports.append(r)
         c = r["counts"]
         print(

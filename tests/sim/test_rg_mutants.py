@@ -226,3 +226,52 @@ def test_bad_step_inputs_name_what_is_wrong():
         ReferenceGovernor(GAINS, p_diag=np.ones(3)).step(np.zeros(2), np.ones(2), plane, DT, plane_jac)
     with pytest.raises(ConfigError, match=r"p_diag = \[1\.0, 0\.0\]: every weight must be > 0"):
         ReferenceGovernor(GAINS, p_diag=np.array([1.0, 0.0]))
+
+
+def test_on_the_boundary_with_the_reference_inside_it_leaves_the_boundary():
+    # h_w = 0 is not violated: x_w heads straight for x_r, it is not held on the wall
+    out = step([1.0, 0.0], [0.0, 0.5])
+    assert out.x_w == pytest.approx([0.97, 0.015], abs=1e-15) and not out.violated.any()
+
+
+def test_constraints_in_very_different_units_both_block():
+    # a corner: x0 <= 1 with gradient 2, x1 <= 1 with gradient 1e-12 (another unit); both rows are
+    # normalised before the rank is decided, so neither is mistaken for round-off and x_w stays put
+    jac = np.array([[-2.0, 0.0], [0.0, -1e-12]])
+    xdot, violated, _ = rg_velocity(np.array([1.0, 1.0]), np.zeros(2), np.array([-2.0, -1e-12]), jac, DT, GAINS)
+    assert violated.tolist() == [True, True]
+    assert np.abs(xdot).max() < 1e-9
+
+
+def test_a_violated_constraint_without_gradient_does_not_stop_the_way_back():
+    # x_w beyond the cliff, x_r feasible: v_r alone brings it back (no NaN from the zero row)
+    out = step([0.6, 0.0], [0.0, 0.0], h=cliff, jac=flat)
+    assert out.x_w == pytest.approx([0.594, 0.0], abs=1e-15) and out.alpha_hat == (10.0, 0.0, 0.0)
+
+
+def test_the_default_forward_difference_step_is_a_micrometre():
+    jac = finite_difference_jacobian(lambda x: x**2, np.array([1.0]))
+    assert jac[0, 0] == pytest.approx(2.000001, abs=1e-8)  # (1 + 1e-6)^2 - 1 over 1e-6
+
+
+def test_gains_and_steps_are_frozen():
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        GAINS.alpha_r = 0.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        step([0.0, 0.0], [0.5, 0.3]).step_scale = 0.5
+
+
+def test_the_gauss_newton_correction_moves_only_the_constraints_that_went_negative():
+    # beside the disk, a slack constraint 0.9 - 0.1 x1 (0.8 .. 0.9 on the way): the correction
+    # must leave it alone, so every step is kept whole and the slide goes as far as on the disk alone
+    h = lambda x: np.array([1.0 - x @ x, 0.9 - 0.1 * x[1]])  # noqa: E731
+    j = lambda x: np.array([-2.0 * x, [0.0, -0.1]])  # noqa: E731
+    rg = ReferenceGovernor(RGGains(alpha_r=10, alpha_t=10, alpha_n=20))
+    x_w, x_r, alone = np.array([1.0, 0.0]), np.array([-2.0, 2.0]), np.array([1.0, 0.0])
+    for _ in range(100):
+        out = rg.step(x_w, x_r, h, DT, j)
+        assert out.step_scale == 1.0
+        x_w, alone = out.x_w, rg.step(alone, x_r, disk, DT, disk_jac).x_w
+    assert x_w == pytest.approx(alone, abs=1e-9)
