@@ -263,3 +263,22 @@ def test_shortcut_may_jump_straight_to_the_goal():
     lifted = zigzag + np.array([0.0, 0.0, 1.0]) * (mixed == F)[:, None]
     p, m = _open_refiner().shortcut(lifted, mixed)
     assert p.tolist() == [lifted[0].tolist(), lifted[-1].tolist()] and m.tolist() == [W, F]
+
+
+def test_a_step_that_improves_nothing_is_halved():
+    # k 0.1 m off the middle of a 20 m line: no 0.5 m move helps, the second sweep's 0.25 m diagonal does
+    p = np.array([[10.0, 70.0, 0.0], [20.0, 70.1, 0.0], [30.0, 70.0, 0.0]])
+    m = np.array([W, W, W])
+    assert _open_refiner(max_sweeps=1).local_moves(p, m).tolist() == p.tolist()
+    moved = _open_refiner(max_sweeps=2).local_moves(p, m)[1] - p[1]
+    assert np.linalg.norm(moved) == pytest.approx(0.25, rel=1e-12) and moved[1] < 0
+
+
+def test_the_take_off_point_moves_too():
+    # walk a -> take-off k -> fly b: the edge after k is a flight, checked as one
+    p = np.array([[10.0, 70.0, 0.0], [20.0, 72.0, 0.0], [30.0, 70.0, 5.0]])
+    m = np.array([W, W, F])
+    out = _open_refiner(max_sweeps=1).local_moves(p, m)
+    assert np.linalg.norm(out[1] - p[1]) == pytest.approx(0.5, rel=1e-12) and out[1][2] == 0.0
+    landing = _open_refiner(max_sweeps=1).local_moves(p[::-1].copy(), m[::-1].copy())
+    assert np.linalg.norm(landing[1] - p[1]) == pytest.approx(0.5, rel=1e-12)

@@ -56,7 +56,16 @@ ROOT = Path(__file__).resolve().parents[1]
 MODULES: dict[str, tuple[str, ...]] = {
     "costs/energy.py": ("tests/costs/test_energy.py", "tests/costs/test_energy_mutants.py"),
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
-    "statespaces/validity.py": ("tests/test_validity_mutants.py", "tests/statespaces/test_validity.py", "tests/test_body_geometry.py"),
+    "statespaces/validity.py": (
+        "tests/test_validity_mutants.py",
+        "tests/statespaces/test_validity.py::test_edge_rules",
+        "tests/statespaces/test_validity.py::test_state_rules_name_the_reason",
+        # the batch against fcl: both modes with the margin's rims, each mode alone without
+        "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes0-True]",
+        "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes1-False]",
+        "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes2-False]",
+        "tests/test_body_geometry.py",
+    ),
     "mmplan/world.py": (
         "tests/test_world_mutants.py",
         "tests/test_world.py",

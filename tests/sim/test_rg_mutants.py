@@ -212,19 +212,19 @@ def test_the_limits_themselves_are_valid_gains():
 
 def test_bad_step_inputs_name_what_is_wrong():
     rg = ReferenceGovernor(GAINS)
-    with pytest.raises(ConfigError, match=r"dt_s = 0\.0: must be > 0"):
+    with pytest.raises(ConfigError, match=r"^reference governor: dt_s = 0\.0: must be > 0"):
         rg.step(np.zeros(2), np.ones(2), plane, 0.0, plane_jac)
-    with pytest.raises(ModelError, match=r"x_w shape \(2,\) and x_r shape \(3,\)"):
+    with pytest.raises(ModelError, match=r"^reference governor: x_w shape \(2,\) and x_r shape \(3,\)"):
         rg.step(np.zeros(2), np.ones(3), plane, DT, plane_jac)
-    with pytest.raises(ModelError, match="must be equal 1-D"):
+    with pytest.raises(ModelError, match="^reference governor: x_w shape .* must be equal 1-D$"):
         rg.step(np.zeros((1, 2)), np.ones((1, 2)), plane, DT, plane_jac)
-    with pytest.raises(ModelError, match="non-finite values"):
+    with pytest.raises(ModelError, match="^reference governor: constraint function returned non-finite values"):
         rg.step(np.zeros(2), np.ones(2), lambda x: np.array([np.nan]), DT, plane_jac)
-    with pytest.raises(ModelError, match="non-finite values"):
+    with pytest.raises(ModelError, match="^reference governor: constraint function returned non-finite values"):
         rg.step(np.zeros(2), np.array([np.inf, 0.0]), lambda x: np.array([1.0 - x[0]]), DT, plane_jac)
-    with pytest.raises(ConfigError, match="p_diag has 3 weights, reference has 2 entries"):
+    with pytest.raises(ConfigError, match="^reference governor: p_diag has 3 weights, reference has 2 entries$"):
         ReferenceGovernor(GAINS, p_diag=np.ones(3)).step(np.zeros(2), np.ones(2), plane, DT, plane_jac)
-    with pytest.raises(ConfigError, match=r"p_diag = \[1\.0, 0\.0\]: every weight must be > 0"):
+    with pytest.raises(ConfigError, match=r"^reference governor: p_diag = \[1\.0, 0\.0\]: every weight must be > 0$"):
         ReferenceGovernor(GAINS, p_diag=np.array([1.0, 0.0]))
 
 
