@@ -100,3 +100,49 @@ def test_worlds_with_no_box_and_with_one_box():
     one = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}, "boxes": [{"center": [2.5, 2.5, 1], "size": [1, 1, 2]}]}), 0.0)
     assert one.collides(probe) and one.boxes_overlapping_cylinder([2.5, 2.5], 1.0, 0.0, 2.0) == [0]
     assert one.surface_under(np.array([1.0, 1.0, 1.5e-6]), 0.3) is None  # beyond the 1e-6 m height tolerance
+
+
+def _fcl_reference_world(margin_m):
+    # four boxes, two of them walkable (rims under a margin), as in tests/statespaces/test_validity.py
+    config = WorldConfig.model_validate(
+        {
+            "bounds": {"min": [0, 0, 0], "max": [12, 12, 6]},
+            "boxes": [
+                {"center": [6, 6, 1.5], "size": [1, 8, 3]},
+                {"center": [9.5, 9.5, 0.75], "size": [3, 3, 1.5], "walkable": True},
+                {"center": [3, 9, 2.5], "size": [2, 2, 1]},
+                {"center": [3, 3, 0.4], "size": [2, 1, 0.8], "walkable": True},
+            ],
+        }
+    )
+    return World(config, margin_m)
+
+
+@pytest.mark.parametrize("margin_m", [0.0, 0.25])
+def test_the_vectorised_sweeps_agree_with_fcl_on_candidate_edges(margin_m):
+    """A smaller twin of the batch-vs-fcl test (60 + 60 nodes): every candidate edge, both modes,
+    the batch (through the grid broad phase) and the one-edge sweep against fcl on the swept hull."""
+    from scipy.spatial import cKDTree
+
+    from mmplan.config import RobotConfig
+    from mmplan.modes import Mode
+    from mmplan.statespaces.robot import RobotShape
+    from mmplan.statespaces.sampler import draw_nodes
+    from mmplan.statespaces.validity import batch_edge_validity, edge_rejection, transform_clearance
+
+    world = _fcl_reference_world(margin_m)
+    shape = RobotShape.from_config(RobotConfig())
+    both = (Mode.WALK, Mode.FLY)
+    nodes = draw_nodes(world, shape, 60, 60, np.random.default_rng(1))
+    pairs = cKDTree(nodes.positions_m).query_pairs(4.5, output_type="ndarray")
+    walk = nodes.modes == Mode.WALK.index
+    can = np.ones(len(nodes), bool)
+    can[walk] = transform_clearance(world, shape, nodes.positions_m[walk])
+    assert len(pairs) * world.n_boxes > 4096  # the grid broad phase, not the dense one
+    batch = batch_edge_validity(world, shape, 4.0, both, nodes.positions_m, nodes.modes, nodes.surface_ids, can, pairs)
+    assert 0.05 < batch.mean() < 0.95
+    ends = [(nodes.positions_m[i], Mode.from_index(nodes.modes[i]), nodes.positions_m[j], Mode.from_index(nodes.modes[j])) for i, j in pairs]
+    fcl_answer = [edge_rejection(world, shape, 4.0, both, *e) is None for e in ends]
+    assert batch.tolist() == fcl_answer
+    one_by_one = [edge_rejection(world, shape, 4.0, both, *e, sweep_with_fcl=False) is None for e in ends[::3]]
+    assert one_by_one == fcl_answer[::3]

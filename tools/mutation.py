@@ -17,8 +17,9 @@ mutmut 2.5.1 generates the mutants; this script runs them.  mutmut's own
 runner deadlocked on this machine (no test process, 0% CPU, after 50-150
 mutants), so each mutant's tests run here as one subprocess with a wall
 time limit (its process group killed when it is reached), output to
-/dev/null.  A test run that fails or errors (pytest exit 1 or 2) kills the
-mutant, one that passes (exit 0) lets it survive, one over the limit times out.
+/dev/null.  A test run that passes (pytest exit 0) lets the mutant survive,
+any other exit kills it (the unmutated run must pass first), one over the
+limit times out.
 
 With ``--state``, every verdict is written there as it is reached (atomically),
 so an interrupted run carries on where it stopped: killed and timed-out
@@ -71,10 +72,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_world.py",
         "tests/statespaces/test_validity.py::test_edge_rules",
         "tests/statespaces/test_validity.py::test_state_rules_name_the_reason",
-        # the batch and one-edge sweeps against fcl, both modes, with and without the margin's rims
-        "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes0-True]",
-        "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes0-False]",
-    ),
+    ),  # test_world_mutants.py holds a smaller twin of the batch-vs-fcl test (a seventh of its time)
     "mmplan/refine.py": ("tests/test_refine_mutants.py", "tests/test_refine.py"),
     "sim/rg.py": ("tests/sim/test_rg_mutants.py", "tests/sim/test_rg.py"),
     # the walking controller's friction constraint: the one pyramid the controller, the RG and the checks share
@@ -163,6 +161,9 @@ class _State:
                 os.replace(tmp, self.path)
 
 
+_RUNNING: set[int] = set()  # process groups of the test runs under way (killed if the script is interrupted)
+
+
 def _run_tests(box: Path, tests: list[str], limit_s: float | None) -> tuple[str, float]:
     """KILLED / SURVIVED / TIMEOUT for the tests run in ``box`` as they stand, and their wall time."""
     env = dict(os.environ, PYTHONPATH=str(box) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -170,6 +171,7 @@ def _run_tests(box: Path, tests: list[str], limit_s: float | None) -> tuple[str,
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--timeout", "300", *tests]
     t = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=box, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    _RUNNING.add(proc.pid)
     try:
         rc = proc.wait(timeout=limit_s)
     except subprocess.TimeoutExpired:
@@ -177,15 +179,14 @@ def _run_tests(box: Path, tests: list[str], limit_s: float | None) -> tuple[str,
         proc.wait()
         return TIMEOUT, time.perf_counter() - t
     finally:
+        _RUNNING.discard(proc.pid)
         try:  # nothing a test started outlives its run
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
-    if rc == 0:
-        return SURVIVED, time.perf_counter() - t
-    if rc in (1, 2):  # tests failed / collection or import error
-        return KILLED, time.perf_counter() - t
-    raise SystemExit(f"pytest exited {rc} in {box} (usage error or no tests): {' '.join(cmd)}")
+    # any failure kills: tests failed (1), a collection or import error (2), conftest no longer
+    # importable (4); the unmutated run passed with these very arguments, so none is a usage error
+    return (SURVIVED if rc == 0 else KILLED), time.perf_counter() - t
 
 
 def _drop_bytecode(file: Path) -> None:
@@ -219,10 +220,17 @@ def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: b
         for m in todo:
             work.put(m)
         done = [0]
+        errors: list[BaseException] = []
 
         def worker(box: Path) -> None:
+            try:
+                _work(box)
+            except BaseException as e:  # noqa: BLE001 - reported by the main thread, never lost with the thread
+                errors.append(e)
+
+        def _work(box: Path) -> None:
             target = box / path
-            while True:
+            while not errors:
                 try:
                     m = work.get_nowait()
                 except queue.Empty:
@@ -244,9 +252,16 @@ def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: b
         threads = [threading.Thread(target=worker, args=(b,), daemon=True) for b in boxes]
         for th in threads:
             th.start()
-        for th in threads:
-            th.join()
+        while any(th.is_alive() for th in threads):  # sleep, not join: Ctrl-C gets through
+            time.sleep(0.5)
+        if errors:
+            raise SystemExit(f"{spec}: a worker stopped ({errors[0]!r}); {work.qsize()} mutants left untested")
     finally:
+        for pid in list(_RUNNING):
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
         if not keep:
             for b in boxes:
                 shutil.rmtree(b, ignore_errors=True)
@@ -263,6 +278,8 @@ def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: b
 
 
 def main(argv=None) -> int:
+    # a TERM (as from kill, or a background job's only way to be stopped) cleans up like Ctrl-C
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("modules", nargs="*", help=f"default: all of {', '.join(MODULES)}")
     parser.add_argument("--list", action="store_true", help="print the modules and their test subsets")
