@@ -146,3 +146,26 @@ def test_the_vectorised_sweeps_agree_with_fcl_on_candidate_edges(margin_m):
     assert batch.tolist() == fcl_answer
     one_by_one = [edge_rejection(world, shape, 4.0, both, *e, sweep_with_fcl=False) is None for e in ends[::3]]
     assert one_by_one == fcl_answer[::3]
+
+
+def test_a_margin_inflates_obstacles_and_rims_walkable_tops():
+    m = 0.25
+    world = World(WORLD.config, m)
+    lo, hi = world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m
+    assert world.n_boxes == 6 and world.box_source.tolist() == [0, 1, 1, 1, 1, 1]
+    expected = [
+        ((3.75, 3.75, -0.25), (6.25, 6.25, 2.25)),  # the obstacle, inflated on every side
+        ((12.75, 2.25, -0.25), (17.25, 5.75, 1.0)),  # the deck: sideways and down, its top kept
+        # four rims: the band of width m round the deck's top (13..17 x 2.5..5.5 at z = 1), m high
+        ((12.75, 2.25, 1.0), (13.0, 5.75, 1.25)),
+        ((17.0, 2.25, 1.0), (17.25, 5.75, 1.25)),
+        ((13.0, 2.25, 1.0), (17.0, 2.5, 1.25)),
+        ((13.0, 5.5, 1.0), (17.0, 5.75, 1.25)),
+    ]
+    for i, (want_lo, want_hi) in enumerate(expected):
+        assert lo[i] == pytest.approx(want_lo, abs=1e-12) and hi[i] == pytest.approx(want_hi, abs=1e-12), i
+    assert world.box_label(3) == "box 1 (deck)" and world.box_label(0) == "box 0"
+    # the surfaces keep their true extents
+    assert world.surfaces[1].xy_min == (13.0, 2.5) and world.surfaces[1].xy_max == (17.0, 5.5) and world.surfaces[1].z_m == 1.0
+    # a small margin rims too; none without a margin
+    assert World(WORLD.config, 0.01).n_boxes == 6 and WORLD.n_boxes == 2
