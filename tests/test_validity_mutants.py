@@ -134,3 +134,41 @@ def test_the_ompl_checkers_ask_the_table_first_then_the_rules():
     assert not validator.checkMotion(state(a, W), state((2.0, 5.1, 0.0), W))
     assert not validator.checkMotion(state((5.0, 5.0, 0.0), W), state((5.0, 8.0, 2.0), W))
     assert (validator.table_checks, validator.direct_checks) == (2, 3)
+
+
+def test_the_batch_applies_each_edge_rule_like_edge_rejection():
+    from mmplan.statespaces.validity import batch_edge_validity, edge_rejection, transform_clearance
+
+    W, F = Mode.WALK, Mode.FLY
+    # a wall whose face is at x = 7.5 (its top at 3 m) and a walkable platform
+    world = World(
+        WorldConfig.model_validate(
+            {
+                "bounds": {"min": [0, 0, 0], "max": [12, 12, 6]},
+                "boxes": [{"center": [8, 6, 1.5], "size": [1, 8, 3]}, {"center": [2.5, 10, 0.5], "size": [3, 2, 1], "walkable": True}],
+            }
+        ),
+        0.0,
+    )
+    nodes = [
+        ((7.0, 5.0, 0.0), W),  # 0: the walking body fits 0.5 m from the wall, the flying one does not
+        ((7.0, 5.0, 3.5), F),  # 1: above it
+        ((2.0, 2.0, 0.0), W),  # 2
+        ((2.0, 6.0, 0.0), W),  # 3: exactly R = 4 m from 2
+        ((2.5, 10.0, 1.0), W),  # 4: on the platform
+        ((2.0, 6.0, 2.0), F),  # 5
+    ]
+    p = np.array([n[0] for n in nodes])
+    modes = np.array([n[1].index for n in nodes])
+    surface = np.array([world.surface_under(q, SHAPE.walk.turn_radius_m).surface_id if m is W else -1 for q, m in nodes])
+    can = np.ones(len(nodes), bool)
+    can[modes == W.index] = transform_clearance(world, SHAPE, p[modes == W.index])
+    assert can.tolist() == [False, True, True, True, True, True]
+    pairs = np.array([[0, 1], [1, 0], [2, 3], [3, 2], [3, 4], [3, 5], [5, 3], [2, 5]])
+    for allowed in ((W, F), (W,), (F,)):
+        batch = batch_edge_validity(world, SHAPE, 4.0, allowed, p, modes, surface, can, pairs)
+        single = [edge_rejection(world, SHAPE, 4.0, allowed, p[i], nodes[i][1], p[j], nodes[j][1]) is None for i, j in pairs]
+        assert batch.tolist() == single, allowed
+    both = batch_edge_validity(world, SHAPE, 4.0, (W, F), p, modes, surface, can, pairs)
+    # no room to transform at the walk end (either end); exactly R is allowed; different surfaces are not
+    assert both.tolist() == [False, False, True, True, False, True, True, False]  # 2-5 is longer than R
