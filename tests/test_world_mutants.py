@@ -169,3 +169,29 @@ def test_a_margin_inflates_obstacles_and_rims_walkable_tops():
     assert world.surfaces[1].xy_min == (13.0, 2.5) and world.surfaces[1].xy_max == (17.0, 5.5) and world.surfaces[1].z_m == 1.0
     # a small margin rims too; none without a margin
     assert World(WORLD.config, 0.01).n_boxes == 6 and WORLD.n_boxes == 2
+
+
+def test_walkable_area_and_free_volume_set_the_node_counts():
+    # the planner draws walk nodes per m^2 of walkable_area_m2 and fly nodes per m^3 of free_volume_m3
+    assert WORLD.walkable_area_m2(0.0) == pytest.approx(200.0 + 12.0 - 4.0 - 12.0)  # both boxes stand on the ground
+    assert WORLD.walkable_area_m2(0.5) == pytest.approx(19.0 * 9.0 + 3.0 * 2.0 - 16.0)
+    assert WORLD.free_volume_m3() == pytest.approx(20.0 * 10.0 * 8.0 - 8.0 - 12.0)
+    world = World(
+        WorldConfig.model_validate(
+            {
+                "bounds": {"min": [1, 1, 0.5], "max": [11, 6, 4.5]},
+                "boxes": [
+                    {"center": [3, 3, 1.5], "size": [2, 2, 2]},  # bottom on the (raised) ground
+                    {"center": [8, 3, 3.0], "size": [2, 2, 1]},  # floating: no footprint
+                    {"center": [11, 6, 1.0], "size": [2, 2, 1]},  # a quarter inside the bounds, bottom on the ground
+                    {"center": [20, 20, 1.0], "size": [2, 2, 2]},  # outside the bounds, bottom below the ground
+                ],
+            }
+        ),
+        0.0,
+    )
+    # every box reaching down to the ground takes its whole footprint (a cheap, conservative estimate)
+    assert world.walkable_area_m2(0.25) == pytest.approx(9.5 * 4.5 - 4.0 - 4.0 - 4.0)
+    assert world.free_volume_m3() == pytest.approx(10.0 * 5.0 * 4.0 - 8.0 - 4.0 - 1.0 * 1.0 * 1.0 - 0.0)  # clipped to the bounds
+    full = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [2, 2, 2]}, "boxes": [{"center": [1, 1, 1], "size": [2, 2, 2]}, {"center": [1, 1, 1], "size": [2, 2, 2]}]}), 0.0)
+    assert full.walkable_area_m2(0.0) == 0.0 and full.free_volume_m3() == 0.0  # never negative
