@@ -161,7 +161,7 @@ class _State:
                 os.replace(tmp, self.path)
 
 
-_RUNNING: set[int] = set()  # process groups of the test runs under way (killed if the script is interrupted)
+_RUNNING: dict[int, subprocess.Popen] = {}  # test runs under way, by process group (killed if the script is interrupted)
 
 
 def _run_tests(box: Path, tests: list[str], limit_s: float | None) -> tuple[str, float]:
@@ -171,7 +171,7 @@ def _run_tests(box: Path, tests: list[str], limit_s: float | None) -> tuple[str,
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--timeout", "300", *tests]
     t = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=box, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    _RUNNING.add(proc.pid)
+    _RUNNING[proc.pid] = proc
     try:
         rc = proc.wait(timeout=limit_s)
     except subprocess.TimeoutExpired:
@@ -179,7 +179,7 @@ def _run_tests(box: Path, tests: list[str], limit_s: float | None) -> tuple[str,
         proc.wait()
         return TIMEOUT, time.perf_counter() - t
     finally:
-        _RUNNING.discard(proc.pid)
+        _RUNNING.pop(proc.pid, None)
         try:  # nothing a test started outlives its run
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
@@ -257,11 +257,12 @@ def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: b
         if errors:
             raise SystemExit(f"{spec}: a worker stopped ({errors[0]!r}); {work.qsize()} mutants left untested")
     finally:
-        for pid in list(_RUNNING):
+        for pid, proc in list(_RUNNING.items()):
             try:
                 os.killpg(pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
+            proc.wait()  # gone before its sandbox is removed
         if not keep:
             for b in boxes:
                 shutil.rmtree(b, ignore_errors=True)
