@@ -87,7 +87,6 @@ KILLED, SURVIVED, TIMEOUT = "killed", "survived", "timeout"
 class Mutant:
     number: int  # 1-based, in mutmut's order over the module
     mid: RelativeMutationID
-    diff: str
 
     @property
     def key(self) -> str:
@@ -114,17 +113,21 @@ def _sandbox() -> Path:
 
 
 def mutants_of(path: str, source: str, function: str = "") -> list[Mutant]:
-    """Every mutant mutmut makes of ``source`` (only those inside ``function`` if given), with its diff."""
+    """Every mutant mutmut makes of ``source`` (only those inside ``function`` if given)."""
     ids = list_mutations(Context(source=source, filename=path))
     if function:
         node = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, ast.FunctionDef) and n.name == function)
         ids = [m for m in ids if node.lineno - 1 <= m.line_number <= node.end_lineno - 1]
-    out = []
-    for number, mid in enumerate(ids, 1):
-        mutated, _ = mutate(Context(source=source, filename=path, mutation_id=mid))
-        diff = difflib.unified_diff(source.splitlines(), mutated.splitlines(), path, path, n=0, lineterm="")
-        out.append(Mutant(number, mid, "\n".join(list(diff)[2:])))
-    return out
+    return [Mutant(number, mid) for number, mid in enumerate(ids, 1)]
+
+
+def mutated_source(path: str, source: str, m: Mutant) -> str:
+    return mutate(Context(source=source, filename=path, mutation_id=m.mid))[0]
+
+
+def diff_of(path: str, source: str, m: Mutant) -> str:
+    diff = difflib.unified_diff(source.splitlines(), mutated_source(path, source, m).splitlines(), path, path, n=0, lineterm="")
+    return "\n".join(list(diff)[2:])
 
 
 def _tests_hash(tests: list[str]) -> str:
@@ -235,8 +238,7 @@ def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: b
                     m = work.get_nowait()
                 except queue.Empty:
                     return
-                mutated, _ = mutate(Context(source=source, filename=path, mutation_id=m.mid))
-                target.write_text(mutated)
+                target.write_text(mutated_source(path, source, m))
                 _drop_bytecode(target)
                 try:
                     status, seconds = _run_tests(box, tests, limit_s)
@@ -274,7 +276,7 @@ def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: b
         status = v["status"] if v else "untested"
         counts[status] += 1
         if status in (SURVIVED, TIMEOUT):
-            survivors.append({"id": m.number, "line": m.mid.line_number + 1, "status": status, "source": m.mid.line.strip(), "diff": m.diff})
+            survivors.append({"id": m.number, "line": m.mid.line_number + 1, "status": status, "source": m.mid.line.strip(), "diff": diff_of(path, source, m)})
     return {"module": spec, "tests": tests, "mutants": len(mutants), "counts": counts, "survivors": survivors, "wall_s": round(wall_s, 1), "jobs": len(boxes)}
 
 
