@@ -195,3 +195,21 @@ def test_walkable_area_and_free_volume_set_the_node_counts():
     assert world.free_volume_m3() == pytest.approx(10.0 * 5.0 * 4.0 - 8.0 - 4.0 - 1.0 * 1.0 * 1.0 - 0.0)  # clipped to the bounds
     full = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [2, 2, 2]}, "boxes": [{"center": [1, 1, 1], "size": [2, 2, 2]}, {"center": [1, 1, 1], "size": [2, 2, 2]}]}), 0.0)
     assert full.walkable_area_m2(0.0) == 0.0 and full.free_volume_m3() == 0.0  # never negative
+
+
+def test_the_sweep_with_one_box_and_with_one_or_two_edges():
+    one = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [5, 5, 1], "size": [1, 4, 2]}]}), 0.0)
+    through, beside = ([2.0, 5.0, 0.0], [8.0, 5.0, 0.0]), ([2.0, 9.0, 0.0], [8.0, 9.0, 0.0])
+    for edges, want in (([through], [True]), ([beside], [False]), ([through, through], [True, True]), ([beside, through], [False, True])):
+        a, b = np.array([e[0] for e in edges]), np.array([e[1] for e in edges])
+        assert swept_boxes_collide(one, a, b, 0.3, 0.2, 0.02, 0.45).tolist() == want, edges
+
+
+def test_the_broad_phase_with_one_item():
+    from mmplan.world import overlapping_pairs
+
+    box_lo, box_hi = np.array([[0.0, 0.0, 0.0], [5.0, 5.0, 0.0]]), np.array([[1.0, 1.0, 1.0], [6.0, 6.0, 1.0]])
+    item, box = overlapping_pairs(np.array([[0.5, 0.5, 0.5]]), np.array([[5.5, 5.5, 0.6]]), box_lo, box_hi)
+    assert item.tolist() == [0, 0] and sorted(box.tolist()) == [0, 1]
+    item, box = overlapping_pairs(np.array([[2.0, 2.0, 0.0]]), np.array([[3.0, 3.0, 1.0]]), box_lo, box_hi)
+    assert item.size == 0 and box.size == 0
