@@ -213,3 +213,30 @@ def test_the_broad_phase_with_one_item():
     assert item.tolist() == [0, 0] and sorted(box.tolist()) == [0, 1]
     item, box = overlapping_pairs(np.array([[2.0, 2.0, 0.0]]), np.array([[3.0, 3.0, 1.0]]), box_lo, box_hi)
     assert item.size == 0 and box.size == 0
+
+
+@pytest.mark.parametrize("n_items", [30, 400])  # 30 x 20 pairs: every pair tested; 400 x 20: the grid
+def test_the_broad_phase_reports_positive_overlaps_once_and_nothing_else(n_items):
+    from mmplan.world import overlapping_pairs
+
+    rng = np.random.default_rng(7)
+    lo = rng.uniform(0, 20, (n_items, 3))
+    hi = lo + rng.uniform(0.1, 3, (n_items, 3))
+    box_lo = rng.uniform(0, 20, (20, 3))
+    box_hi = box_lo + rng.uniform(0.5, 5, (20, 3))
+    # item 0 touches box 0 face to face: zero volume, not an overlap
+    lo[0], hi[0] = box_hi[0] - [0.0, 0.5, 0.5], box_hi[0] + [1.0, 0.0, 0.0]
+    item, box = overlapping_pairs(lo, hi, box_lo, box_hi)
+    brute = np.all((lo[:, None] < box_hi[None]) & (hi[:, None] > box_lo[None]), axis=2)
+    assert not brute[0, 0] and 3 < np.count_nonzero(brute) < brute.size // 2
+    assert len(item) == np.count_nonzero(brute)
+    assert set(zip(item.tolist(), box.tolist())) == set(zip(*map(np.ndarray.tolist, np.nonzero(brute))))
+
+
+def test_the_broad_phase_with_nothing_to_pair():
+    from mmplan.world import overlapping_pairs
+
+    some = np.zeros((2, 3)), np.ones((2, 3))
+    for args in ((np.zeros((0, 3)), np.zeros((0, 3)), *some), (*some, np.zeros((0, 3)), np.zeros((0, 3)))):
+        item, box = overlapping_pairs(*args)
+        assert item.shape == (0,) and box.shape == (0,)
