@@ -182,7 +182,7 @@ def test_walkable_area_and_free_volume_set_the_node_counts():
                 "bounds": {"min": [1, 1, 0.5], "max": [11, 6, 4.5]},
                 "boxes": [
                     {"center": [3, 3, 1.5], "size": [2, 2, 2]},  # bottom on the (raised) ground
-                    {"center": [8, 3, 3.0], "size": [2, 2, 1]},  # floating: no footprint
+                    {"center": [8, 3, 1.5], "size": [2, 2, 0.8]},  # floating 0.6 m above the ground: no footprint
                     {"center": [11, 6, 1.0], "size": [2, 2, 1]},  # a quarter inside the bounds, bottom on the ground
                     {"center": [20, 20, 1.0], "size": [2, 2, 2]},  # outside the bounds, bottom below the ground
                 ],
@@ -192,7 +192,7 @@ def test_walkable_area_and_free_volume_set_the_node_counts():
     )
     # every box reaching down to the ground takes its whole footprint (a cheap, conservative estimate)
     assert world.walkable_area_m2(0.25) == pytest.approx(9.5 * 4.5 - 4.0 - 4.0 - 4.0)
-    assert world.free_volume_m3() == pytest.approx(10.0 * 5.0 * 4.0 - 8.0 - 4.0 - 1.0 * 1.0 * 1.0 - 0.0)  # clipped to the bounds
+    assert world.free_volume_m3() == pytest.approx(10.0 * 5.0 * 4.0 - 8.0 - 3.2 - 1.0 * 1.0 * 1.0 - 0.0)  # clipped to the bounds
     full = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [2, 2, 2]}, "boxes": [{"center": [1, 1, 1], "size": [2, 2, 2]}, {"center": [1, 1, 1], "size": [2, 2, 2]}]}), 0.0)
     assert full.walkable_area_m2(0.0) == 0.0 and full.free_volume_m3() == 0.0  # never negative
 
