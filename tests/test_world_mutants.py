@@ -240,3 +240,12 @@ def test_the_broad_phase_with_nothing_to_pair():
     for args in ((np.zeros((0, 3)), np.zeros((0, 3)), *some), (*some, np.zeros((0, 3)), np.zeros((0, 3)))):
         item, box = overlapping_pairs(*args)
         assert item.shape == (0,) and box.shape == (0,)
+
+
+def test_an_edge_that_ends_touching_a_face_is_free():
+    # the body (half length 0.25 m) ends with its front exactly on the box's face at x = 5.5
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [6.5, 5, 1], "size": [2, 4, 2]}]}), 0.0)
+    a, touch, into = [3.0, 5.0, 0.0], [5.25, 5.0, 0.0], [5.25 + 1e-6, 5.0, 0.0]
+    for edges, want in (([(a, touch)], [False]), ([(a, into)], [True]), ([(a, touch), (a, into)], [False, True])):
+        got = swept_boxes_collide(world, np.array([e[0] for e in edges]), np.array([e[1] for e in edges]), 0.25, 0.2, 0.02, 0.45)
+        assert got.tolist() == want, edges
