@@ -85,3 +85,12 @@ def test_heuristic_when_walking_costs_as_much_as_flying():
     near = EnergyModel.from_config(CostConfig(walk_power_W=650.0 * 0.3 * 0.999, hover_power_W=650.0, flight_speed_mps=1.0, walk_speed_mps=0.3))
     assert heuristic_J(near, a, F, g, F) == pytest.approx(heuristic_J(same, a, F, g, F), rel=2e-3)
     assert heuristic_J(near, a, F, g, F) <= heuristic_J(same, a, F, g, F)
+
+
+def test_edge_walks_takes_an_array_with_a_scalar_elementwise():
+    from mmplan.costs.energy import edge_walks
+
+    walk, fly = Mode.WALK.index, Mode.FLY.index
+    assert edge_walks(np.array([walk, fly, walk]), walk).tolist() == [True, False, True]
+    assert edge_walks(fly, np.array([walk, walk])).tolist() == [False, False]
+    assert edge_walks(walk, walk) is True and edge_walks(walk, fly) is False
