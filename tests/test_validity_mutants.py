@@ -78,3 +78,97 @@ def test_an_edge_is_checked_at_its_ends_and_may_be_exactly_r_long():
         assert edge_rejection(world, SHAPE, np.inf, both, a, Mode.WALK, b, Mode.WALK, sweep_with_fcl=False).startswith("end state")
     # a caller that has checked the ends itself skips them: then the sweep decides
     assert edge_rejection(world, SHAPE, np.inf, both, (5.0, 5.0, 0.0), Mode.WALK, inside_box, Mode.WALK, ends_known_valid=True) == "swept body hits a box"
+
+
+def test_the_edge_table_answers_what_was_screened_and_nothing_else():
+    from mmplan.statespaces.validity import EdgeTable
+
+    a, b, c, d = (1.0, 2.0, 0.0), (4.0, 6.0, 2.0), (7.0, 1.0, 3.0), (2.0, 2.0, 2.0)
+    table = EdgeTable(np.array([a, b, c]), np.array([[0, 1], [1, 2]]), np.array([True, False]), np.array([123.5, 77.0]))
+    assert table.n_nodes == 3 and table.n_valid == 1
+    assert table.lookup(a, b) is True and table.lookup(b, a) is True  # either direction
+    assert table.weight(a, b) == 123.5 and table.weight(b, a) == 123.5
+    assert table.lookup(b, c) is False and table.weight(b, c) is None  # screened, invalid
+    assert table.lookup(a, c) is False and table.weight(a, c) is None  # never screened: longer than R
+    assert table.lookup(a, d) is None and table.lookup(d, a) is None and table.weight(d, a) is None  # unknown state
+    # new states are numbered after the known ones; a known position keeps its first id
+    table.extend(np.array([d, a]), np.array([[3, 2], [4, 1], [3, 0]]), np.array([True, True, False]), np.array([5.0, 6.0, 9.0]))
+    assert table.n_nodes == 5 and table.n_valid == 2  # d-c; a-b was known
+    assert table.lookup(d, c) is True and table.weight(c, d) == 5.0
+    assert table.weight(a, b) == 6.0  # the pair named through the duplicate of a is a's
+    assert table.lookup(d, a) is False
+    # states with no pairs at all
+    table.extend(np.array([(9.0, 9.0, 1.0)]), np.zeros((0, 2), np.int64), np.zeros(0, bool), np.zeros(0))
+    assert table.n_nodes == 6 and table.lookup((9.0, 9.0, 1.0), a) is False
+    empty = EdgeTable(np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, bool), np.zeros(0))
+    assert empty.n_nodes == 0 and empty.n_valid == 0 and empty.lookup(a, b) is None
+
+
+def test_the_ompl_checkers_ask_the_table_first_then_the_rules():
+    import ompl.base as ob
+
+    from mmplan.statespaces.space import make_state_space, write_state
+    from mmplan.statespaces.validity import EdgeTable, MultiModalMotionValidator, WorldValidityChecker
+
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [5, 8, 1], "size": [2, 2, 2]}]}), 0.0)
+    space = make_state_space(world)
+    si = ob.SpaceInformation(space)
+
+    def state(p, mode):
+        s = space.allocState()
+        write_state(s, p, 0.0, mode)
+        return s
+
+    checker = WorldValidityChecker(si, world, SHAPE)
+    assert checker.isValid(state((2.0, 2.0, 0.0), Mode.WALK)) and checker.isValid(state((2.0, 2.0, 1.0), Mode.FLY))
+    assert not checker.isValid(state((2.0, 2.0, 1.0), Mode.WALK)) and not checker.isValid(state((5.0, 8.0, 1.0), Mode.FLY))
+    a, b, c = (2.0, 1.0, 0.0), (2.0, 3.0, 0.0), (2.0, 5.0, 0.0)
+    # the table says a-b is invalid and b-c valid (whatever the geometry): it is believed
+    table = EdgeTable(np.array([a, b, c]), np.array([[0, 1], [1, 2]]), np.array([False, True]), np.array([1.0, 2.0]))
+    validator = MultiModalMotionValidator(si, world, SHAPE, 4.0, (Mode.WALK, Mode.FLY), table)
+    W = Mode.WALK
+    assert validator.checkMotion(state(b, W), state(c, W)) and not validator.checkMotion(state(a, W), state(b, W))
+    assert (validator.table_checks, validator.direct_checks) == (2, 0)
+    # a state the table does not know: the edge rules decide (length limit R = 4 m, the box)
+    assert validator.checkMotion(state(a, W), state((2.0, 4.9, 0.0), W))
+    assert not validator.checkMotion(state(a, W), state((2.0, 5.1, 0.0), W))
+    assert not validator.checkMotion(state((5.0, 5.0, 0.0), W), state((5.0, 8.0, 2.0), W))
+    assert (validator.table_checks, validator.direct_checks) == (2, 3)
+
+
+def test_the_batch_applies_each_edge_rule_like_edge_rejection():
+    from mmplan.statespaces.validity import batch_edge_validity, edge_rejection, transform_clearance
+
+    W, F = Mode.WALK, Mode.FLY
+    # a wall whose face is at x = 7.5 (its top at 3 m) and a walkable platform
+    world = World(
+        WorldConfig.model_validate(
+            {
+                "bounds": {"min": [0, 0, 0], "max": [12, 12, 6]},
+                "boxes": [{"center": [8, 6, 1.5], "size": [1, 8, 3]}, {"center": [2.5, 10, 0.5], "size": [3, 2, 1], "walkable": True}],
+            }
+        ),
+        0.0,
+    )
+    nodes = [
+        ((7.0, 5.0, 0.0), W),  # 0: the walking body fits 0.5 m from the wall, the flying one does not
+        ((7.0, 5.0, 3.5), F),  # 1: above it
+        ((2.0, 2.0, 0.0), W),  # 2
+        ((2.0, 6.0, 0.0), W),  # 3: exactly R = 4 m from 2
+        ((2.5, 10.0, 1.0), W),  # 4: on the platform
+        ((2.0, 6.0, 2.0), F),  # 5
+    ]
+    p = np.array([n[0] for n in nodes])
+    modes = np.array([n[1].index for n in nodes])
+    surface = np.array([world.surface_under(q, SHAPE.walk.turn_radius_m).surface_id if m is W else -1 for q, m in nodes])
+    can = np.ones(len(nodes), bool)
+    can[modes == W.index] = transform_clearance(world, SHAPE, p[modes == W.index])
+    assert can.tolist() == [False, True, True, True, True, True]
+    pairs = np.array([[0, 1], [1, 0], [2, 3], [3, 2], [3, 4], [3, 5], [5, 3], [2, 5]])
+    for allowed in ((W, F), (W,), (F,)):
+        batch = batch_edge_validity(world, SHAPE, 4.0, allowed, p, modes, surface, can, pairs)
+        single = [edge_rejection(world, SHAPE, 4.0, allowed, p[i], nodes[i][1], p[j], nodes[j][1]) is None for i, j in pairs]
+        assert batch.tolist() == single, allowed
+    both = batch_edge_validity(world, SHAPE, 4.0, (W, F), p, modes, surface, can, pairs)
+    # no room to transform at the walk end (either end); exactly R is allowed; different surfaces are not
+    assert both.tolist() == [False, False, True, True, False, True, True, False]  # 2-5 is longer than R

@@ -100,3 +100,152 @@ def test_worlds_with_no_box_and_with_one_box():
     one = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [5, 5, 5]}, "boxes": [{"center": [2.5, 2.5, 1], "size": [1, 1, 2]}]}), 0.0)
     assert one.collides(probe) and one.boxes_overlapping_cylinder([2.5, 2.5], 1.0, 0.0, 2.0) == [0]
     assert one.surface_under(np.array([1.0, 1.0, 1.5e-6]), 0.3) is None  # beyond the 1e-6 m height tolerance
+
+
+def _fcl_reference_world(margin_m):
+    # four boxes, two of them walkable (rims under a margin), as in tests/statespaces/test_validity.py
+    config = WorldConfig.model_validate(
+        {
+            "bounds": {"min": [0, 0, 0], "max": [12, 12, 6]},
+            "boxes": [
+                {"center": [6, 6, 1.5], "size": [1, 8, 3]},
+                {"center": [9.5, 9.5, 0.75], "size": [3, 3, 1.5], "walkable": True},
+                {"center": [3, 9, 2.5], "size": [2, 2, 1]},
+                {"center": [3, 3, 0.4], "size": [2, 1, 0.8], "walkable": True},
+            ],
+        }
+    )
+    return World(config, margin_m)
+
+
+@pytest.mark.parametrize("margin_m", [0.0, 0.25])
+def test_the_vectorised_sweeps_agree_with_fcl_on_candidate_edges(margin_m):
+    """A smaller twin of the batch-vs-fcl test (60 + 60 nodes): every candidate edge, both modes,
+    the batch (through the grid broad phase) and the one-edge sweep against fcl on the swept hull."""
+    from scipy.spatial import cKDTree
+
+    from mmplan.config import RobotConfig
+    from mmplan.modes import Mode
+    from mmplan.statespaces.robot import RobotShape
+    from mmplan.statespaces.sampler import draw_nodes
+    from mmplan.statespaces.validity import batch_edge_validity, edge_rejection, transform_clearance
+
+    world = _fcl_reference_world(margin_m)
+    shape = RobotShape.from_config(RobotConfig())
+    both = (Mode.WALK, Mode.FLY)
+    nodes = draw_nodes(world, shape, 60, 60, np.random.default_rng(1))
+    pairs = cKDTree(nodes.positions_m).query_pairs(4.5, output_type="ndarray")
+    walk = nodes.modes == Mode.WALK.index
+    can = np.ones(len(nodes), bool)
+    can[walk] = transform_clearance(world, shape, nodes.positions_m[walk])
+    assert len(pairs) * world.n_boxes > 4096  # the grid broad phase, not the dense one
+    batch = batch_edge_validity(world, shape, 4.0, both, nodes.positions_m, nodes.modes, nodes.surface_ids, can, pairs)
+    assert 0.05 < batch.mean() < 0.95
+    ends = [(nodes.positions_m[i], Mode.from_index(nodes.modes[i]), nodes.positions_m[j], Mode.from_index(nodes.modes[j])) for i, j in pairs]
+    fcl_answer = [edge_rejection(world, shape, 4.0, both, *e) is None for e in ends]
+    assert batch.tolist() == fcl_answer
+    one_by_one = [edge_rejection(world, shape, 4.0, both, *e, sweep_with_fcl=False) is None for e in ends[::3]]
+    assert one_by_one == fcl_answer[::3]
+
+
+def test_a_margin_inflates_obstacles_and_rims_walkable_tops():
+    m = 0.25
+    world = World(WORLD.config, m)
+    lo, hi = world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m
+    assert world.n_boxes == 6 and world.box_source.tolist() == [0, 1, 1, 1, 1, 1]
+    expected = [
+        ((3.75, 3.75, -0.25), (6.25, 6.25, 2.25)),  # the obstacle, inflated on every side
+        ((12.75, 2.25, -0.25), (17.25, 5.75, 1.0)),  # the deck: sideways and down, its top kept
+        # four rims: the band of width m round the deck's top (13..17 x 2.5..5.5 at z = 1), m high
+        ((12.75, 2.25, 1.0), (13.0, 5.75, 1.25)),
+        ((17.0, 2.25, 1.0), (17.25, 5.75, 1.25)),
+        ((13.0, 2.25, 1.0), (17.0, 2.5, 1.25)),
+        ((13.0, 5.5, 1.0), (17.0, 5.75, 1.25)),
+    ]
+    for i, (want_lo, want_hi) in enumerate(expected):
+        assert lo[i] == pytest.approx(want_lo, abs=1e-12) and hi[i] == pytest.approx(want_hi, abs=1e-12), i
+    assert world.box_label(3) == "box 1 (deck)" and world.box_label(0) == "box 0"
+    # the surfaces keep their true extents
+    assert world.surfaces[1].xy_min == (13.0, 2.5) and world.surfaces[1].xy_max == (17.0, 5.5) and world.surfaces[1].z_m == 1.0
+    # a small margin rims too; none without a margin
+    assert World(WORLD.config, 0.01).n_boxes == 6 and WORLD.n_boxes == 2
+
+
+def test_walkable_area_and_free_volume_set_the_node_counts():
+    # the planner draws walk nodes per m^2 of walkable_area_m2 and fly nodes per m^3 of free_volume_m3
+    assert WORLD.walkable_area_m2(0.0) == pytest.approx(200.0 + 12.0 - 4.0 - 12.0)  # both boxes stand on the ground
+    assert WORLD.walkable_area_m2(0.5) == pytest.approx(19.0 * 9.0 + 3.0 * 2.0 - 16.0)
+    assert WORLD.free_volume_m3() == pytest.approx(20.0 * 10.0 * 8.0 - 8.0 - 12.0)
+    world = World(
+        WorldConfig.model_validate(
+            {
+                "bounds": {"min": [1, 1, 0.5], "max": [11, 6, 4.5]},
+                "boxes": [
+                    {"center": [3, 3, 1.5], "size": [2, 2, 2]},  # bottom on the (raised) ground
+                    {"center": [8, 3, 1.5], "size": [2, 2, 0.8]},  # floating 0.6 m above the ground: no footprint
+                    {"center": [11, 6, 1.0], "size": [2, 2, 1]},  # a quarter inside the bounds, bottom on the ground
+                    {"center": [20, 20, 1.0], "size": [2, 2, 2]},  # outside the bounds, bottom below the ground
+                ],
+            }
+        ),
+        0.0,
+    )
+    # every box reaching down to the ground takes its whole footprint (a cheap, conservative estimate)
+    assert world.walkable_area_m2(0.25) == pytest.approx(9.5 * 4.5 - 4.0 - 4.0 - 4.0)
+    assert world.free_volume_m3() == pytest.approx(10.0 * 5.0 * 4.0 - 8.0 - 3.2 - 1.0 * 1.0 * 1.0 - 0.0)  # clipped to the bounds
+    full = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [2, 2, 2]}, "boxes": [{"center": [1, 1, 1], "size": [2, 2, 2]}, {"center": [1, 1, 1], "size": [2, 2, 2]}]}), 0.0)
+    assert full.walkable_area_m2(0.0) == 0.0 and full.free_volume_m3() == 0.0  # never negative
+
+
+def test_the_sweep_with_one_box_and_with_one_or_two_edges():
+    one = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [5, 5, 1], "size": [1, 4, 2]}]}), 0.0)
+    through, beside = ([2.0, 5.0, 0.0], [8.0, 5.0, 0.0]), ([2.0, 9.0, 0.0], [8.0, 9.0, 0.0])
+    for edges, want in (([through], [True]), ([beside], [False]), ([through, through], [True, True]), ([beside, through], [False, True])):
+        a, b = np.array([e[0] for e in edges]), np.array([e[1] for e in edges])
+        assert swept_boxes_collide(one, a, b, 0.3, 0.2, 0.02, 0.45).tolist() == want, edges
+
+
+def test_the_broad_phase_with_one_item():
+    from mmplan.world import overlapping_pairs
+
+    box_lo, box_hi = np.array([[0.0, 0.0, 0.0], [5.0, 5.0, 0.0]]), np.array([[1.0, 1.0, 1.0], [6.0, 6.0, 1.0]])
+    item, box = overlapping_pairs(np.array([[0.5, 0.5, 0.5]]), np.array([[5.5, 5.5, 0.6]]), box_lo, box_hi)
+    assert item.tolist() == [0, 0] and sorted(box.tolist()) == [0, 1]
+    item, box = overlapping_pairs(np.array([[2.0, 2.0, 0.0]]), np.array([[3.0, 3.0, 1.0]]), box_lo, box_hi)
+    assert item.size == 0 and box.size == 0
+
+
+@pytest.mark.parametrize("n_items", [30, 400])  # 30 x 20 pairs: every pair tested; 400 x 20: the grid
+def test_the_broad_phase_reports_positive_overlaps_once_and_nothing_else(n_items):
+    from mmplan.world import overlapping_pairs
+
+    rng = np.random.default_rng(7)
+    lo = rng.uniform(0, 20, (n_items, 3))
+    hi = lo + rng.uniform(0.1, 3, (n_items, 3))
+    box_lo = rng.uniform(0, 20, (20, 3))
+    box_hi = box_lo + rng.uniform(0.5, 5, (20, 3))
+    # item 0 touches box 0 face to face: zero volume, not an overlap
+    lo[0], hi[0] = box_hi[0] - [0.0, 0.5, 0.5], box_hi[0] + [1.0, 0.0, 0.0]
+    item, box = overlapping_pairs(lo, hi, box_lo, box_hi)
+    brute = np.all((lo[:, None] < box_hi[None]) & (hi[:, None] > box_lo[None]), axis=2)
+    assert not brute[0, 0] and 3 < np.count_nonzero(brute) < brute.size // 2
+    assert len(item) == np.count_nonzero(brute)
+    assert set(zip(item.tolist(), box.tolist())) == set(zip(*map(np.ndarray.tolist, np.nonzero(brute))))
+
+
+def test_the_broad_phase_with_nothing_to_pair():
+    from mmplan.world import overlapping_pairs
+
+    some = np.zeros((2, 3)), np.ones((2, 3))
+    for args in ((np.zeros((0, 3)), np.zeros((0, 3)), *some), (*some, np.zeros((0, 3)), np.zeros((0, 3)))):
+        item, box = overlapping_pairs(*args)
+        assert item.shape == (0,) and box.shape == (0,)
+
+
+def test_an_edge_that_ends_touching_a_face_is_free():
+    # the body (half length 0.25 m) ends with its front exactly on the box's face at x = 5.5
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [6.5, 5, 1], "size": [2, 4, 2]}]}), 0.0)
+    a, touch, into = [3.0, 5.0, 0.0], [5.25, 5.0, 0.0], [5.25 + 1e-6, 5.0, 0.0]
+    for edges, want in (([(a, touch)], [False]), ([(a, into)], [True]), ([(a, touch), (a, into)], [False, True])):
+        got = swept_boxes_collide(world, np.array([e[0] for e in edges]), np.array([e[1] for e in edges]), 0.25, 0.2, 0.02, 0.45)
+        assert got.tolist() == want, edges
