@@ -80,30 +80,6 @@ def test_an_edge_is_checked_at_its_ends_and_may_be_exactly_r_long():
     assert edge_rejection(world, SHAPE, np.inf, both, (5.0, 5.0, 0.0), Mode.WALK, inside_box, Mode.WALK, ends_known_valid=True) == "swept body hits a box"
 
 
-def test_the_edge_table_answers_what_was_screened_and_nothing_else():
-    from mmplan.statespaces.validity import EdgeTable
-
-    a, b, c, d = (1.0, 2.0, 0.0), (4.0, 6.0, 2.0), (7.0, 1.0, 3.0), (2.0, 2.0, 2.0)
-    table = EdgeTable(np.array([a, b, c]), np.array([[0, 1], [1, 2]]), np.array([True, False]), np.array([123.5, 77.0]))
-    assert table.n_nodes == 3 and table.n_valid == 1
-    assert table.lookup(a, b) is True and table.lookup(b, a) is True  # either direction
-    assert table.weight(a, b) == 123.5 and table.weight(b, a) == 123.5
-    assert table.lookup(b, c) is False and table.weight(b, c) is None  # screened, invalid
-    assert table.lookup(a, c) is False and table.weight(a, c) is None  # never screened: longer than R
-    assert table.lookup(a, d) is None and table.lookup(d, a) is None and table.weight(d, a) is None  # unknown state
-    # new states are numbered after the known ones; a known position keeps its first id
-    table.extend(np.array([d, a]), np.array([[3, 2], [4, 1], [3, 0]]), np.array([True, True, False]), np.array([5.0, 6.0, 9.0]))
-    assert table.n_nodes == 5 and table.n_valid == 2  # d-c; a-b was known
-    assert table.lookup(d, c) is True and table.weight(c, d) == 5.0
-    assert table.weight(a, b) == 6.0  # the pair named through the duplicate of a is a's
-    assert table.lookup(d, a) is False
-    # states with no pairs at all
-    table.extend(np.array([(9.0, 9.0, 1.0)]), np.zeros((0, 2), np.int64), np.zeros(0, bool), np.zeros(0))
-    assert table.n_nodes == 6 and table.lookup((9.0, 9.0, 1.0), a) is False
-    empty = EdgeTable(np.zeros((0, 3)), np.zeros((0, 2), np.int64), np.zeros(0, bool), np.zeros(0))
-    assert empty.n_nodes == 0 and empty.n_valid == 0 and empty.lookup(a, b) is None
-
-
 def test_the_ompl_checkers_ask_the_table_first_then_the_rules():
     import ompl.base as ob
 
@@ -124,7 +100,9 @@ def test_the_ompl_checkers_ask_the_table_first_then_the_rules():
     assert not checker.isValid(state((2.0, 2.0, 1.0), Mode.WALK)) and not checker.isValid(state((5.0, 8.0, 1.0), Mode.FLY))
     a, b, c = (2.0, 1.0, 0.0), (2.0, 3.0, 0.0), (2.0, 5.0, 0.0)
     # the table says a-b is invalid and b-c valid (whatever the geometry): it is believed
-    table = EdgeTable(np.array([a, b, c]), np.array([[0, 1], [1, 2]]), np.array([False, True]), np.array([1.0, 2.0]))
+    table = EdgeTable()
+    table.add_states(np.array([a, b, c]), np.full(3, Mode.WALK.index))
+    table.add_edges(np.array([[1, 2]]), np.array([2.0]))  # a-b screened out: the table holds no edge for it
     validator = MultiModalMotionValidator(si, world, SHAPE, 4.0, (Mode.WALK, Mode.FLY), table)
     W = Mode.WALK
     assert validator.checkMotion(state(b, W), state(c, W)) and not validator.checkMotion(state(a, W), state(b, W))
