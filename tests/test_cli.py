@@ -18,6 +18,7 @@ def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "mmplan.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env", ENVIRONMENTS)
 def test_plan_writes_a_complete_json(env, tmp_path):
     out = tmp_path / "plan.json"
@@ -56,6 +57,7 @@ def test_plan_writes_a_complete_json(env, tmp_path):
     assert fly["energy_breakdown"]["walk_J"] == 0 and d["energy_J"] < fly["energy_J"]
 
 
+@pytest.mark.slow
 def test_set_override_and_same_seed_same_output(tmp_path):
     a, b, c = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "c.json"
     for out, seed in ((a, 3), (b, 3), (c, 4)):
@@ -65,6 +67,7 @@ def test_set_override_and_same_seed_same_output(tmp_path):
     assert dc["waypoints"] != da["waypoints"]
 
 
+@pytest.mark.slow
 def test_compare_prints_the_three_baselines():
     proc = run("compare", str(CONFIGS / "env_a.yaml"))
     assert proc.returncode == 0, proc.stderr
@@ -110,6 +113,7 @@ def test_empty_and_non_yaml_files_exit_2(tmp_path):
         assert proc.returncode == 2 and proc.stderr.startswith("mmplan: error: ") and "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_view_writes_a_standalone_page(tmp_path):
     page = tmp_path / "a.html"
     proc = run("view", str(CONFIGS / "env_a.yaml"), "--html", str(page))

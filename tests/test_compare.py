@@ -5,6 +5,7 @@ import re
 import subprocess
 import sys
 
+import pytest
 import yaml
 
 from tests.conftest import MINIMAL
@@ -14,6 +15,7 @@ def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "mmplan.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=600)
 
 
+@pytest.mark.slow
 def test_compare_simulate_prints_planned_and_simulated_saving_side_by_side(tmp_path):
     exp = tmp_path / "minimal.yaml"
     exp.write_text(yaml.safe_dump({**MINIMAL, "planner": {**MINIMAL["planner"], "improve": 0}}))

@@ -4,6 +4,7 @@ import copy
 import json
 import math
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -116,6 +117,7 @@ def test_the_loader_keeps_the_contract(tmp_path_factory, mutation):
 bad_mutations = mutations.filter(lambda m: _apply(m)[1])
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(bad_mutations)
 def test_the_cli_keeps_the_contract(tmp_path, capsys, mutation):

@@ -2,9 +2,12 @@
 
 import re
 
+import pytest
+
 from tests.conftest import ROOT
 
 
+@pytest.mark.slow
 def test_the_readme_python_example_runs(monkeypatch, capsys):
     blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
     example = next(b for b in blocks if "mmplan.load_experiment" in b and "planner.query" in b)

@@ -79,6 +79,7 @@ def _line_segments(html: str, path: str) -> int:
     return 0
 
 
+@pytest.mark.slow
 def test_view_edges_draws_every_roadmap_edge_and_only_with_the_flag(tmp_path, hop_yaml):
     pytest.importorskip("meshcat")
     plan_json = tmp_path / "plan.json"
@@ -108,6 +109,7 @@ def test_bench_compare_runs_bit_star_on_the_same_objective(tmp_path, hop_yaml):
     assert "BIT" in proc.stdout and "geometric_BITstar" in log.read_text()
 
 
+@pytest.mark.slow
 def test_costs_calibrate_writes_a_table_the_planner_can_use(tmp_path):
     out = tmp_path / "costs.yaml"
     proc = mmplan_cli("costs", "calibrate", "--out", out)

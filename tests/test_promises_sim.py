@@ -41,6 +41,7 @@ def stroll_yaml(tmp_path_factory):
     return _write(tmp_path_factory, "stroll", STROLL)
 
 
+@pytest.mark.slow
 def test_simulate_no_rg_tracks_without_the_reference_governor(stroll_yaml, tmp_path):
     on, off = tmp_path / "on", tmp_path / "off"
     proc_on = mmplan_cli("simulate", stroll_yaml, "--out", on)

@@ -109,6 +109,7 @@ def test_cell_results_are_renamed_into_place_complete(tmp_path, small_yaml, writ
     assert sorted(p.name for p in out.iterdir()) == sorted([p.name for p in cells] + ["sweep.json"])
 
 
+@pytest.mark.slow
 def test_rerun_skips_finished_cells(tmp_path, small_yaml, write_spec):
     spec = write_spec(tmp_path, small_yaml, [40, 60], 2)
     out = tmp_path / "out"
