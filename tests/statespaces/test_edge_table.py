@@ -1,17 +1,16 @@
 """The edge table and the roadmap objective: states by (position, mode), weights from the table."""
 
 import numpy as np
-import ompl.base as ob
 import pytest
 
-from mmplan.config import CostConfig, WorldConfig
+from mmplan.config import CostConfig
 from mmplan.costs.energy import EnergyModel, edge_weights_J, heuristic_J
 from mmplan.costs.objective import EnergyObjective
 from mmplan.modes import Mode
 from mmplan.statespaces.roadmap_objective import RoadmapObjective
-from mmplan.statespaces.space import make_state_space, write_state
+from mmplan.statespaces.space import write_state
 from mmplan.statespaces.validity import EdgeTable
-from mmplan.world import World
+from tests.ompl_states import open_world_space, state_at
 
 MODEL = EnergyModel.from_config(CostConfig())
 A, B, C = (1.0, 2.0, 0.0), (4.0, 6.0, 2.0), (7.0, 1.0, 3.0)
@@ -20,15 +19,7 @@ W, F = Mode.WALK.index, Mode.FLY.index
 
 @pytest.fixture(scope="module")
 def space():
-    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}}), 0.0)
-    space = make_state_space(world)
-    return space, ob.SpaceInformation(space)
-
-
-def _state(space, p, mode):
-    s = space.allocState()
-    write_state(s, p, 0.3, mode)
-    return s
+    return open_world_space()
 
 
 def _table():
@@ -41,13 +32,13 @@ def _table():
 def test_states_are_known_by_position_and_mode(space):
     sp, _ = space
     table = _table()
-    a_walk, a_fly, b, c = _state(sp, A, Mode.WALK), _state(sp, A, Mode.FLY), _state(sp, B, Mode.FLY), _state(sp, C, Mode.FLY)
+    a_walk, a_fly, b, c = state_at(sp, A, Mode.WALK), state_at(sp, A, Mode.FLY), state_at(sp, B, Mode.FLY), state_at(sp, C, Mode.FLY)
     assert (table.state_id(a_walk), table.state_id(a_fly), table.state_id(b), table.state_id(c)) == (0, 3, 1, 2)
     assert table.lookup(a_walk, b) is True and table.lookup(b, a_walk) is True and table.weight(b, a_walk) == 123.5
     assert table.lookup(a_fly, c) is True and table.weight(a_fly, c) == 77.0
     assert table.lookup(a_walk, c) is False and table.weight(a_walk, c) is None  # never screened: invalid
     assert table.lookup(a_fly, b) is False
-    assert table.state_id(_state(sp, C, Mode.WALK)) is None and table.lookup(_state(sp, C, Mode.WALK), b) is None
+    assert table.state_id(state_at(sp, C, Mode.WALK)) is None and table.lookup(state_at(sp, C, Mode.WALK), b) is None
     undecided = EdgeTable(decides=False)
     undecided.add_states(np.array([A, B]), np.array([W, F]))
     assert undecided.lookup(a_walk, b) is None  # fcl decides
@@ -57,19 +48,19 @@ def test_two_states_at_one_position_and_mode_share_edges_unless_the_first_is_hid
     sp, _ = space
     table = _table()
     table.add_states(np.array([B]), np.array([F]))  # id 4: B again
-    assert table.state_id(_state(sp, B, Mode.FLY)) == 1
+    assert table.state_id(state_at(sp, B, Mode.FLY)) == 1
     table.add_edges(np.array([[4, 2]]), np.array([5.0]))
-    assert table.weight(_state(sp, C, Mode.FLY), _state(sp, B, Mode.FLY)) == 5.0  # stored under id 1
+    assert table.weight(state_at(sp, C, Mode.FLY), state_at(sp, B, Mode.FLY)) == 5.0  # stored under id 1
     table.hide(np.array([1, 4]))
     assert table.is_hidden(1) and table.hidden[4]
     table.add_states(np.array([B]), np.array([F]))  # id 5: a later query's B takes the key over
-    assert table.state_id(_state(sp, B, Mode.FLY)) == 5 and not table.is_hidden(5)
+    assert table.state_id(state_at(sp, B, Mode.FLY)) == 5 and not table.is_hidden(5)
 
 
 def test_bound_states_are_known_by_identity(space):
     sp, _ = space
     table = _table()
-    s = _state(sp, A, Mode.WALK)
+    s = state_at(sp, A, Mode.WALK)
     table.bind = True
     assert table.state_id(s) == 0
     table.bind = False
@@ -83,13 +74,13 @@ def test_roadmap_objective_takes_table_weights_and_keys_the_heuristic_by_mode(sp
     sp, si = space
     table = _table()
     objective = RoadmapObjective(si, MODEL, table)
-    a, b, c = _state(sp, A, Mode.WALK), _state(sp, B, Mode.FLY), _state(sp, C, Mode.FLY)
+    a, b, c = state_at(sp, A, Mode.WALK), state_at(sp, B, Mode.FLY), state_at(sp, C, Mode.FLY)
     assert objective.motionCost(a, b).value() == 123.5 and objective.motionCost(b, a).value() == 123.5  # the table's, whatever the model says
     want = edge_weights_J(MODEL, np.array(A), [W], np.array(C), [F])[0]
     assert objective.motionCost(a, c).value() == pytest.approx(want, rel=1e-12)  # not in the table: the model's
-    goal = _state(sp, C, Mode.FLY)
+    goal = state_at(sp, C, Mode.FLY)
     h_walk = objective.motionCostHeuristic(a, goal).value()
-    h_fly = objective.motionCostHeuristic(_state(sp, A, Mode.FLY), goal).value()
+    h_fly = objective.motionCostHeuristic(state_at(sp, A, Mode.FLY), goal).value()
     assert h_walk == pytest.approx(heuristic_J(MODEL, A, W, C, F)) and h_fly == pytest.approx(heuristic_J(MODEL, A, F, C, F)) and h_walk > h_fly
     plain = EnergyObjective(si, MODEL)
-    assert plain.motionCostHeuristic(a, goal).value() == pytest.approx(h_walk) and plain.motionCostHeuristic(_state(sp, A, Mode.FLY), goal).value() == pytest.approx(h_fly)
+    assert plain.motionCostHeuristic(a, goal).value() == pytest.approx(h_walk) and plain.motionCostHeuristic(state_at(sp, A, Mode.FLY), goal).value() == pytest.approx(h_fly)
