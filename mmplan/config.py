@@ -17,7 +17,7 @@ from typing import Annotated, Any, Iterable, Optional
 
 from pydantic import AfterValidator, Field, ValidationError, field_validator, model_validator
 
-from mmplan.config_base import ConfigModel, format_validation_error, short_repr
+from mmplan.config_base import ConfigModel, check_corners_ordered, format_validation_error, short_repr
 from mmplan.config_model import ModelConfig
 from mmplan.config_power import PowerModelConfig
 from mmplan.config_sim import SimulationConfig
@@ -61,9 +61,7 @@ class Bounds(ConfigModel):
 
     @model_validator(mode="after")
     def _ordered(self) -> "Bounds":
-        for axis, lo, hi in zip("xyz", self.min, self.max):
-            if not hi > lo:
-                raise ValueError(f"max.{axis} ({hi}) must exceed min.{axis} ({lo})")
+        check_corners_ordered(self.min, self.max, "xyz")
         return self
 
 

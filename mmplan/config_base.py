@@ -37,6 +37,13 @@ def short_text(text: str) -> str:
     return text if len(text) <= MAX_VALUE_CHARS else text[: MAX_VALUE_CHARS - 3] + "..."
 
 
+def check_corners_ordered(lower: Iterable[float], upper: Iterable[float], axes: str) -> None:
+    """An axis-aligned box's corners: ``upper`` exceeds ``lower`` on every axis (ValueError naming it)."""
+    for axis, lo, hi in zip(axes, lower, upper):
+        if not hi > lo:
+            raise ValueError(f"max.{axis} ({hi}) must exceed min.{axis} ({lo})")
+
+
 def _too_large(value: Any) -> bool:
     if isinstance(value, bool):
         return False

@@ -21,7 +21,7 @@ from typing import Annotated, Optional
 
 from pydantic import AfterValidator, Field, model_validator
 
-from mmplan.config_base import ConfigModel
+from mmplan.config_base import ConfigModel, check_corners_ordered
 
 MAX_FRICTION = 2.0  # -, no dry contact the robot meets has a larger coefficient (rubber on dry concrete ~1)
 MAX_COORDINATE_M = 1e5  # m, as mmplan.config: world coordinates stay within this
@@ -67,9 +67,7 @@ class PatchConfig(ConfigModel):
 
     @model_validator(mode="after")
     def _ordered(self) -> "PatchConfig":
-        for axis, lo, hi in zip("xy", self.min, self.max):
-            if not hi > lo:
-                raise ValueError(f"max.{axis} ({hi}) must exceed min.{axis} ({lo})")
+        check_corners_ordered(self.min, self.max, "xy")
         return self
 
     def label(self, index: int) -> str:
