@@ -11,6 +11,7 @@ import pytest
 
 from mmplan.config import WorldConfig
 from mmplan.world import GROUND_SURFACE_ID, World, swept_boxes_collide
+from tests.reference_worlds import FOUR_BOXES
 
 WORLD = World(
     WorldConfig.model_validate(
@@ -102,22 +103,6 @@ def test_worlds_with_no_box_and_with_one_box():
     assert one.surface_under(np.array([1.0, 1.0, 1.5e-6]), 0.3) is None  # beyond the 1e-6 m height tolerance
 
 
-def _fcl_reference_world(margin_m):
-    # four boxes, two of them walkable (rims under a margin), as in tests/statespaces/test_validity.py
-    config = WorldConfig.model_validate(
-        {
-            "bounds": {"min": [0, 0, 0], "max": [12, 12, 6]},
-            "boxes": [
-                {"center": [6, 6, 1.5], "size": [1, 8, 3]},
-                {"center": [9.5, 9.5, 0.75], "size": [3, 3, 1.5], "walkable": True},
-                {"center": [3, 9, 2.5], "size": [2, 2, 1]},
-                {"center": [3, 3, 0.4], "size": [2, 1, 0.8], "walkable": True},
-            ],
-        }
-    )
-    return World(config, margin_m)
-
-
 @pytest.mark.parametrize("margin_m", [0.0, 0.25])
 def test_the_vectorised_sweeps_agree_with_fcl_on_candidate_edges(margin_m):
     """A smaller twin of the batch-vs-fcl test (60 + 60 nodes): every candidate edge, both modes,
@@ -130,7 +115,7 @@ def test_the_vectorised_sweeps_agree_with_fcl_on_candidate_edges(margin_m):
     from mmplan.statespaces.sampler import draw_nodes
     from mmplan.statespaces.validity import batch_edge_validity, edge_rejection, transform_clearance
 
-    world = _fcl_reference_world(margin_m)
+    world = World(FOUR_BOXES, margin_m)
     shape = RobotShape.from_config(RobotConfig())
     both = (Mode.WALK, Mode.FLY)
     nodes = draw_nodes(world, shape, 60, 60, np.random.default_rng(1))

@@ -8,21 +8,9 @@ from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.sampler import draw_nodes
 from mmplan.statespaces.validity import batch_edge_validity, edge_rejection, state_rejection, transform_clearance
 from mmplan.world import World
+from tests.reference_worlds import FOUR_BOXES
 
-WORLD = World(
-    WorldConfig.model_validate(
-        {
-            "bounds": {"min": [0, 0, 0], "max": [12, 12, 6]},
-            "boxes": [
-                {"center": [6, 6, 1.5], "size": [1, 8, 3]},
-                {"center": [9.5, 9.5, 0.75], "size": [3, 3, 1.5], "walkable": True},
-                {"center": [3, 9, 2.5], "size": [2, 2, 1]},
-                {"center": [3, 3, 0.4], "size": [2, 1, 0.8], "walkable": True},
-            ],
-        }
-    ),
-    0.0,
-)
+WORLD = World(FOUR_BOXES, 0.0)
 # the planner's default margin: obstacles inflated, walkable boxes with their rims
 WORLD_MARGIN = World(WORLD.config, RobotConfig().safety_margin_m)
 SHAPE = RobotShape.from_config(RobotConfig())
