@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from mmplan.config import RobotConfig, WorldConfig
+from mmplan.config import RobotConfig
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.sampler import draw_nodes
