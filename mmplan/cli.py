@@ -62,7 +62,6 @@ def format_plan(result, experiment: Experiment) -> str:
     import dataclasses
 
     from mmplan.costs.energy import EnergyModel, segment_energies_J
-    from mmplan.costs.surfaces import path_time_s
     from mmplan.world import walk_regions
 
     r = result
@@ -93,8 +92,8 @@ def format_plan(result, experiment: Experiment) -> str:
         f" + fly {b.fly_J:.1f} ({b.fly_s:.1f} s) + climb {b.climb_J:.1f} + transitions {b.transition_J:.1f} ({b.transitions})"
     )
     lines.append(f"distance: walk {b.walk_m:.2f} m, fly {b.fly_m:.2f} m")
-    walk_s, trans_s = path_time_s(model, pos, r.mode_indices())
-    lines.append(f"time to goal: {walk_s + b.fly_s + trans_s:.1f} s at the planner's speeds (walk {walk_s:.1f} s, fly {b.fly_s:.1f} s, transformations {trans_s:.1f} s)")
+    t = r.time_to_goal_s
+    lines.append(f"time to goal: {t['total']:.1f} s at the planner's speeds (walk {t['walk']:.1f} s, fly {t['fly']:.1f} s, transformations {t['transformations']:.1f} s)")
     if experiment.planner.refine and r.roadmap_energy_J > 0:  # 0: goal = start
         lines.append(f"A* path on the roadmap: {r.roadmap_energy_J:.1f} J before refinement ({100 * (1 - r.energy_J / r.roadmap_energy_J):.1f}% saved)")
     t = r.timing_s

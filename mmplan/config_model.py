@@ -119,7 +119,6 @@ class TransitionConfig(ConfigModel):
     reorient_s: float = Field(1.0, gt=0)  # s, hip frontal 0 <-> +-90 deg
     extend_s: float = Field(0.5, gt=0)  # s, crouch length <-> flight length
     settle_s: float = Field(0.3, ge=0)  # s, hold at the start and at the end of each sequence
-    control_period_s: float = Field(1e-3, gt=0)  # s
 
 
 class ModelConfig(ConfigModel):

@@ -50,6 +50,7 @@ from tqdm import tqdm
 from mmplan.config import AUTO, CostConfig, Experiment, PlannerConfig, PoseConfig, RobotConfig, WorldConfig, parse_modes, require_experiment
 from mmplan.config_base import short_repr
 from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_walks, edge_weights_J, path_energy
+from mmplan.costs.surfaces import path_time_s
 from mmplan.errors import ConfigError, WorldError
 from mmplan.modes import Mode
 from mmplan.refine import PathRefiner, RefineSettings
@@ -497,6 +498,7 @@ class MultiModalPlanner:
         positions = np.array([w.position for w in waypoints])
         modes = np.array([w.mode.index for w in waypoints])
         breakdown = path_energy(self.energy, positions, modes)
+        walk_s, transformations_s = path_time_s(self.energy, positions, modes)
         return PlanResult(
             status=SOLVED,
             message=f"solved: {len(waypoints)} waypoints, {breakdown.transitions} transitions",
@@ -507,6 +509,7 @@ class MultiModalPlanner:
             roadmap_weight_J=weight_J,
             roadmap_energy_J=roadmap_energy_J,
             improvement=rounds,
+            time_to_goal_s={"total": walk_s + breakdown.fly_s + transformations_s, "walk": walk_s, "fly": breakdown.fly_s, "transformations": transformations_s},
             **self._common(),
         )
 

@@ -83,6 +83,8 @@ class PlanResult:
     roadmap_weight_J: float = float("nan")  # Σ of PRM's symmetric edge weights along A*'s roadmap path
     roadmap_energy_J: float = float("nan")  # directed energy of A*'s roadmap path, before refinement
     improvement: tuple = ()  # per round (0: the first path): {"round", "energy_J", "nodes", "time_s"}
+    # s, the path's duration at the planner's speeds: {"total", "walk", "fly", "transformations"}; empty without a path
+    time_to_goal_s: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
 
     @property
@@ -129,6 +131,7 @@ class PlanResult:
                 "transitions": b.transitions,
             },
             "distance_m": {"walk": b.walk_m, "fly": b.fly_m},
+            "time_to_goal_s": dict(self.time_to_goal_s) if self.solved else None,
             "roadmap_path_energy_J": None if not self.solved else float(self.roadmap_energy_J),
             "waypoints": [w.to_dict() for w in self.waypoints],
             "roadmap": self.roadmap.to_dict(),

@@ -1,4 +1,5 @@
 import copy
+import re
 
 import pytest
 import yaml
@@ -6,7 +7,7 @@ import yaml
 from mmplan.config import experiment_from_dict, load_experiment
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
-from tests.conftest import MINIMAL
+from tests.conftest import MINIMAL, ROOT
 
 ISSUE_YAML = """
 world:
@@ -131,6 +132,13 @@ def test_surface_friction_keys_of_the_issue_are_accepted():
     assert (ice.min, ice.max, ice.name, ice.friction.static) == ((6, 0), (8, 20), "ice", 0.12)
     plain = experiment_from_dict(MINIMAL, "x.yaml")
     assert plain.world.ground.friction is None and plain.world.patches == ()  # absent: the model's mu_s, mu_c
+
+
+def test_the_readmes_experiment_file_is_valid_as_written():
+    block = re.search(r"```yaml\n(world:.*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
+    e = experiment_from_dict(yaml.safe_load(block), "readme.yaml")
+    assert e.world.ground.friction.kinetic == 0.54 and e.world.patches[0].name == "ice"
+    assert [b.friction.kinetic for b in e.world.boxes if b.friction is not None] == [0.25]
 
 
 ICE = "{min: [6, 0], max: [8, 20], friction: {static: 0.12, kinetic: 0.1}, name: ice}"

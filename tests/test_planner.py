@@ -43,6 +43,10 @@ def test_shipped_environments_plan_valid_paths_that_beat_flight_only(shipped_exp
     weights = edge_weights_J(planner.energy, p[:-1], m[:-1], p[1:], m[1:]).sum()
     assert directed == pytest.approx(weights + weight_offset_J(planner.energy, p[0, 2], p[-1, 2], m[0], m[-1]), rel=1e-12)
     assert result.energy_J <= result.roadmap_energy_J
+    t = result.to_dict()["time_to_goal_s"]  # one surface: walking at the planner's speed throughout
+    assert t["walk"] == pytest.approx(b.walk_m / e.costs.walk_speed_mps, rel=1e-9) and t["fly"] == b.fly_s
+    assert t["transformations"] == pytest.approx(b.transitions * e.costs.transition_time_s, rel=1e-12)
+    assert t["total"] == pytest.approx(t["walk"] + t["fly"] + t["transformations"], rel=1e-12)
     assert b.transitions >= 2 and b.fly_m > 0 and b.walk_m > 0  # each environment needs a flight phase
     flight_only = plan(e, modes=[Mode.FLY])
     assert flight_only.solved

@@ -104,6 +104,16 @@ def test_env_d_friction_changes_the_cheapest_plan(tmp_path):
         assert unwalkable_near(regions, np.array(a["position"]), np.array(b["position"]), 0.0) is None
         on_wet += sum(d for k, d in walk_pieces(regions, a["position"], b["position"]) if k == wet)
     assert on_wet > 1.5  # across the wet floor (2 m wide)
+    # time to goal (JSON): each walked piece at its surface's trot, the wet floor slower than the rest
+    speed = exp.costs.walk_speed_mps
+    t_dry, t_wet = without["time_to_goal_s"], with_patches["time_to_goal_s"]
+    assert t_dry["walk"] == pytest.approx(without["distance_m"]["walk"] / speed, rel=1e-9)
+    wet_speed = speed / regions[wet].speed_factor
+    assert wet_speed < speed
+    expected_s = (with_patches["distance_m"]["walk"] - on_wet) / speed + on_wet / wet_speed
+    assert t_wet["walk"] == pytest.approx(expected_s, rel=1e-9)
+    for t in (t_dry, t_wet):
+        assert t["fly"] == t["transformations"] == 0.0 and t["total"] == pytest.approx(t["walk"], rel=1e-12)
 
 
 @pytest.mark.slow
