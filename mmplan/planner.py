@@ -113,7 +113,7 @@ class MultiModalPlanner:
     @staticmethod
     def from_roadmap(roadmap: RoadmapFile, experiment: Optional[Experiment] = None) -> "MultiModalPlanner":
         """A planner on a saved roadmap, for ``experiment`` (default: the one it was built from);
-        ConfigError if the roadmap was built for another world, robot, costs, radius or modes."""
+        ConfigError if the roadmap was built for another world, robot, costs, radius, modes or friction gait."""
         experiment = roadmap.experiment if experiment is None else experiment
         roadmap.check_matches(experiment)
         return MultiModalPlanner(

@@ -3,7 +3,9 @@
 A file holds the nodes (base points, headings, modes, surfaces), the valid
 edges between them, the experiment it was built from (as JSON) and a
 fingerprint: the SHA-256 of the world, robot, costs, connection radius and
-modes, which are everything the nodes and edges depend on.  A file is only
+modes, and of the walking regions derived from them with the model's friction and the
+RG-limited gait table (a region no trot holds has no walk edges), which are everything
+the nodes and edges depend on.  A file is only
 used for an experiment with the same fingerprint; anything else (another
 world, changed costs, a file of another format) is refused with one line.
 Edge weights are not stored: they follow from the costs the fingerprint covers.
@@ -11,6 +13,7 @@ Edge weights are not stored: they follow from the costs the fingerprint covers.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import json
@@ -24,14 +27,17 @@ from mmplan.config import Experiment
 from mmplan.errors import ConfigError
 from mmplan.fileio import write_bytes_atomic
 from mmplan.statespaces.sampler import NodeSet
+from mmplan.world import walk_regions
 
 FORMAT = "mmplan-roadmap-1"
 _ARRAYS = {"positions_m": (np.float64, 2), "yaws_rad": (np.float64, 1), "modes": (np.int64, 1), "surface_ids": (np.int64, 1), "edges": (np.int64, 2)}
 
 
 def fingerprint(experiment: Experiment) -> str:
-    """SHA-256 of what a roadmap depends on: world, robot, costs (not their ``source`` label), R and modes."""
+    """SHA-256 of what a roadmap depends on: world, robot, costs (not their ``source`` label), R,
+    modes, and the walking regions (``mmplan.world.walk_regions``: friction, walkability, speed)."""
     data = {
+        "walk_regions": [dataclasses.asdict(r) for r in walk_regions(experiment)],
         "world": experiment.world.model_dump(mode="json"),
         "robot": experiment.robot.model_dump(mode="json"),
         "costs": experiment.costs.model_dump(mode="json", exclude={"source"}),
@@ -54,7 +60,7 @@ class RoadmapFile:
         mine = fingerprint(experiment)
         if mine != self.fingerprint:
             raise ConfigError(
-                f"{self.path}: roadmap built for another world, robot, costs, radius or modes "
+                f"{self.path}: roadmap built for another world, robot, costs, radius, modes or friction gait "
                 f"(fingerprint {self.fingerprint[:12]}, this experiment {mine[:12]}); rebuild it with `mmplan roadmap build`"
             )
 

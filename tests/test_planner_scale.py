@@ -97,8 +97,14 @@ def test_saved_roadmap_gives_the_same_plan_and_refuses_other_experiments(minimal
     reused = plan(e, roadmap=path)
     assert reused.energy_J == fresh.energy_J and reused.roadmap.n_edges == fresh.roadmap.n_edges
     moved = e.model_copy(update={"world": e.world.model_copy(update={"boxes": e.world.boxes[:1]})})
-    with pytest.raises(ConfigError, match="roadmap built for another world, robot, costs, radius or modes"):
+    with pytest.raises(ConfigError, match="roadmap built for another world, robot, costs, radius, modes or friction gait"):
         plan(moved, roadmap=path)
+    # the same world, but a friction-gait table whose trot on this ground is slower: other edge costs
+    walk = e.simulation.walk
+    slower = e.model_copy(update={"simulation": e.simulation.model_copy(update={"walk": walk.model_copy(update={"friction_gait": walk.friction_gait[:1]})})})
+    assert walk.gait_at(e.model.ground.mu_c).speed_mps > slower.simulation.walk.gait_at(e.model.ground.mu_c).speed_mps
+    with pytest.raises(ConfigError, match="friction gait"):
+        plan(slower, roadmap=path)
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
     with pytest.raises(ConfigError, match="not an mmplan roadmap file"):
         load_roadmap(tmp_path / "junk.npz")
