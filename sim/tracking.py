@@ -558,7 +558,9 @@ def simulate_experiment(
         raise ModelError(f"simulate {experiment.name}: {exc}") from None
     st = record.stats
     goal = sm.goal_base_point()
-    final_base = record.base_W[-1] if len(record.base_W) else np.full(3, np.nan)
+    # the state machine's phase after the last step: a flight that lands on the goal records its last
+    # step as TO_GROUND (base at the landing gear) though the robot then stands (DONE: base at the feet)
+    final_base = sm.base_point(record.x[-1], sm.phase) if len(record.base_W) else np.full(3, np.nan)
     goal_err = float(np.linalg.norm(final_base - goal))
     reached = bool(st.done and goal_err <= sim_cfg.goal_tolerance_m)
     transitions = sum(1 for p in st.phases if p in (Phase.TO_AIR.value, Phase.TO_GROUND.value))

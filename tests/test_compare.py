@@ -27,7 +27,7 @@ def test_compare_simulate_prints_planned_and_simulated_saving_side_by_side(tmp_p
     assert saving, proc.stdout
     d = json.loads(js.read_text())
     mm, fly = d["multi-modal"]["simulation"], d["flight only"]["simulation"]
-    assert mm["reached"] and isinstance(fly["reached"], bool)
+    assert mm["reached"] and fly["reached"]  # the flight-only plan lands on the goal and stands there
     assert "simulation" not in d["walking only"]
     for label, folder in (("multi-modal", "multi_modal"), ("flight only", "flight_only")):
         summary = json.loads((out / folder / "summary.json").read_text())
