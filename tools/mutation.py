@@ -11,7 +11,8 @@ Each module is mutated in throw-away copies of the work tree (never in
 place, so the tree stays importable and other runs are unaffected) and
 judged by a fast, targeted subset of the tests; the copy is imported
 through PYTHONPATH ahead of the editable install.  A function name after
-``::`` restricts mutation to that function (the controller's constraint).
+``::`` restricts mutation to that function or class (the controller's constraint,
+the edge table).
 
 mutmut 2.5.1 generates the mutants; this script runs them.  mutmut's own
 runner deadlocked on this machine (no test process, 0% CPU, after 50-150
@@ -52,13 +53,21 @@ from mutmut import Context, RelativeMutationID, list_mutations, mutate
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# module (optionally ::function) -> the tests that judge its mutants (files or pytest node ids), fastest first:
+# module (optionally ::function or ::class) -> the tests that judge its mutants (files or pytest node ids), fastest first:
 # pytest stops at the first failure, so a killed mutant costs the tests up to the one that kills it
 MODULES: dict[str, tuple[str, ...]] = {
-    "costs/energy.py": ("tests/costs/test_energy.py", "tests/costs/test_energy_mutants.py"),
+    "costs/energy.py": (
+        "tests/costs/test_energy.py",
+        "tests/costs/test_energy_mutants.py",
+        "tests/costs/test_energy_terms.py",
+        "tests/costs/test_surfaces.py",
+    ),
+    "costs/surfaces.py": ("tests/costs/test_surfaces_mutants.py", "tests/costs/test_surfaces.py"),
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
+    "statespaces/roadmap_objective.py": ("tests/statespaces/test_edge_table.py", "tests/costs/test_objective_mutants.py"),
     "statespaces/validity.py": (
         "tests/test_validity_mutants.py",
+        "tests/statespaces/test_edge_table.py",
         "tests/statespaces/test_validity.py::test_edge_rules",
         "tests/statespaces/test_validity.py::test_state_rules_name_the_reason",
         # the batch against fcl: both modes with the margin's rims, each mode alone without
@@ -67,6 +76,9 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes2-False]",
         "tests/test_body_geometry.py",
     ),
+    # the edge table PRM's callbacks read (states by (position, mode), bound by identity) and the motion validator asking it first
+    "statespaces/validity.py::EdgeTable": ("tests/statespaces/test_edge_table.py", "tests/test_validity_mutants.py"),
+    "statespaces/validity.py::MultiModalMotionValidator": ("tests/statespaces/test_edge_table.py", "tests/test_validity_mutants.py"),
     "mmplan/world.py": (
         "tests/test_world_mutants.py",
         "tests/test_world.py",
@@ -116,7 +128,7 @@ def mutants_of(path: str, source: str, function: str = "") -> list[Mutant]:
     """Every mutant mutmut makes of ``source`` (only those inside ``function`` if given)."""
     ids = list_mutations(Context(source=source, filename=path))
     if function:
-        node = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, ast.FunctionDef) and n.name == function)
+        node = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and n.name == function)
         ids = [m for m in ids if node.lineno - 1 <= m.line_number <= node.end_lineno - 1]
     return [Mutant(number, mid) for number, mid in enumerate(ids, 1)]
 

@@ -97,3 +97,113 @@ def test_edge_walks_takes_an_array_with_a_scalar_elementwise():
     assert edge_walks(np.array([walk, fly, walk]), walk).tolist() == [True, False, True]
     assert edge_walks(fly, np.array([walk, walk])).tolist() == [False, False]
     assert edge_walks(walk, walk) is True and edge_walks(walk, fly) is False
+
+
+@pytest.mark.parametrize("speed, accel", [(2.5, 0.8), (0.6, 1.7)])
+@pytest.mark.parametrize("points", [
+    [[0, 0, 0], [0, 0, 0.3], [7, 0, 0.3]],
+    [[0, 0, 0], [0, 0, 0.3], [2, 0, 0.3], [2, 1.5, 1.0], [0.5, 2, 1.2], [4, 4, 0.3]],
+    [[0, 0, 0], [0.2, 0, 0.1]],
+])
+def test_flight_time_away_from_unit_speed_is_the_speed_envelopes_integral(points, speed, accel):
+    """At 1 m/s v and 1/v and v² coincide: away from it each edge's time is the README's integral."""
+    from mmplan.costs.energy import profile_edges
+    from tests.energy_formula import envelope_edge_times_s
+
+    _, times = profile_edges(np.array(points, float), speed, accel, 0.25)
+    _, reference = envelope_edge_times_s([tuple(p) for p in points], speed, accel, 0.25)
+    assert times == pytest.approx(reference, rel=1e-7)
+
+
+def test_a_long_straight_flight_takes_length_over_speed_plus_speed_over_accel():
+    from mmplan.costs.energy import profile_time_s
+
+    for speed, accel, length in ((2.5, 0.8, 30.0), (0.6, 1.7, 4.0)):
+        assert profile_time_s(np.array([[0, 0, 0], [length, 0, 0.0]]), speed, accel, 0.25) == pytest.approx(length / speed + speed / accel, rel=1e-12)
+    # too short to reach the speed: a triangle, 2 sqrt(d / a)
+    assert profile_time_s(np.array([[0, 0, 0], [1.0, 0, 0.0]]), 2.5, 0.8, 0.25) == pytest.approx(2.0 * np.sqrt(1.0 / 0.8), rel=1e-12)
+
+
+def test_a_straight_or_reversing_flight_through_a_waypoint_survives_round_off():
+    """cos of the turn at (0.3, 0.9, 2.1) rounds to 1 + 2e-16 (straight on) and -1 - 2e-16 (straight back)."""
+    from mmplan.costs.energy import profile_time_s
+    from tests.energy_formula import envelope_time_s
+
+    d = np.array([0.3, 0.9, 2.1])
+    straight = np.array([np.zeros(3), d, 2 * d])
+    assert profile_time_s(straight, 2.5, 0.8, 0.25) == pytest.approx(profile_time_s(straight[[0, 2]], 2.5, 0.8, 0.25), rel=1e-12)
+    back = np.array([np.zeros(3), d, np.zeros(3)])
+    assert profile_time_s(back, 2.5, 0.8, 0.25) == pytest.approx(envelope_time_s([tuple(p) for p in back], 2.5, 0.8, 0.25), rel=1e-7)
+
+
+def _polylines(seed, n=12):
+    """Random polylines whose edges alternate long and short (a short edge after a fast vertex makes
+    the backward, deceleration pass bind; after a slow one, the forward pass)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        k = int(rng.integers(3, 7))
+        steps = rng.normal(size=(k, 3)) * np.where(rng.uniform(size=(k, 1)) < 0.5, 0.15, 4.0)
+        yield np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_flight_time_of_polylines_with_short_edges_is_the_speed_envelopes_integral(seed):
+    from mmplan.costs.energy import profile_edges
+    from tests.energy_formula import envelope_edge_times_s
+
+    for pts in _polylines(seed):
+        _, times = profile_edges(pts, 2.5, 0.8, 0.25)
+        _, reference = envelope_edge_times_s([tuple(p) for p in pts], 2.5, 0.8, 0.25)
+        assert times == pytest.approx(reference, rel=1e-7)
+
+
+def test_a_flight_is_priced_along_the_flight_controllers_own_path():
+    """Take-off straight up from the start, the fly waypoints, an approach above the landing point
+    (sim.control_fly.fly_path_points, the COM path the controller follows), away from x = y."""
+    from mmplan.config import FlightProfileConfig
+    from mmplan.costs.energy import flight_time_s
+    from mmplan.sim.control_fly import fly_path_points
+    from tests.energy_formula import envelope_time_s
+
+    prof = FlightProfileConfig(accel_mps2=0.9, takeoff_height_m=0.4, approach_height_m=0.4, corner_min_frac=0.3)
+    costs = CostConfig(flight_speed_mps=1.7, flight_profile=prof)
+    pts = np.array([[3.0, 1.0, 0.0], [5.0, 2.5, 1.5], [9.0, 4.0, 1.0], [11.0, 7.0, 0.5]])
+    path = fly_path_points(pts[0], pts[1:], 0.0, 0.4, 0.4)
+    assert flight_time_s(costs, pts, True, True) == pytest.approx(envelope_time_s([tuple(p) for p in path], 1.7, 0.9, 0.3), rel=1e-7)
+
+
+def test_without_a_flight_profile_a_flight_takes_its_length_over_the_flight_speed():
+    from mmplan.costs.energy import flight_time_s
+
+    pts = np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [3.0, 4.0, 2.0], [0.0, 0.0, 2.0]])
+    for takes_off, lands in ((True, True), (False, False)):
+        assert flight_time_s(COSTS, pts, takes_off, lands) == pytest.approx((5.0 + 2.0 + 5.0) / 2.0, rel=1e-12)
+    assert flight_time_s(COSTS, pts.tolist(), True, False) == pytest.approx(6.0, rel=1e-12)
+
+
+def test_take_off_and_landing_edges_carry_the_overheads_of_a_long_level_flight():
+    """T = C_t + takeoff_J + P_f Δt_to and L = C_t + landing_J + P_f Δt_land, the overheads taken on a
+    100 m level flight (README): its time with a vertical take-off from its start (or an approach above its
+    landing point) minus cruising it, minus the v / (2 a) an end in the air ramps in."""
+    from mmplan.config import FlightProfileConfig
+    from tests.energy_formula import envelope_time_s
+
+    v, a, up, approach = 2.5, 0.8, 0.3, 0.5
+    prof = FlightProfileConfig(accel_mps2=a, takeoff_height_m=up, approach_height_m=approach, corner_min_frac=0.25)
+    costs = CostConfig(flight_speed_mps=v, hover_power_W=700.0, transition_time_s=2.0, transition_power_W=15.0, takeoff_J=40.0, landing_J=90.0, flight_profile=prof)
+    model = EnergyModel.from_config(costs)
+    air_end_s = v / (2 * a)
+    assert envelope_time_s([(0, 0, 0), (100, 0, 0)], v, a, 0.25) - 100 / v == pytest.approx(2 * air_end_s, rel=1e-9)
+    takeoff_s = envelope_time_s([(0, 0, 0), (0, 0, up), (100, 0, 0)], v, a, 0.25) - 100 / v - air_end_s
+    landing_s = envelope_time_s([(0, 0, 0), (100, 0, approach)], v, a, 0.25) - 100 / v - air_end_s
+    assert takeoff_s > 0.3 and landing_s > 0.0
+    assert model.takeoff_edge_J == pytest.approx(30.0 + 40.0 + 700.0 * takeoff_s, rel=1e-9)
+    assert model.landing_edge_J == pytest.approx(30.0 + 90.0 + 700.0 * landing_s, rel=1e-9)
+    plain = EnergyModel.from_config(costs.model_copy(update={"flight_profile": None}))  # the paper: no overheads
+    assert (plain.takeoff_edge_J, plain.landing_edge_J) == pytest.approx((70.0, 120.0), rel=1e-12)
+
+
+def test_a_path_that_goes_nowhere_reports_zero_of_every_term():
+    for p in (np.zeros((0, 3)), np.array([[1.0, 2.0, 0.0]])):
+        e = path_energy(MODEL, p, np.full(len(p), W)).to_dict()
+        assert e == {k: 0 for k in ("walk_J", "fly_J", "climb_J", "transition_J", "transitions", "walk_m", "fly_m", "turn_J", "walk_run_J", "fly_s")}

@@ -275,3 +275,29 @@ def test_the_gauss_newton_correction_moves_only_the_constraints_that_went_negati
         assert out.step_scale == 1.0
         x_w, alone = out.x_w, rg.step(alone, x_r, disk, DT, disk_jac).x_w
     assert x_w == pytest.approx(alone, abs=1e-9)
+
+
+def root_cliff(x):  # feasible for x0 <= 0.5 with no gradient there; beyond, h = -sqrt(x0 - 0.5), ever steeper towards the edge
+    return np.array([1.0 if x[0] <= 0.5 else -np.sqrt(x[0] - 0.5)])
+
+
+def root_cliff_jac(x):
+    return np.array([[0.0 if x[0] <= 0.5 else -0.5 / np.sqrt(x[0] - 0.5), 0.0]])
+
+
+def test_a_gauss_newton_correction_is_no_longer_than_the_step_it_corrects():
+    """The step 0.49 -> 0.52 lands 0.02 past the edge, where the Gauss-Newton step -h / h' = -2 (x0 - 0.5)
+    is 0.04 long: unbounded it would throw x_w back to 0.48, behind where it started; bounded by
+    the step's 0.03 it returns to 0.49 (h = 1, so no halving)."""
+    out = step([0.49, 0.0], [1.49, 0.0], h=root_cliff, jac=root_cliff_jac)
+    assert out.step_scale == 1.0 and out.x_w == pytest.approx([0.49, 0.0], abs=1e-12) and out.h_w.tolist() == [1.0]
+    # a step that lands 0.005 past: the correction (0.01) fits within the step, x_w = 0.495
+    out = step([0.475, 0.0], [1.475, 0.0], h=root_cliff, jac=root_cliff_jac)
+    assert out.step_scale == 1.0 and out.x_w == pytest.approx([0.495, 0.0], abs=1e-12)
+    # lengths in the P-metric: the step (0.03, 0.009) is |(0.03, 0.009)| = 0.0313 long with P = I,
+    # so the 0.04 correction is cut to it; with P = diag(1, 100) the step is |(0.03, 0.09)| = 0.0949
+    # long there and the correction, along x0, is kept whole
+    out = step([0.49, 0.0], [1.49, 0.3], h=root_cliff, jac=root_cliff_jac)
+    assert out.x_w == pytest.approx([0.52 - np.hypot(0.03, 0.009), 0.009], abs=1e-12)
+    out = step([0.49, 0.0], [1.49, 0.3], h=root_cliff, jac=root_cliff_jac, p_diag=np.array([1.0, 100.0]))
+    assert out.x_w == pytest.approx([0.48, 0.009], abs=1e-12)

@@ -8,7 +8,7 @@ from mmplan.costs.energy import EnergyModel, edge_weights_J, heuristic_J
 from mmplan.costs.objective import EnergyObjective
 from mmplan.modes import Mode
 from mmplan.statespaces.roadmap_objective import RoadmapObjective
-from mmplan.statespaces.space import write_state
+from mmplan.statespaces.space import read_position, write_state
 from mmplan.statespaces.validity import EdgeTable
 from tests.ompl_states import open_world_space, state_at
 
@@ -84,3 +84,27 @@ def test_roadmap_objective_takes_table_weights_and_keys_the_heuristic_by_mode(sp
     assert h_walk == pytest.approx(heuristic_J(MODEL, A, W, C, F)) and h_fly == pytest.approx(heuristic_J(MODEL, A, F, C, F)) and h_walk > h_fly
     plain = EnergyObjective(si, MODEL)
     assert plain.motionCostHeuristic(a, goal).value() == pytest.approx(h_walk) and plain.motionCostHeuristic(state_at(sp, A, Mode.FLY), goal).value() == pytest.approx(h_fly)
+
+
+def test_the_roadmap_heuristic_follows_the_goal_it_is_asked_about(space):
+    """A* queries one goal after another (and after the table changed): each answer is the heuristic to
+    the goal asked about, never one remembered for an earlier goal."""
+    sp, si = space
+    table = _table()
+    objective = RoadmapObjective(si, MODEL, table)
+    a, b, c = state_at(sp, A, Mode.WALK), state_at(sp, B, Mode.FLY), state_at(sp, C, Mode.FLY)
+    a_fly = state_at(sp, A, Mode.FLY)
+    to_c, to_b = heuristic_J(MODEL, A, W, C, F), heuristic_J(MODEL, A, W, B, F)
+    assert to_c != pytest.approx(to_b)
+    for goal, want in ((c, to_c), (b, to_b), (c, to_c), (c, to_c), (b, to_b)):
+        assert objective.motionCostHeuristic(a, goal).value() == pytest.approx(want, rel=1e-12)
+        assert objective.motionCostHeuristic(a_fly, goal).value() == pytest.approx(heuristic_J(MODEL, A, F, read_position(goal), F), rel=1e-12)
+    assert objective.motionCostHeuristic(b, b).value() == 0.0
+    objective.clear_heuristic_cache()
+    table.add_states(np.array([C]), np.array([W]))  # id 4: a walk state below C
+    c_walk = state_at(sp, C, Mode.WALK)
+    assert objective.motionCostHeuristic(a, c_walk).value() == pytest.approx(heuristic_J(MODEL, A, W, C, W), rel=1e-12)
+    assert objective.motionCostHeuristic(a, c).value() == pytest.approx(to_c, rel=1e-12)
+    outside = state_at(sp, (9.0, 9.0, 1.0), Mode.FLY)  # not in the table: the model's heuristic
+    assert objective.motionCostHeuristic(outside, c).value() == pytest.approx(heuristic_J(MODEL, (9.0, 9.0, 1.0), F, C, F), rel=1e-12)
+    assert objective.motionCostHeuristic(a, outside).value() == pytest.approx(heuristic_J(MODEL, A, W, (9.0, 9.0, 1.0), F), rel=1e-12)
