@@ -60,6 +60,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/costs/test_energy.py",
         "tests/costs/test_energy_mutants.py",
         "tests/costs/test_energy_terms.py",
+        "tests/costs/test_surfaces_mutants.py",
         "tests/costs/test_surfaces.py",
     ),
     "costs/surfaces.py": ("tests/costs/test_surfaces_mutants.py", "tests/costs/test_surfaces.py"),
@@ -87,6 +88,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     ),  # test_world_mutants.py holds a smaller twin of the batch-vs-fcl test (a seventh of its time)
     "mmplan/refine.py": ("tests/test_refine_mutants.py", "tests/test_refine.py"),
     "sim/rg.py": ("tests/sim/test_rg_mutants.py", "tests/sim/test_rg.py"),
+    "sim/rg.py::ReferenceGovernor": ("tests/sim/test_rg_mutants.py", "tests/sim/test_rg.py"),  # the step and its bounded restore
     # the walking controller's friction constraint: the one pyramid the controller, the RG and the checks share
     "sim/rg.py::pyramid_faces": ("tests/sim/test_control_compiled.py", "tests/sim/test_rg.py"),
 }

@@ -5,12 +5,13 @@ every parameter differs, so each coefficient is pinned to its formula.
 """
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
 from mmplan.config import CostConfig
-from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_energy_J, heuristic_J, min_transitions, path_energy
+from mmplan.costs.energy import EnergyBreakdown, EnergyModel, edge_energy_J, heuristic_J, min_transitions, path_energy, segment_breakdowns
 from mmplan.modes import Mode
 
 W, F = Mode.WALK.index, Mode.FLY.index
@@ -207,3 +208,143 @@ def test_a_path_that_goes_nowhere_reports_zero_of_every_term():
     for p in (np.zeros((0, 3)), np.array([[1.0, 2.0, 0.0]])):
         e = path_energy(MODEL, p, np.full(len(p), W)).to_dict()
         assert e == {k: 0 for k in ("walk_J", "fly_J", "climb_J", "transition_J", "transitions", "walk_m", "fly_m", "turn_J", "walk_run_J", "fly_s")}
+
+
+def test_roadmap_weights_price_walking_per_surface_like_the_path():
+    """The ground and a patch where walking takes 2.5 times as long: A*'s symmetric weight of a walk
+    edge is what the path pays for it, c_w times the walked length at each surface's factor."""
+    from mmplan.costs.energy import edge_weights_J
+    from mmplan.world import FrictionRegion
+
+    regions = (FrictionRegion("ground", 0.0, (0.0, 0.0), (20.0, 20.0), 0.6, 0.5), FrictionRegion("wet", 0.0, (4.0, 0.0), (6.0, 20.0), 0.3, 0.25, True, 2.5))
+    model = dataclasses.replace(MODEL, walk_regions=regions)
+    a = np.array([[1.0, 5.0, 0.0], [5.0, 2.0, 0.0], [7.0, 1.0, 0.0]])
+    b = np.array([[9.0, 5.0, 0.0], [5.0, 9.0, 0.0], [8.0, 3.0, 0.0]])
+    want = [125.0 * (6.0 + 2.0 * 2.5), 125.0 * 7.0 * 2.5, 125.0 * np.hypot(1.0, 2.0)]
+    assert edge_weights_J(model, a, np.full(3, W), b, np.full(3, W)).tolist() == pytest.approx(want, rel=1e-12)
+    for p, q, w in zip(a, b, want):
+        assert path_energy(model, np.array([p, q]), np.array([W, W])).walk_J == pytest.approx(w, rel=1e-12)
+
+
+def _readme_total(costs, p, m):
+    from tests.energy_formula import readme_energy_J
+
+    return readme_energy_J(costs, [(tuple(q), "walk" if k == W else "fly") for q, k in zip(p, m)])
+
+
+def test_turns_across_the_heading_cut_at_180_degrees_are_the_short_way_round():
+    from mmplan.config import FlightProfileConfig
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25, yaw_rate_radps=0.2)
+    costs = CostConfig(turn_J_per_rad=40.0, turn_in_place_rad=0.3, walk_run_J=5.0, flight_profile=prof)
+    model = EnergyModel.from_config(costs)
+    h1, h2 = math.radians(170.0), math.radians(-160.0)  # 30 degrees apart across the cut
+    walk = np.array([[0, 0, 0], [2 * math.cos(h1), 2 * math.sin(h1), 0], [2 * math.cos(h1) + 2 * math.cos(h2), 2 * math.sin(h1) + 2 * math.sin(h2), 0]])
+    assert path_energy(model, walk, np.full(3, W)).turn_J == pytest.approx(40.0 * math.radians(30.0), rel=1e-9)
+    # a flight heading 170 degrees whose last edge heads -160 degrees: the heading turns 30 degrees
+    # (at most 0.2 rad/s) the short way, and the walk after the landing turns the rest from there
+    fly = np.array([walk[0], walk[1] + [0, 0, 1.0], walk[2] + [0, 0, 1.0], walk[2] + [0, 0, 1.0], walk[2] + [0, 4.0, 1.0]])
+    m = np.array([W, F, F, W, W])
+    e = path_energy(model, fly, m)
+    want = _readme_total(costs, fly, m)
+    assert e.turn_J == pytest.approx(want["turn_J"], rel=1e-6) and e.turn_J > 0
+    assert e.total_J == pytest.approx(want["total_J"], rel=1e-7)
+
+
+def test_a_turn_priced_at_one_joule_per_radian_is_priced():
+    costs = CostConfig(turn_J_per_rad=1.0, turn_in_place_rad=0.1)
+    square = path_energy(EnergyModel.from_config(costs), np.array([[0, 0, 0], [2, 0, 0], [2, 2, 0.0]]), np.full(3, W))
+    assert square.turn_J == pytest.approx(math.pi / 2)
+
+
+def test_steep_flight_edges_do_not_turn_the_heading_the_robot_lands_with():
+    """Only an edge at least 30 % horizontal turns the flight's heading: a steep last edge (0.6 m
+    across, 2.3 m up) leaves the heading the long edge before it set (+x), so the walk on +x does not turn."""
+    from mmplan.config import FlightProfileConfig
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25)
+    costs = CostConfig(turn_J_per_rad=40.0, turn_in_place_rad=0.3, flight_profile=prof)
+    model = EnergyModel.from_config(costs)
+    p = np.array([[0, 0, 0], [4, 0, 1.0], [4, 0.6, 3.0], [8, 0.6, 3.0]])
+    m = np.array([W, F, W, W])
+    assert segment_breakdowns(model, p, m)[-1].turn_J == 0.0
+    assert path_energy(model, p, m).total_J == pytest.approx(_readme_total(costs, p, m)["total_J"], rel=1e-7)
+    # the same landing 2 m across (a mostly horizontal edge, heading about +y) turns the walk
+    q = np.array([[0, 0, 0], [4, 0, 1.0], [4, 4.0, 1.5], [8, 4.0, 1.5]])
+    assert segment_breakdowns(model, q, m)[-1].turn_J > 0
+    assert path_energy(model, q, m).total_J == pytest.approx(_readme_total(costs, q, m)["total_J"], rel=1e-7)
+
+
+def test_a_path_priced_from_a_segment_start_with_its_arrival_heading_is_the_rest_of_the_whole():
+    """Refinement prices a window of the path from the heading the robot arrives with there
+    (``segment_headings``): the tail's energy from each segment start is the whole minus the segments before."""
+    from mmplan.config import FlightProfileConfig
+    from mmplan.costs.energy import runs_of, segment_headings
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25)
+    model = EnergyModel.from_config(CostConfig(turn_J_per_rad=40.0, turn_in_place_rad=0.3, walk_run_J=5.0, flight_profile=prof))
+    p = np.array([[0, 0, 0], [2, 0, 0], [2, 2, 0], [3, 2, 1.5], [5, 3, 2.0], [6, 4, 1.0], [6, 1, 1.0], [8, 1, 1.0]], float)
+    m = np.array([W, W, W, F, F, W, W, W])
+    parts = segment_breakdowns(model, p, m)
+    headings = segment_headings(model, p, m)
+    starts = [i for _, i, _ in runs_of([a == W and b == W for a, b in zip(m[:-1], m[1:])])]
+    assert len(parts) == len(headings) == len(starts) == 3 and headings[0] is None
+    for s, i in enumerate(starts):
+        tail = path_energy(model, p[i:], m[i:], headings[s]).total_J
+        assert tail == pytest.approx(sum(b.total_J for b in parts[s:]), rel=1e-12)
+    assert path_energy(model, p[5:], m[5:]).turn_J < parts[2].turn_J  # without the arrival heading the landing turn is lost
+    # a straight walk entered at right angles turns a quarter turn first
+    assert path_energy(model, p[:2], m[:2], math.pi / 2).turn_J == pytest.approx(40.0 * math.pi / 2)
+
+
+def test_every_walk_that_moves_pays_its_start_and_stop_and_standing_still_pays_nothing():
+    model = EnergyModel.from_config(CostConfig(walk_run_J=24.0))
+    short = path_energy(model, np.array([[0, 0, 0], [0.3, 0.4, 0.0]]), np.array([W, W]))
+    assert short.walk_run_J == 24.0 and short.walk_m == pytest.approx(0.5)
+    still = path_energy(model, np.array([[1, 1, 0], [1, 1, 0.0]]), np.array([W, W]))
+    assert still.walk_run_J == 0.0 and still.total_J == 0.0
+    two = path_energy(model, np.array([[0, 0, 0], [0.5, 0, 0], [0.5, 0, 2.0], [1.0, 0, 2.0], [1.2, 0, 2.0]]), np.array([W, W, F, W, W]))
+    assert two.walk_run_J == 48.0  # one start and stop per walk segment
+
+
+def test_a_walk_of_several_edges_pays_each_at_its_surface():
+    from mmplan.world import FrictionRegion
+
+    regions = (FrictionRegion("ground", 0.0, (0.0, 0.0), (20.0, 20.0), 0.6, 0.5), FrictionRegion("wet", 0.0, (4.0, 0.0), (6.0, 20.0), 0.3, 0.25, True, 2.5))
+    model = dataclasses.replace(MODEL, walk_regions=regions)
+    p = np.array([[1.0, 5.0, 0.0], [5.0, 5.0, 0.0], [5.0, 8.0, 0.0], [9.0, 8.0, 0.0]])
+    e = path_energy(model, p, np.full(4, W))
+    assert e.walk_J == pytest.approx(125.0 * (3.0 + 1.0 * 2.5 + 3.0 * 2.5 + 1.0 * 2.5 + 3.0)) and e.walk_m == pytest.approx(11.0)
+
+
+def _random_paths(seed, n_paths):
+    """Mixed walk / fly waypoint sequences (walking keeps its height), starting and ending in either mode."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n_paths):
+        n = int(rng.integers(2, 9))
+        p = np.column_stack([rng.uniform(0, 6, (n, 2)), rng.choice([0.0, 1.0, 2.5], n)])
+        m = rng.integers(0, 2, n)
+        for i in range(1, n):
+            if m[i] == W and m[i - 1] == W:
+                p[i, 2] = p[i - 1, 2]
+            if rng.uniform() < 0.15:  # a vertical edge (no heading) or a steep one
+                p[i, :2] = p[i - 1, :2] + (0.0 if rng.uniform() < 0.5 else rng.uniform(-0.3, 0.3, 2))
+        yield p, m
+
+
+@pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")  # the reference's quadrature, at a corner
+@pytest.mark.parametrize("profiled", [False, True])
+def test_path_energy_of_random_mixed_paths_is_the_readme_formula(profiled):
+    """Headings carried through flights (from the walk before, or the first edge of a path that starts
+    in the air; the last horizontal edge, or the yaw-rate-limited reference), touch-and-go landings,
+    vertical and steep edges: term by term against the README's formula."""
+    from mmplan.config import FlightProfileConfig
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.4, corner_min_frac=0.25, yaw_rate_radps=0.15) if profiled else None
+    costs = CostConfig(turn_J_per_rad=40.0, turn_in_place_rad=0.3, walk_run_J=5.0, takeoff_J=20.0, landing_J=70.0, climb_J_per_m=9.0, flight_profile=prof)
+    model = EnergyModel.from_config(costs)
+    for p, m in _random_paths(3 if profiled else 4, 150):
+        e, want = path_energy(model, p, m), _readme_total(costs, p, m)
+        for term in ("walk_J", "fly_J", "climb_J", "transition_J", "turn_J", "walk_run_J", "total_J"):
+            assert getattr(e, term) == pytest.approx(want[term], rel=1e-6, abs=1e-6), (term, p.tolist(), m.tolist())
+        assert e.transitions == int(np.count_nonzero(m[1:] != m[:-1]))

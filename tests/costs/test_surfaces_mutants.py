@@ -197,3 +197,16 @@ def test_walking_and_transformation_times_of_a_path():
     assert walk_s == pytest.approx(walked / 0.4) and change_s == pytest.approx(3 * 3.0)
     assert path_time_s(model, p[:1], m[:1]) == (0.0, 0.0)
     assert path_time_s(model, p[2:4], m[2:4])[0] == 0.0  # a landing edge flies
+
+
+def test_the_heuristic_walks_at_the_cheapest_surfaces_price_and_is_tight_there():
+    """With no surface walked faster than the platform's 1.2, a straight walk across the platform
+    costs exactly the heuristic: c_w times 1.2 times the distance (and nothing cheaper is possible)."""
+    from mmplan.costs.energy import edge_energy_J, heuristic_J
+
+    model = dataclasses.replace(EnergyModel.from_config(CostConfig()), walk_regions=REGIONS[1:])
+    assert 1.2 * model.walk_J_per_m < model.fly_J_per_m
+    a, b = np.array([8.5, 9.0, 1.0]), np.array([10.5, 10.0, 1.0])
+    walk = edge_energy_J(model, a, W, b, W)
+    assert walk == pytest.approx(model.walk_J_per_m * 1.2 * math.hypot(2.0, 1.0), rel=1e-12)
+    assert heuristic_J(model, a, W, b, W) == pytest.approx(walk, rel=1e-12)
