@@ -196,7 +196,8 @@ def test_walking_and_transformation_times_of_a_path():
     walked = 8.0 * (3 + 1.6 + 2 * 2.5 + 2 * 1.6) / 8 + 1.0 * 1.2  # then 1 m on the platform; the flights are not walked
     assert walk_s == pytest.approx(walked / 0.4) and change_s == pytest.approx(3 * 3.0)
     assert path_time_s(model, p[:1], m[:1]) == (0.0, 0.0)
-    assert path_time_s(model, p[2:4], m[2:4])[0] == 0.0  # a landing edge flies
+    assert path_time_s(model, p[2:4], m[2:4]) == pytest.approx((0.0, 3.0))  # a landing edge flies, and transforms once
+    assert path_time_s(model, p[:2], m[:2]) == pytest.approx((8.0 * (3 + 1.6 + 2 * 2.5 + 2 * 1.6) / 8 / 0.4, 0.0))  # one walk edge
 
 
 def test_the_heuristic_walks_at_the_cheapest_surfaces_price_and_is_tight_there():
@@ -210,3 +211,29 @@ def test_the_heuristic_walks_at_the_cheapest_surfaces_price_and_is_tight_there()
     walk = edge_energy_J(model, a, W, b, W)
     assert walk == pytest.approx(model.walk_J_per_m * 1.2 * math.hypot(2.0, 1.0), rel=1e-12)
     assert heuristic_J(model, a, W, b, W) == pytest.approx(walk, rel=1e-12)
+
+
+def test_a_walk_along_a_regions_side_is_on_it_and_a_metre_long_one_is_split_too():
+    """Regions are closed rectangles (as the ROM's ``region_under``): a walk exactly along a side of the
+    wet patch walks on it.  And a crossing is found whatever the edge's length (here exactly 1 m in x)."""
+    wet = 1
+    for a, b in (([4.0, 3.0, 0.0], [4.0, 8.0, 0.0]), ([9.0, 3.0, 0.0], [9.0, 7.0, 0.0]), ([7.5, 2.0, 0.0], [8.5, 2.0, 0.0]), ([7.5, 12.0, 0.0], [8.0, 12.0, 0.0])):
+        assert [k for k, _ in walk_pieces(REGIONS, a, b)] == [wet], (a, b)
+        assert region_under(REGIONS, *a).name == "wet"
+    pieces = walk_pieces(REGIONS, [11.5, 5.0, 0.0], [12.5, 5.0, 0.0])
+    assert [(REGIONS[k].name, round(d, 12)) for k, d in pieces] == [("ground", 0.5), ("ice", 0.5)]
+    pieces = walk_pieces(REGIONS, [3.5, 1.5, 0.0], [3.5 + 1.0, 1.5 + 1.0, 0.0])  # enters the wet patch's corner
+    assert [(REGIONS[k].name, round(d, 9)) for k, d in pieces] == [("ground", round(0.5 * math.sqrt(2), 9)), ("wet", round(0.5 * math.sqrt(2), 9))]
+
+
+def test_a_slow_ground_is_priced_like_any_other_surface():
+    """The ground is region 0 (``walk_regions`` lists it first); its own friction can slow the trot too."""
+    wet_ground = (_region("ground", 0.0, (0.0, 0.0), (20.0, 20.0), 1.8), *REGIONS[1:])
+    assert walk_factor(wet_ground, [1.0, 15.0, 0.0], [3.0, 15.0, 0.0]) == pytest.approx(1.8)
+    assert walk_factor(wet_ground, [1.0, 15.0, 0.0], [1.0, 15.0, 0.0]) == 1.8  # standing on it
+    assert walk_factor(wet_ground, [1.0, 5.0, 0.0], [9.0, 5.0, 0.0]) == pytest.approx((3 * 1.8 + 1.6 + 2 * 2.5 + 2 * 1.6) / 8)
+    assert cheapest_walk_factor(wet_ground) == 1.2
+    a, b = np.array([[1.0, 15.0, 0.0], [1.0, 5.0, 0.0]]), np.array([[3.0, 15.0, 0.0], [9.0, 5.0, 0.0]])
+    assert walk_factors(wet_ground, a, b).tolist() == pytest.approx([1.8, (3 * 1.8 + 1.6 + 2 * 2.5 + 2 * 1.6) / 8])  # the roadmap's weights
+    everywhere_slow = tuple(_region(f"r{k}", 0.0, (5.0 * k, 0.0), (5.0 * k + 5.0, 20.0), 2.0) for k in range(4))
+    assert walk_factors(everywhere_slow, a, b).tolist() == [2.0, 2.0]
