@@ -108,3 +108,49 @@ def test_the_roadmap_heuristic_follows_the_goal_it_is_asked_about(space):
     outside = state_at(sp, (9.0, 9.0, 1.0), Mode.FLY)  # not in the table: the model's heuristic
     assert objective.motionCostHeuristic(outside, c).value() == pytest.approx(heuristic_J(MODEL, (9.0, 9.0, 1.0), F, C, F), rel=1e-12)
     assert objective.motionCostHeuristic(a, outside).value() == pytest.approx(heuristic_J(MODEL, A, W, (9.0, 9.0, 1.0), F), rel=1e-12)
+
+
+def test_a_new_table_finds_states_by_position_until_told_to_bind(space):
+    """Outside PRM's milestone phases (``bind`` off, as a table starts) a state object OMPL reuses for
+    another state is found where it is now, not where it was first seen."""
+    sp, _ = space
+    table = _table()
+    s = state_at(sp, A, Mode.WALK)
+    assert table.state_id(s) == 0
+    write_state(s, B, 0.0, Mode.FLY)
+    assert table.state_id(s) == 1
+    t = state_at(sp, C, Mode.FLY)
+    assert table.lookup(state_at(sp, A, Mode.FLY), t) is True and table.weight(state_at(sp, A, Mode.FLY), t) == 77.0
+    write_state(t, B, 0.0, Mode.FLY)
+    assert table.lookup(state_at(sp, A, Mode.WALK), t) is True and table.weight(state_at(sp, A, Mode.WALK), t) == 123.5
+
+
+@pytest.mark.parametrize("bind", [True, False])
+def test_answers_in_any_order_of_calls_are_the_tables_edges(space, bind):
+    """PRM asks ``lookup`` then ``weight`` for each candidate edge, A* asks weights in any order, and
+    the planner drops the remembered objects between phases: every answer is the screened edge's
+    (a reference dict by position and mode), whichever end comes first, and None for an unknown state."""
+    sp, _ = space
+    rng = np.random.default_rng(7)
+    keys = [(tuple(map(float, rng.integers(0, 9, 3))), int(rng.integers(0, 2))) for _ in range(12)]
+    keys = list(dict.fromkeys(keys))
+    table = EdgeTable()
+    table.add_states(np.array([k[0] for k in keys]), np.array([k[1] for k in keys]))
+    pairs = np.array([(i, j) for i in range(len(keys)) for j in range(i + 1, len(keys)) if rng.uniform() < 0.4])
+    weights = rng.uniform(1.0, 100.0, len(pairs))
+    table.add_edges(pairs, weights)
+    reference = {frozenset((keys[i], keys[j])): w for (i, j), w in zip(pairs.tolist(), weights.tolist())}
+    states = [state_at(sp, p, Mode.from_index(m)) for p, m in keys]
+    unknown = state_at(sp, (9.5, 9.5, 4.5), Mode.FLY)
+    table.bind = bind
+    for step in range(600):
+        a, b = (states[k] for k in rng.choice(len(states), 2, replace=False))
+        ka, kb = keys[states.index(a)], keys[states.index(b)]
+        want = reference.get(frozenset((ka, kb)))
+        if rng.uniform() < 0.5:
+            assert table.lookup(a, b) is (want is not None)
+        assert table.weight(a, b) == want and table.weight(b, a) == want
+        if step % 50 == 0:
+            assert table.lookup(a, unknown) is None and table.weight(a, unknown) is None and table.weight(unknown, b) is None
+        if step % 97 == 0:
+            table.forget_objects()
