@@ -73,6 +73,11 @@ def profile_edges(points_m, speed_mps: float, accel_mps2: float, corner_min_frac
 
     Returns (the polyline's edges as direction vectors, the seconds spent on each)."""
     raw = points_m.tolist() if isinstance(points_m, np.ndarray) else [list(map(float, q)) for q in points_m]
+    return _profile_edges(raw, speed_mps, accel_mps2, corner_min_frac)
+
+
+def _profile_edges(raw: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> tuple[list, list]:
+    """``profile_edges`` of a polyline given as lists of floats."""
     pts = [raw[0]] if raw else []
     for q in raw[1:]:
         if math.dist(q, pts[-1]) > 1e-6:
@@ -104,7 +109,11 @@ def flight_polyline(points_m, takes_off: bool, lands: bool, profile: FlightProfi
     """The controller's path of a flight through the planned base points (a list of [x, y, z]): vertical
     take-off from a walk start, the fly waypoints, an approach point above a walk end (the descent
     itself is in landing_J)."""
-    pts = points_m.tolist() if isinstance(points_m, np.ndarray) else [list(map(float, q)) for q in points_m]
+    return _flight_polyline(points_m.tolist() if isinstance(points_m, np.ndarray) else [list(map(float, q)) for q in points_m], takes_off, lands, profile)
+
+
+def _flight_polyline(pts: list, takes_off: bool, lands: bool, profile: FlightProfileConfig) -> list:
+    """``flight_polyline`` of base points given as lists of floats."""
     out = [pts[0]]
     if takes_off:
         out.append([pts[0][0], pts[0][1], pts[0][2] + profile.takeoff_height_m])
@@ -271,14 +280,11 @@ def _heading(a, b) -> Optional[float]:
     return math.atan2(dy, dx) if math.hypot(dx, dy) > 1e-6 else None
 
 
-def _landed_heading(edges: list, times_s: list, heading: Optional[float], rate_radps: float) -> Optional[float]:
+def _landed_heading(steps: list, heading: Optional[float], rate_radps: float) -> Optional[float]:
     """The heading a flight lands with: from the one it took off with, the reference turns toward each
-    edge that is at least FLY_HEADING_MIN_FRAC horizontal, at most ``rate_radps`` for the time spent on it."""
-    for (dx, dy, dz), t in zip(edges, times_s):
-        horizontal = math.hypot(dx, dy)
-        if horizontal <= FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz):
-            continue
-        target = math.atan2(dy, dx)
+    of its edges that is at least FLY_HEADING_MIN_FRAC horizontal (``steps``: (that edge's heading,
+    the seconds spent on it)), at most ``rate_radps`` for the time spent on it."""
+    for target, t in steps:
         if heading is None:
             heading = target
         else:
@@ -305,50 +311,167 @@ def segment_headings(model: EnergyModel, positions_m: np.ndarray, modes: np.ndar
     return [h for _, h in _segments(model, positions_m, modes, None)]
 
 
-def _segments(model: EnergyModel, positions_m, modes, heading_in: Optional[float]) -> list[tuple[EnergyBreakdown, Optional[float]]]:
-    p = np.asarray(positions_m, dtype=float).reshape(-1, 3).tolist()
-    m = [int(k) for k in np.asarray(modes).reshape(-1)]
-    if len(p) < 2:
-        return []
+@dataclass(frozen=True)
+class _WalkPiece:
+    """One walk edge's share of its segment's energy: what does not depend on the rest of the path."""
+
+    length_m: float
+    priced_m: float  # length x the surfaces' walking-time factor (costs.surfaces)
+    heading_rad: Optional[float]
+
+
+@dataclass(frozen=True)
+class _Flight:
+    """A flight's energy and what its landed heading needs: all fixed by its points and modes."""
+
+    breakdown: EnergyBreakdown
+    terms: tuple  # the breakdown's six energy terms in EnergyBreakdown.total_J's order
+    first_heading_rad: Optional[float]  # of its first horizontal edge (a path that starts flying faces it)
+    last_heading_rad: Optional[float]  # of its last horizontal edge (the landed heading without a flight profile)
+    steps: tuple  # (heading, seconds) of the controller's edges it yaws toward (with a flight profile)
+
+
+def _walk_piece(model: EnergyModel, a: list, b: list) -> _WalkPiece:
+    length = math.dist(a, b)
+    priced = length * walk_factor(model.walk_regions, a, b) if model.walk_regions else length
+    return _WalkPiece(length, priced, _heading(a, b))
+
+
+def _flight(model: EnergyModel, pts: list, ms: list) -> _Flight:
     c = model.config
-    out = []
+    length = climb_m = ups = downs = 0  # running sums, as sum() adds them up
+    first = None
+    for k in range(len(pts) - 1):
+        a, b = pts[k], pts[k + 1]
+        length += math.dist(a, b)
+        climb_m += max(b[2] - a[2], 0.0)
+        ups += ms[k] == WALK and ms[k + 1] != WALK
+        downs += ms[k] != WALK and ms[k + 1] == WALK
+        if first is None:
+            first = _heading(a, b)
+    prof = c.flight_profile
+    steps: list = []
+    last = None
+    if prof is not None:
+        edges, times = _profile_edges(_flight_polyline(pts, ms[0] == WALK, ms[-1] == WALK, prof), c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+        fly_s = 0
+        for (dx, dy, dz), t in zip(edges, times):
+            fly_s += t
+            if math.hypot(dx, dy) > FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz):
+                steps.append((math.atan2(dy, dx), t))
+    else:
+        fly_s = length / c.flight_speed_mps
+        last = next((h for h in (_heading(a, b) for a, b in zip(pts[-2::-1], pts[::-1])) if h is not None), None)
+    fixed = model.transition_J * (ups + downs) + c.takeoff_J * ups + c.landing_J * downs
+    b = EnergyBreakdown(0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, ups + downs, 0.0, length, 0.0, 0.0, fly_s)
+    return _Flight(b, (0.0, b.fly_J, b.climb_J, fixed, 0.0, 0.0), first, last, tuple(steps))
+
+
+class PathPricer:
+    """``path_energy(...).total_J`` and ``segment_headings`` for one model, remembering each walk edge's and each
+    flight's share: a caller that prices many paths differing in a few waypoints (refinement) pays
+    only for the edges and flights that changed.  Same numbers, bit for bit, as the plain functions
+    (the same operations in the same order on the same values)."""
+
+    def __init__(self, model: EnergyModel):
+        self.model = model
+        self._pieces: dict[tuple, _WalkPiece] = {}
+        self._flights: dict[tuple, _Flight] = {}
+        self._runs: dict[tuple, list] = {}
+
+    def walk_piece(self, a: list, b: list) -> _WalkPiece:
+        key = (*a, *b)
+        piece = self._pieces.get(key)
+        if piece is None:
+            piece = self._pieces[key] = _walk_piece(self.model, a, b)
+        return piece
+
+    def flight(self, pts: list, ms: list) -> _Flight:
+        key = (tuple(map(tuple, pts)), tuple(ms))
+        f = self._flights.get(key)
+        if f is None:
+            f = self._flights[key] = _flight(self.model, pts, ms)
+        return f
+
+    def runs(self, m: list) -> list:
+        key = tuple(m)
+        runs = self._runs.get(key)
+        if runs is None:
+            runs = self._runs[key] = _runs_of_modes(m)
+        return runs
+
+    def total_J(self, points_m: list, modes: list, heading_in: Optional[float] = None) -> float:
+        """``path_energy(...).total_J`` of waypoints given as lists of floats and modes as a list of
+        ints: the same six sums in the same order, without the rest."""
+        walk = fly = climb = transition = turn = run = 0  # each starts as sum() does
+        for _, (walk_J, fly_J, climb_J, transition_J, turn_J, run_J), _, _ in _terms(self.model, points_m, modes, heading_in, self):
+            walk += walk_J
+            fly += fly_J
+            climb += climb_J
+            transition += transition_J
+            turn += turn_J
+            run += run_J
+        return float(walk + fly + climb + transition + turn + run)
+
+    def segment_headings(self, positions_m, modes) -> list[Optional[float]]:
+        return [t[3] for t in _terms(self.model, *_as_lists(positions_m, modes), None, self)]
+
+
+def _as_lists(positions_m, modes) -> tuple[list, list]:
+    """Waypoints as lists of floats and modes as a list of ints."""
+    return np.asarray(positions_m, dtype=float).reshape(-1, 3).tolist(), np.asarray(modes).reshape(-1).astype(np.int64).tolist()
+
+
+def _runs_of_modes(m: list) -> list:
+    return runs_of([m[k] == WALK and m[k + 1] == WALK for k in range(len(m) - 1)])
+
+
+def _terms(model: EnergyModel, p: list, m: list, heading_in: Optional[float], memo: Optional[PathPricer] = None):
+    """Per segment: (walks, its six energy terms in EnergyBreakdown.total_J's order, its _Flight or,
+    for a walk, its length, the heading it is entered with)."""
+    if len(p) < 2:
+        return
+    c = model.config
     arrival: Optional[float] = heading_in  # heading at the end of the previous segment
-    for walks, i, j in runs_of([m[k] == WALK and m[k + 1] == WALK for k in range(len(m) - 1)]):
+    for walks, i, j in _runs_of_modes(m) if memo is None else memo.runs(m):
         arrived = arrival
         pts = p[i : j + 1]
-        length = sum(math.dist(a, b) for a, b in zip(pts[:-1], pts[1:]))
         if walks:
+            pairs = zip(pts[:-1], pts[1:])
+            pieces = [_walk_piece(model, a, b) for a, b in pairs] if memo is None else [memo.walk_piece(a, b) for a, b in pairs]
             heading, turn_J = arrival, 0.0
-            for a, b in zip(pts[:-1], pts[1:]):
-                h = _heading(a, b)
-                if h is not None:
-                    turn_J += _turn_J(c, heading, h)
-                    heading = h
+            length = priced_m = 0  # running sums, as sum() adds them up
+            for piece in pieces:
+                if piece.heading_rad is not None:
+                    turn_J += _turn_J(c, heading, piece.heading_rad)
+                    heading = piece.heading_rad
+                length += piece.length_m
+                # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
+                priced_m += piece.priced_m
             arrival = heading
             run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
-            # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
-            priced_m = sum(math.dist(a, b) * walk_factor(model.walk_regions, a, b) for a, b in zip(pts[:-1], pts[1:])) if model.walk_regions else length
-            out.append((EnergyBreakdown(model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, 0, length, 0.0, turn_J, run_J, 0.0), arrived))
+            yield True, (model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, turn_J, run_J), length, arrived
             continue
-        ms = m[i : j + 1]
-        takes_off, lands = ms[0] == WALK, ms[-1] == WALK
-        ups = sum(1 for a, b in zip(ms[:-1], ms[1:]) if a == WALK and b != WALK)
-        downs = sum(1 for a, b in zip(ms[:-1], ms[1:]) if a != WALK and b == WALK)
+        flight = _flight(model, pts, m[i : j + 1]) if memo is None else memo.flight(pts, m[i : j + 1])
         if arrival is None:  # the path starts with this flight: the start faces its first edge
-            arrival = next((h for h in (_heading(a, b) for a, b in zip(pts[:-1], pts[1:])) if h is not None), None)
-        prof = c.flight_profile
-        if prof is not None:
-            edges, times = profile_edges(flight_polyline(pts, takes_off, lands, prof), c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
-            fly_s = sum(times)
-            arrival = _landed_heading(edges, times, arrival, prof.yaw_rate_radps)
-        else:
-            fly_s = length / c.flight_speed_mps
-            last = next((h for h in (_heading(a, b) for a, b in zip(pts[-2::-1], pts[::-1])) if h is not None), None)
-            arrival = last if last is not None else arrival
-        climb_m = sum(max(b[2] - a[2], 0.0) for a, b in zip(pts[:-1], pts[1:]))
-        fixed = model.transition_J * (ups + downs) + c.takeoff_J * ups + c.landing_J * downs
-        out.append((EnergyBreakdown(0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, ups + downs, 0.0, length, 0.0, 0.0, fly_s), arrived))
-    return out
+            arrival = flight.first_heading_rad
+        if c.flight_profile is not None:
+            arrival = _landed_heading(flight.steps, arrival, c.flight_profile.yaw_rate_radps)
+        elif flight.last_heading_rad is not None:
+            arrival = flight.last_heading_rad
+        yield False, flight.terms, flight, arrived
+
+
+def _breakdown(t: tuple) -> EnergyBreakdown:
+    walks, terms, extra, _ = t
+    if not walks:
+        return extra.breakdown
+    walk_J, _, _, _, turn_J, run_J = terms
+    return EnergyBreakdown(walk_J, 0.0, 0.0, 0.0, 0, extra, 0.0, turn_J, run_J, 0.0)
+
+
+def _segments(model: EnergyModel, positions_m, modes, heading_in: Optional[float]) -> list[tuple[EnergyBreakdown, Optional[float]]]:
+    return [(_breakdown(t), t[3]) for t in _terms(model, *_as_lists(positions_m, modes), heading_in)]
 
 
 def segment_energies_J(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray) -> list[float]:
@@ -358,7 +481,10 @@ def segment_energies_J(model: EnergyModel, positions_m: np.ndarray, modes: np.nd
 
 def path_energy(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray, heading_in: Optional[float] = None) -> EnergyBreakdown:
     """Directed energy of a waypoint sequence, term by term (the number the planner reports)."""
-    parts = segment_breakdowns(model, positions_m, modes, heading_in)
+    return _total(segment_breakdowns(model, positions_m, modes, heading_in))
+
+
+def _total(parts: list[EnergyBreakdown]) -> EnergyBreakdown:
     if not parts:
         return EMPTY_BREAKDOWN
     return EnergyBreakdown(

@@ -20,10 +20,15 @@ construction, not here) and the path's energy strictly falls:
 
 The energy is the path's (``costs.energy.path_energy``): turning at walk
 waypoints and the flight controller's slow-downs at corners depend on the
-neighbouring edges, so a move is priced on the segments it can change.
+neighbouring edges, so a move is priced on the segments it can change.  Prices
+come from ``costs.energy.PathPricer``, which remembers each walk edge's and
+flight's share (a trial move pays only for what it changes; the same numbers
+bit for bit), edge and state checks are remembered within a call, and a
+waypoint whose stretch and step are as at its last fruitless attempt is not
+tried again (it would fail the same way).
 
-Both are deterministic.  A budget bounds the work: ``max_checks`` edge checks
-per path (deterministic), and optionally a wall-clock cap ``time_s``.
+Both are deterministic.  A budget bounds the work: ``max_checks`` distinct edge
+checks per path (deterministic), and optionally a wall-clock cap ``time_s``.
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ from typing import Optional
 
 import numpy as np
 
-from mmplan.costs.energy import EnergyModel, edge_walks, path_energy, runs_of, segment_headings
+from mmplan.costs.energy import EnergyModel, PathPricer, edge_walks, runs_of
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.validity import edge_rejection, state_is_valid
@@ -52,7 +57,7 @@ class RefineSettings:
     initial_step_m: float = 0.5
     min_step_m: float = 0.05
     max_sweeps: int = 200
-    max_checks: int = 20000  # edge checks per path: the deterministic budget
+    max_checks: int = 20000  # distinct edge checks per path: the deterministic budget
     time_s: Optional[float] = None  # wall-clock cap on top (a seed then no longer fixes the result)
 
 
@@ -70,43 +75,59 @@ class PathRefiner:
     def __init__(self, world: World, shape: RobotShape, energy: EnergyModel, modes, settings: RefineSettings = RefineSettings()):
         self._world = world
         self._shape = shape
-        self._energy = energy
+        self._pricer = PathPricer(energy)  # trial moves change a few edges: the rest is priced once
         self._modes = tuple(modes)
         self._settings = settings
         self._budget = _Budget(settings)
+        self._edges: dict[tuple, bool] = {}  # (a, its mode, b, its mode) -> the edge is valid, per refine call
+        self._states: dict[tuple, bool] = {}  # (point, mode) -> a valid state
 
     @property
     def checks_left(self) -> int:
         return self._budget.checks_left
 
-    def _edge_ok(self, p_a, m_a: int, p_b, m_b: int) -> bool:
+    def _edge_ok(self, p_a: np.ndarray, m_a: int, p_b: np.ndarray, m_b: int) -> bool:
         """Every waypoint the refiner keeps is a valid state, so only the edge itself needs checking.
-        A spent budget answers no: the path then stays as it is."""
+        A spent budget answers no: the path then stays as it is.  An edge asked again (a neighbour's
+        later trials meet the same points) is answered from memory, free of the budget."""
+        key = (p_a.tobytes(), int(m_a), p_b.tobytes(), int(m_b))
+        known = self._edges.get(key)
+        if known is not None:
+            return known
         if self._budget.spent:
             return False
         self._budget.checks_left -= 1
-        return (
+        ok = self._edges[key] = (
             edge_rejection(
                 self._world, self._shape, np.inf, self._modes, p_a, Mode.from_index(m_a), p_b, Mode.from_index(m_b),
                 sweep_with_fcl=False, ends_known_valid=True,
             )
             is None
         )
+        return ok
 
-    def _energy_J(self, p: np.ndarray, m: np.ndarray, heading_in=None) -> float:
-        return path_energy(self._energy, p, m, heading_in).total_J
+    def _state_ok(self, p: np.ndarray, m: int) -> bool:
+        key = (p.tobytes(), int(m))
+        known = self._states.get(key)
+        if known is None:
+            known = self._states[key] = state_is_valid(self._world, self._shape, p, Mode.from_index(m))
+        return known
+
+    def _energy_J(self, p: list, m: list, heading_in=None) -> float:
+        """The path's energy, waypoints as lists of floats and modes as a list of ints."""
+        return self._pricer.total_J(p, m, heading_in)
 
     def shortcut(self, p: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """From each kept waypoint, jump to the farthest later one whose direct edge is valid and
         makes the whole path cheaper (turns and flight profiles depend on the neighbours)."""
         keep = [0]
         i = 0
+        pl, ml = p.tolist(), m.tolist()
         while i < len(p) - 1:
             nxt = i + 1
-            current = self._energy_J(p[keep + list(range(i + 1, len(p)))], m[keep + list(range(i + 1, len(p)))])
+            current = self._energy_J([pl[k] for k in keep] + pl[i + 1 :], [ml[k] for k in keep] + ml[i + 1 :])
             for j in range(len(p) - 1, i + 1, -1):
-                idx = keep + list(range(j, len(p)))
-                if self._energy_J(p[idx], m[idx]) < current and self._edge_ok(p[i], m[i], p[j], m[j]):
+                if self._energy_J([pl[k] for k in keep] + pl[j:], [ml[k] for k in keep] + ml[j:]) < current and self._edge_ok(p[i], m[i], p[j], m[j]):
                     nxt = j
                     break
             keep.append(nxt)
@@ -137,19 +158,25 @@ class PathRefiner:
         step = self._settings.initial_step_m
         sweeps = 0
         windows = self._windows(m) if len(p) > 2 else []
-        headings = segment_headings(self._energy, p, m)
+        headings = self._pricer.segment_headings(p, m)
+        failed: dict[int, tuple] = {}  # waypoint -> (step, its stretch, heading in) of its last attempt that found nothing
         while step >= self._settings.min_step_m and sweeps < self._settings.max_sweeps and len(p) > 2 and not self._budget.spent:
             sweeps += 1
             improved = False
             for k in range(1, len(p) - 1):
                 directions = _PLANAR if m[k] == Mode.WALK.index else _SPATIAL  # walk waypoints stay on their surface
                 run, lo, hi = windows[k]
-                window = p[lo : hi + 1].copy()
-                mw = m[lo : hi + 1]
+                # the same step from the same stretch prices and checks the same trials: it fails again
+                attempt = (step, p[lo : hi + 1].tobytes(), headings[run])
+                if failed.get(k) == attempt:
+                    continue
+                failed[k] = attempt
+                window = p[lo : hi + 1].tolist()
+                mw = m[lo : hi + 1].tolist()
                 current = self._energy_J(window, mw, headings[run])
                 trials = p[k] + step * directions
                 energies = []
-                for trial in trials:
+                for trial in trials.tolist():
                     window[k - lo] = trial
                     energies.append(self._energy_J(window, mw, headings[run]))
                 # validity is the expensive part: check candidates cheapest first, stop at the first valid one
@@ -159,7 +186,7 @@ class PathRefiner:
                     if self._move_ok(p, m, k, trials[i]):
                         p[k] = trials[i]
                         improved = True
-                        headings = segment_headings(self._energy, p, m)
+                        headings = self._pricer.segment_headings(p, m)
                         break
             if not improved:
                 step /= 2.0
@@ -167,7 +194,7 @@ class PathRefiner:
 
     def _move_ok(self, p: np.ndarray, m: np.ndarray, k: int, trial: np.ndarray) -> bool:
         return (
-            state_is_valid(self._world, self._shape, trial, Mode.from_index(m[k]))
+            self._state_ok(trial, m[k])
             and self._edge_ok(p[k - 1], m[k - 1], trial, m[k])
             and self._edge_ok(trial, m[k], p[k + 1], m[k + 1])
         )
@@ -177,6 +204,7 @@ class PathRefiner:
 
         Stops early, with the best path so far, once ``max_checks`` edge checks (or ``time_s``) are spent."""
         self._budget = _Budget(self._settings)
+        self._edges.clear()  # answers free of the budget would make a call depend on the ones before it
         p = np.asarray(positions_m, dtype=float).copy()
         m = np.asarray(modes).copy()
         p, m = self.shortcut(p, m)

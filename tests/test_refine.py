@@ -1,11 +1,15 @@
+import importlib.util
+
 import numpy as np
 import pytest
 
-from mmplan.costs.energy import path_energy
+from mmplan.config import experiment_from_dict, load_experiment
+from mmplan.costs.energy import PathPricer, path_energy, segment_headings
 from mmplan.modes import Mode
 from mmplan.planner import MultiModalPlanner, plan
 from mmplan.refine import PathRefiner
 from mmplan.statespaces.validity import edge_rejection
+from tests.conftest import CONFIGS, ROOT
 
 
 def _raw(experiment):
@@ -37,3 +41,39 @@ def test_refined_plan_is_deterministic_and_reported(minimal_experiment):
     assert a.energy_J < a.roadmap_energy_J
     assert a.to_dict()["roadmap_path_energy_J"] == a.roadmap_energy_J
     assert a.timing_s["total"] == pytest.approx(a.timing_s["roadmap"] + a.timing_s["query"] + a.timing_s["refine"] + a.timing_s["improve"])
+
+
+def _generated_world():
+    spec = importlib.util.spec_from_file_location("site_world", ROOT / "benchmarks" / "site_world.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return experiment_from_dict(module.site_world(120, (20.0, 20.0, 8.0), 8, 0.3), "gen20.yaml")
+
+
+@pytest.mark.parametrize("world", ["env_a", "generated"])
+def test_cached_pricing_refines_exactly_as_the_plain_path_energy(world, monkeypatch):
+    """The refiner prices its trial moves with a memo of each walk edge's and flight's share
+    (PathPricer): every price equals ``path_energy``'s, bit for bit, and the refined path is the one
+    the plain function gives."""
+    experiment = load_experiment(CONFIGS / "env_a.yaml") if world == "env_a" else _generated_world()
+    planner, raw = _raw(experiment)
+    p0, m0 = raw.positions(), raw.mode_indices()
+    cached = PathPricer.total_J
+    mismatches, priced = [], [0]
+
+    def checked(self, points, modes, heading_in=None):
+        value = cached(self, points, modes, heading_in)
+        priced[0] += 1
+        if value != path_energy(self.model, np.array(points), np.array(modes), heading_in).total_J:
+            mismatches.append((points, modes, heading_in))
+        return value
+
+    monkeypatch.setattr(PathPricer, "total_J", checked)
+    p, m = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes).refine(p0, m0)
+    assert priced[0] > 500 and mismatches == []
+
+    monkeypatch.setattr(PathPricer, "total_J", lambda self, points, modes, heading_in=None: path_energy(self.model, np.array(points), np.array(modes), heading_in).total_J)
+    monkeypatch.setattr(PathPricer, "segment_headings", lambda self, points, modes: segment_headings(self.model, points, modes))
+    plain_p, plain_m = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes).refine(p0, m0)
+    assert p.tobytes() == plain_p.tobytes() and m.tolist() == plain_m.tolist()
+    assert len(p) < len(p0) or not np.array_equal(p, p0)  # refinement did move the path
