@@ -399,9 +399,7 @@ class MultiModalPlanner:
     def _refine(self, positions: np.ndarray, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if not self.config.refine:
             return positions, modes
-        c = self.config
-        settings = RefineSettings(min_step_m=c.refine_min_step_m, max_checks=c.refine_max_checks, time_s=c.refine_time_s)
-        return PathRefiner(self.world, self.shape, self.energy, self.modes, settings).refine(positions, modes)
+        return PathRefiner(self.world, self.shape, self.energy, self.modes, RefineSettings.from_config(self.config)).refine(positions, modes)
 
     def _astar(self, start: PoseConfig, goal: PoseConfig):
         """PRM's A* from start to goal: (positions, modes, Σ weights), or the no-path PlanResult.

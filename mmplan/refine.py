@@ -40,6 +40,7 @@ from typing import Optional
 
 import numpy as np
 
+from mmplan.config import PlannerConfig
 from mmplan.costs.energy import EnergyModel, PathPricer, edge_walks, runs_of
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
@@ -52,13 +53,20 @@ _SPATIAL = _SPATIAL / np.linalg.norm(_SPATIAL, axis=1, keepdims=True)
 _PLANAR = _SPATIAL[_SPATIAL[:, 2] == 0.0]
 
 
+_PLANNER = PlannerConfig.model_fields  # the planner's refine_* settings own these defaults
+
+
 @dataclass(frozen=True)
 class RefineSettings:
     initial_step_m: float = 0.5
-    min_step_m: float = 0.05
+    min_step_m: float = _PLANNER["refine_min_step_m"].default
     max_sweeps: int = 200
-    max_checks: int = 20000  # distinct edge checks per path: the deterministic budget
-    time_s: Optional[float] = None  # wall-clock cap on top (a seed then no longer fixes the result)
+    max_checks: int = _PLANNER["refine_max_checks"].default  # distinct edge checks per path: the deterministic budget
+    time_s: Optional[float] = _PLANNER["refine_time_s"].default  # wall-clock cap on top (a seed then no longer fixes the result)
+
+    @staticmethod
+    def from_config(planner: PlannerConfig) -> "RefineSettings":
+        return RefineSettings(min_step_m=planner.refine_min_step_m, max_checks=planner.refine_max_checks, time_s=planner.refine_time_s)
 
 
 class _Budget:

@@ -3,11 +3,11 @@ import importlib.util
 import numpy as np
 import pytest
 
-from mmplan.config import experiment_from_dict, load_experiment
+from mmplan.config import PlannerConfig, experiment_from_dict, load_experiment
 from mmplan.costs.energy import PathPricer, path_energy, segment_headings
 from mmplan.modes import Mode
 from mmplan.planner import MultiModalPlanner, plan
-from mmplan.refine import PathRefiner
+from mmplan.refine import PathRefiner, RefineSettings
 from mmplan.statespaces.validity import edge_rejection
 from tests.conftest import CONFIGS, ROOT
 
@@ -77,3 +77,10 @@ def test_cached_pricing_refines_exactly_as_the_plain_path_energy(world, monkeypa
     plain_p, plain_m = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes).refine(p0, m0)
     assert p.tobytes() == plain_p.tobytes() and m.tolist() == plain_m.tolist()
     assert len(p) < len(p0) or not np.array_equal(p, p0)  # refinement did move the path
+
+
+def test_the_planner_config_owns_the_refinement_defaults():
+    assert RefineSettings() == RefineSettings.from_config(PlannerConfig())
+    assert RefineSettings().min_step_m == PlannerConfig().refine_min_step_m == 0.02
+    set_ = RefineSettings.from_config(PlannerConfig(refine_min_step_m=0.1, refine_max_checks=7, refine_time_s=2.0))
+    assert (set_.min_step_m, set_.max_checks, set_.time_s) == (0.1, 7, 2.0)
