@@ -53,6 +53,8 @@ _SPATIAL = _SPATIAL / np.linalg.norm(_SPATIAL, axis=1, keepdims=True)
 _PLANAR = _SPATIAL[_SPATIAL[:, 2] == 0.0]
 
 
+CUT_SHARES = (0.45, 0.3, 0.15)  # corner cuts tried, as shares of the corner's shorter edge
+CUT_RESTART_STEP = 0.25  # local moves after a cut start from this share of the initial step
 _PLANNER = PlannerConfig.model_fields  # the planner's refine_* settings own these defaults
 
 
@@ -61,6 +63,7 @@ class RefineSettings:
     initial_step_m: float = 0.5
     min_step_m: float = _PLANNER["refine_min_step_m"].default
     max_sweeps: int = 200
+    corner_rounds: int = 3  # passes of cut_corners, each followed by local moves
     max_checks: int = _PLANNER["refine_max_checks"].default  # distinct edge checks per path: the deterministic budget
     time_s: Optional[float] = _PLANNER["refine_time_s"].default  # wall-clock cap on top (a seed then no longer fixes the result)
 
@@ -158,54 +161,76 @@ class PathRefiner:
             out.append((int(r1), runs[r1][1], runs[min(r2 + 2, len(runs) - 1)][2]))
         return out
 
-    def local_moves(self, p: np.ndarray, m: np.ndarray) -> np.ndarray:
+    def local_moves(self, p: np.ndarray, m: np.ndarray, initial_step_m: Optional[float] = None) -> np.ndarray:
         """Compass search: try a step of length s towards each of the 26 lattice directions (the 8
         horizontal ones for walk waypoints) at every interior waypoint and keep the best valid
-        improvement of the path's energy; halve s after a sweep that improves nothing."""
+        improvement of the path's energy; when none is found, move each take-off or landing point
+        together with its fly neighbour (horizontally); halve s after a sweep that improves nothing.
+
+        The joint moves leave a local optimum the single ones cannot: a landing point well inside a
+        platform's edge under a fly waypoint that clears the rim (moving either alone tilts the
+        descent into the rim)."""
         p = p.copy()
-        step = self._settings.initial_step_m
+        step = self._settings.initial_step_m if initial_step_m is None else initial_step_m
         sweeps = 0
         windows = self._windows(m) if len(p) > 2 else []
-        headings = self._pricer.segment_headings(p, m)
-        failed: dict[int, tuple] = {}  # waypoint -> (step, its stretch, heading in) of its last attempt that found nothing
+        changes = [(k, k + 1) for k in range(1, len(p) - 2) if m[k] != m[k + 1]]  # take-off/landing and its fly neighbour
+        self._headings = self._pricer.segment_headings(p, m)
+        failed: dict[tuple, tuple] = {}  # moved waypoints -> (step, their stretch, heading in) of their last attempt that found nothing
         while step >= self._settings.min_step_m and sweeps < self._settings.max_sweeps and len(p) > 2 and not self._budget.spent:
             sweeps += 1
             improved = False
             for k in range(1, len(p) - 1):
-                directions = _PLANAR if m[k] == Mode.WALK.index else _SPATIAL  # walk waypoints stay on their surface
-                run, lo, hi = windows[k]
-                # the same step from the same stretch prices and checks the same trials: it fails again
-                attempt = (step, p[lo : hi + 1].tobytes(), headings[run])
-                if failed.get(k) == attempt:
-                    continue
-                failed[k] = attempt
-                window = p[lo : hi + 1].tolist()
-                mw = m[lo : hi + 1].tolist()
-                current = self._energy_J(window, mw, headings[run])
-                trials = p[k] + step * directions
-                energies = []
-                for trial in trials.tolist():
-                    window[k - lo] = trial
-                    energies.append(self._energy_J(window, mw, headings[run]))
-                # validity is the expensive part: check candidates cheapest first, stop at the first valid one
-                for i in np.argsort(energies):
-                    if energies[i] >= current:
-                        break
-                    if self._move_ok(p, m, k, trials[i]):
-                        p[k] = trials[i]
-                        improved = True
-                        headings = self._pricer.segment_headings(p, m)
-                        break
+                improved |= self._attempt(p, m, (k,), step, windows, failed)
+            if not improved:  # stuck at this step: the joint moves
+                for ks in changes:
+                    improved |= self._attempt(p, m, ks, step, windows, failed)
             if not improved:
                 step /= 2.0
         return p
 
-    def _move_ok(self, p: np.ndarray, m: np.ndarray, k: int, trial: np.ndarray) -> bool:
-        return (
-            self._state_ok(trial, m[k])
-            and self._edge_ok(p[k - 1], m[k - 1], trial, m[k])
-            and self._edge_ok(trial, m[k], p[k + 1], m[k + 1])
-        )
+    def _attempt(self, p: np.ndarray, m: np.ndarray, ks: tuple, step: float, windows: list, failed: dict) -> bool:
+        """Move the waypoints ``ks`` (consecutive) together by the step that lowers the energy most
+        among the valid ones; False if none does."""
+        walks = any(m[k] == Mode.WALK.index for k in ks)
+        directions = _PLANAR if walks else _SPATIAL  # walk waypoints stay on their surface
+        run, lo, _ = windows[ks[0]]
+        hi = windows[ks[-1]][2]
+        heading = self._headings[run]
+        # the same step from the same stretch prices and checks the same trials: it fails again
+        attempt = (step, p[lo : hi + 1].tobytes(), heading)
+        if failed.get(ks) == attempt:
+            return False
+        failed[ks] = attempt
+        window = p[lo : hi + 1].tolist()
+        mw = m[lo : hi + 1].tolist()
+        current = self._energy_J(window, mw, heading)
+        shift = step * directions
+        trials = [p[k] + shift for k in ks]
+        lists = [t.tolist() for t in trials]
+        energies = []
+        for i in range(len(directions)):
+            for k, t in zip(ks, lists):
+                window[k - lo] = t[i]
+            energies.append(self._energy_J(window, mw, heading))
+        # validity is the expensive part: check candidates cheapest first, stop at the first valid one
+        for i in np.argsort(energies):
+            if energies[i] >= current:
+                break
+            if self._move_ok(p, m, ks, [t[i] for t in trials]):
+                for k, t in zip(ks, trials):
+                    p[k] = t[i]
+                self._headings = self._pricer.segment_headings(p, m)
+                return True
+        return False
+
+    def _move_ok(self, p: np.ndarray, m: np.ndarray, ks: tuple, moved: list) -> bool:
+        """The moved waypoints are valid states and every edge they touch is valid."""
+        if not all(self._state_ok(q, m[k]) for k, q in zip(ks, moved)):
+            return False
+        pts = [p[ks[0] - 1], *moved, p[ks[-1] + 1]]
+        idx = [ks[0] - 1, *ks, ks[-1] + 1]
+        return all(self._edge_ok(pts[i], m[idx[i]], pts[i + 1], m[idx[i + 1]]) for i in range(len(pts) - 1))
 
     def refine(self, positions_m: np.ndarray, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A valid path of no more energy, with the same start, goal and mode sequence (runs may merge).
@@ -216,5 +241,44 @@ class PathRefiner:
         p = np.asarray(positions_m, dtype=float).copy()
         m = np.asarray(modes).copy()
         p, m = self.shortcut(p, m)
-        p = self.local_moves(p, m)
+        p = self.local_moves(p, m, self._settings.initial_step_m)
+        for _ in range(self._settings.corner_rounds):
+            cut = self.cut_corners(p, m)
+            if cut is None:
+                break
+            p, m = cut
+            p = self.local_moves(p, m, self._settings.initial_step_m * CUT_RESTART_STEP)
         return self.shortcut(p, m)
+
+    def cut_corners(self, p: np.ndarray, m: np.ndarray) -> Optional[tuple[np.ndarray, np.ndarray]]:
+        """Round the flight's corners: replace fly waypoints by two, a distance s back along each of
+        its edges (s a share CUT_SHARES of the shorter edge), where that lowers the path's energy
+        most among the valid cuts; None if no cut does.  The flight controller slows down at a
+        corner by its turning angle, so two gentler corners can be quicker than one sharp one,
+        which moving waypoints alone cannot find."""
+        pl, ml = p.tolist(), m.tolist()
+        current = self._energy_J(pl, ml)
+        cuts = []  # (energy, waypoint, two new points)
+        for k in range(1, len(p) - 1):
+            if m[k] == Mode.WALK.index:
+                continue
+            back, ahead = p[k - 1] - p[k], p[k + 1] - p[k]
+            shorter = min(np.linalg.norm(back), np.linalg.norm(ahead))
+            if shorter <= 0.0:
+                continue
+            for share in CUT_SHARES:
+                s = share * shorter
+                q1 = p[k] + s * back / np.linalg.norm(back)
+                q2 = p[k] + s * ahead / np.linalg.norm(ahead)
+                energy = self._energy_J(pl[:k] + [q1.tolist(), q2.tolist()] + pl[k + 1 :], ml[:k] + [ml[k], ml[k]] + ml[k + 1 :])
+                if energy < current:
+                    cuts.append((energy, k, q1, q2))
+        cuts.sort(key=lambda c: (c[0], c[1]))
+        for _, k, q1, q2 in cuts:
+            fly = m[k]
+            if (
+                self._state_ok(q1, fly) and self._state_ok(q2, fly)
+                and self._edge_ok(p[k - 1], m[k - 1], q1, fly) and self._edge_ok(q1, fly, q2, fly) and self._edge_ok(q2, fly, p[k + 1], m[k + 1])
+            ):
+                return np.vstack([p[:k], q1, q2, p[k + 1 :]]), np.concatenate([m[:k], [fly, fly], m[k + 1 :]])
+        return None
