@@ -92,6 +92,7 @@ class PathRefiner:
         self._budget = _Budget(settings)
         self._edges: dict[tuple, bool] = {}  # (a, its mode, b, its mode) -> the edge is valid, per refine call
         self._states: dict[tuple, bool] = {}  # (point, mode) -> a valid state
+        self._failed: set[tuple] = set()  # fruitless attempts: (moved offset, count, step, stretch, its modes, heading in)
 
     @property
     def checks_left(self) -> int:
@@ -176,20 +177,19 @@ class PathRefiner:
         windows = self._windows(m) if len(p) > 2 else []
         changes = [(k, k + 1) for k in range(1, len(p) - 2) if m[k] != m[k + 1]]  # take-off/landing and its fly neighbour
         self._headings = self._pricer.segment_headings(p, m)
-        failed: dict[tuple, tuple] = {}  # moved waypoints -> (step, their stretch, heading in) of their last attempt that found nothing
         while step >= self._settings.min_step_m and sweeps < self._settings.max_sweeps and len(p) > 2 and not self._budget.spent:
             sweeps += 1
             improved = False
             for k in range(1, len(p) - 1):
-                improved |= self._attempt(p, m, (k,), step, windows, failed)
+                improved |= self._attempt(p, m, (k,), step, windows)
             if not improved:  # stuck at this step: the joint moves
                 for ks in changes:
-                    improved |= self._attempt(p, m, ks, step, windows, failed)
+                    improved |= self._attempt(p, m, ks, step, windows)
             if not improved:
                 step /= 2.0
         return p
 
-    def _attempt(self, p: np.ndarray, m: np.ndarray, ks: tuple, step: float, windows: list, failed: dict) -> bool:
+    def _attempt(self, p: np.ndarray, m: np.ndarray, ks: tuple, step: float, windows: list) -> bool:
         """Move the waypoints ``ks`` (consecutive) together by the step that lowers the energy most
         among the valid ones; False if none does."""
         walks = any(m[k] == Mode.WALK.index for k in ks)
@@ -198,10 +198,9 @@ class PathRefiner:
         hi = windows[ks[-1]][2]
         heading = self._headings[run]
         # the same step from the same stretch prices and checks the same trials: it fails again
-        attempt = (step, p[lo : hi + 1].tobytes(), heading)
-        if failed.get(ks) == attempt:
+        attempt = (ks[0] - lo, len(ks), step, p[lo : hi + 1].tobytes(), m[lo : hi + 1].tobytes(), heading)
+        if attempt in self._failed:
             return False
-        failed[ks] = attempt
         window = p[lo : hi + 1].tolist()
         mw = m[lo : hi + 1].tolist()
         current = self._energy_J(window, mw, heading)
@@ -222,6 +221,7 @@ class PathRefiner:
                     p[k] = t[i]
                 self._headings = self._pricer.segment_headings(p, m)
                 return True
+        self._failed.add(attempt)
         return False
 
     def _move_ok(self, p: np.ndarray, m: np.ndarray, ks: tuple, moved: list) -> bool:
@@ -238,6 +238,7 @@ class PathRefiner:
         Stops early, with the best path so far, once ``max_checks`` edge checks (or ``time_s``) are spent."""
         self._budget = _Budget(self._settings)
         self._edges.clear()  # answers free of the budget would make a call depend on the ones before it
+        self._failed.clear()
         p = np.asarray(positions_m, dtype=float).copy()
         m = np.asarray(modes).copy()
         p, m = self.shortcut(p, m)
