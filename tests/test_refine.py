@@ -3,12 +3,14 @@ import importlib.util
 import numpy as np
 import pytest
 
-from mmplan.config import PlannerConfig, experiment_from_dict, load_experiment
-from mmplan.costs.energy import PathPricer, path_energy, segment_headings
+from mmplan.config import PlannerConfig, WorldConfig, experiment_from_dict, load_experiment
+from mmplan.costs.energy import EnergyModel, PathPricer, path_energy, segment_headings
 from mmplan.modes import Mode
 from mmplan.planner import MultiModalPlanner, plan
 from mmplan.refine import PathRefiner, RefineSettings
+from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.validity import edge_rejection
+from mmplan.world import World
 from tests.conftest import CONFIGS, ROOT
 
 
@@ -84,3 +86,29 @@ def test_the_planner_config_owns_the_refinement_defaults():
     assert RefineSettings().min_step_m == PlannerConfig().refine_min_step_m == 0.02
     set_ = RefineSettings.from_config(PlannerConfig(refine_min_step_m=0.1, refine_max_checks=7, refine_time_s=2.0))
     assert (set_.min_step_m, set_.max_checks, set_.time_s) == (0.1, 7, 2.0)
+
+
+def _wall_refiner(**settings):
+    """A refiner in a world split by a 2 m wall at x = 12.5 (so a path from x = 10 to 15 flies)."""
+    e = load_experiment(CONFIGS / "env_a.yaml")  # the calibrated costs: a flight profile with corner slow-downs
+    wall = {"center": [12.5, 20.0, 1.0], "size": [0.5, 40.0, 2.0]}
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [40, 40, 20]}, "boxes": [wall]}), 0.0)
+    energy = EnergyModel.from_config(e.costs)
+    assert energy.config.flight_profile is not None
+    return PathRefiner(world, RobotShape.from_config(e.robot), energy, (Mode.WALK, Mode.FLY), RefineSettings(**settings)), energy
+
+
+def test_corner_cuts_round_a_sharp_flight_corner():
+    w, f = Mode.WALK.index, Mode.FLY.index
+    p = np.array([[10.0, 10.0, 0.0], [10.0, 10.2, 3.0], [15.0, 10.2, 3.0], [15.0, 10.0, 0.0]])
+    m = np.array([w, f, f, w])
+    refiner, energy = _wall_refiner()
+    q, qm = refiner.cut_corners(p, m)
+    assert qm.tolist() == [w, f, f, f, w] and q[0].tolist() == p[0].tolist() and q[-1].tolist() == p[-1].tolist()
+    assert path_energy(energy, q, qm).total_J < path_energy(energy, p, m).total_J
+    # the corner's point is replaced by two on its edges
+    assert p[1].tolist() not in q.tolist() and p[2].tolist() in q.tolist() or p[2].tolist() not in q.tolist() and p[1].tolist() in q.tolist()
+    rounded = path_energy(energy, *refiner.refine(p, m)).total_J
+    plain_refiner, _ = _wall_refiner(corner_rounds=0)
+    assert rounded < path_energy(energy, *plain_refiner.refine(p, m)).total_J
+
