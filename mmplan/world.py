@@ -249,7 +249,7 @@ def overlapping_pairs(lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray, box_hi
     its bounds cover, and a pair is reported in the cell holding the lower
     corner of the two bounds' intersection, so it is found exactly once.
     Cells are as wide as the items' median x-y extent, so an item covers a
-    few cells whatever the world's size.  The pairs come in no particular order.
+    few cells whatever the world's size.
     """
     m, k = len(lo), len(box_lo)
     if m == 0 or k == 0:
@@ -258,49 +258,43 @@ def overlapping_pairs(lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray, box_hi
         item, box = np.repeat(np.arange(m), k), np.tile(np.arange(k), m)
         keep = np.all((lo[item] < box_hi[box]) & (hi[item] > box_lo[box]), axis=1)
         return item[keep], box[keep]
-    # the cell width only sets the work, not the answer: a median of a sample does
-    sample = slice(None, None, max(1, m // 4096))
-    cell = max(float(np.median(np.max(hi[sample, :2] - lo[sample, :2], axis=1))), 1e-3)
+    cell = max(float(np.median(np.max(hi[:, :2] - lo[:, :2], axis=1))), 1e-3)
     origin = np.minimum(lo[:, :2].min(axis=0), box_lo[:, :2].min(axis=0))
-    i0 = np.floor((lo[:, :2] - origin) / cell).astype(np.int64)
-    i1 = np.floor((hi[:, :2] - origin) / cell).astype(np.int64)
-    b0 = np.floor((box_lo[:, :2] - origin) / cell).astype(np.int64)
-    b1 = np.floor((box_hi[:, :2] - origin) / cell).astype(np.int64)
+
+    def cells(l, h):
+        c0 = np.floor((l[:, :2] - origin) / cell).astype(np.int64)
+        c1 = np.floor((h[:, :2] - origin) / cell).astype(np.int64)
+        return c0, c1
+
+    i0, i1 = cells(lo, hi)
+    b0, b1 = cells(box_lo, box_hi)
     ny = int(max(i1[:, 1].max(), b1[:, 1].max())) + 1
 
-    # the boxes listed per cell: box cell j holds box_owner[start[j] : start[j] + per_cell[j]]
-    span = b1 - b0 + 1
-    count = span[:, 0] * span[:, 1]
-    owner = np.repeat(np.arange(k), count)
-    offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-    cells = (b0[owner, 0] + offset % span[owner, 0]) * ny + b0[owner, 1] + offset // span[owner, 0]
-    order = np.argsort(cells, kind="stable")
-    box_owner = owner[order]
-    box_cells, start, per_cell = np.unique(cells[order], return_index=True, return_counts=True)
+    def expand(c0, c1):
+        nx, nyy = c1[:, 0] - c0[:, 0] + 1, c1[:, 1] - c0[:, 1] + 1
+        count = nx * nyy
+        owner = np.repeat(np.arange(len(c0)), count)
+        offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        cx = c0[owner, 0] + offset % nx[owner]
+        cy = c0[owner, 1] + offset // nx[owner]
+        return owner, cx * ny + cy
 
-    # every item in each cell its bounds cover, one offset (dx, dy) at a time
-    item_parts, key_parts = [], []
-    ispan = i1 - i0
-    for dx in range(int(ispan[:, 0].max()) + 1):
-        for dy in range(int(ispan[:, 1].max()) + 1):
-            sel = np.flatnonzero((ispan[:, 0] >= dx) & (ispan[:, 1] >= dy))
-            item_parts.append(sel)
-            key_parts.append((i0[sel, 0] + dx) * ny + i0[sel, 1] + dy)
-    item_owner, item_key = np.concatenate(item_parts), np.concatenate(key_parts)
-    j = np.minimum(np.searchsorted(box_cells, item_key), len(box_cells) - 1)
-    has = box_cells[j] == item_key
-    item_owner, item_key, j = item_owner[has], item_key[has], j[has]
-    n_box = per_cell[j]
-    item = np.repeat(item_owner, n_box)
-    slot = np.repeat(start[j] - np.cumsum(n_box) + n_box, n_box) + np.arange(int(n_box.sum()))
+    box_owner, box_key = expand(b0, b1)
+    order = np.argsort(box_key, kind="stable")
+    box_owner, box_key = box_owner[order], box_key[order]
+    item_owner, item_key = expand(i0, i1)
+    first = np.searchsorted(box_key, item_key, side="left")
+    count = np.searchsorted(box_key, item_key, side="right") - first
+    item = np.repeat(item_owner, count)
+    slot = np.repeat(first - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
     box = box_owner[slot]
-    key = np.repeat(item_key, n_box)
-    # axis by axis on contiguous columns, so that each test runs on what the previous one kept
+    key = np.repeat(item_key, count)
+    # axis by axis, so that each test runs on what the previous one kept
     for axis in (2, 0, 1):
-        keep = (lo[:, axis].take(item) < box_hi[:, axis].take(box)) & (hi[:, axis].take(item) > box_lo[:, axis].take(box))
+        keep = (lo[item, axis] < box_hi[box, axis]) & (hi[item, axis] > box_lo[box, axis])
         item, box, key = item[keep], box[keep], key[keep]
-    corner_x = np.floor((np.maximum(lo[:, 0].take(item), box_lo[:, 0].take(box)) - origin[0]) / cell).astype(np.int64)
-    corner_y = np.floor((np.maximum(lo[:, 1].take(item), box_lo[:, 1].take(box)) - origin[1]) / cell).astype(np.int64)
+    corner_x = np.floor((np.maximum(lo[item, 0], box_lo[box, 0]) - origin[0]) / cell).astype(np.int64)
+    corner_y = np.floor((np.maximum(lo[item, 1], box_lo[box, 1]) - origin[1]) / cell).astype(np.int64)
     once = corner_x * ny + corner_y == key
     return item[once], box[once]
 
