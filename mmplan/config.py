@@ -137,7 +137,7 @@ class PlannerConfig(ConfigModel):
     modes: tuple[Mode, ...] = (Mode.WALK, Mode.FLY)  # locomotion modes the path may use
     refine: bool = True  # shortcut and locally optimise A*'s roadmap path (mmplan.refine); false: the paper's raw path
     refine_min_step_m: float = Field(0.02, gt=0)  # m, refinement stops below this step (smaller: better paths, slower)
-    refine_max_checks: int = Field(20000, strict=True, ge=0)  # edge checks refinement may spend per path (deterministic budget)
+    refine_max_checks: int = Field(20000, strict=True, ge=0)  # distinct edge checks refinement may spend per path (deterministic budget)
     # s, optional wall-clock cap on refinement; the only setting under which a seed may not fix the path
     refine_time_s: Optional[float] = Field(None, strict=True, gt=0)
     # rounds of improvement after the first path: samples near the path and the boxes it grazes, re-query
