@@ -20,10 +20,15 @@ construction, not here) and the path's energy strictly falls:
 
 The energy is the path's (``costs.energy.path_energy``): turning at walk
 waypoints and the flight controller's slow-downs at corners depend on the
-neighbouring edges, so a move is priced on the segments it can change.
+neighbouring edges, so a move is priced on the segments it can change.  Prices
+come from ``costs.energy.PathPricer``, which remembers each walk edge's and
+flight's share (a trial move pays only for what it changes; the same numbers
+bit for bit), edge and state checks are remembered within a call, and a
+waypoint whose stretch and step are as at its last fruitless attempt is not
+tried again (it would fail the same way).
 
-Both are deterministic.  A budget bounds the work: ``max_checks`` edge checks
-per path (deterministic), and optionally a wall-clock cap ``time_s``.
+Both are deterministic.  A budget bounds the work: ``max_checks`` distinct edge
+checks per path (deterministic), and optionally a wall-clock cap ``time_s``.
 """
 
 from __future__ import annotations
@@ -35,7 +40,8 @@ from typing import Optional
 
 import numpy as np
 
-from mmplan.costs.energy import EnergyModel, edge_walks, path_energy, runs_of, segment_headings
+from mmplan.config import PlannerConfig
+from mmplan.costs.energy import EnergyModel, PathPricer, edge_walks, runs_of
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.validity import edge_rejection, state_is_valid
@@ -47,13 +53,23 @@ _SPATIAL = _SPATIAL / np.linalg.norm(_SPATIAL, axis=1, keepdims=True)
 _PLANAR = _SPATIAL[_SPATIAL[:, 2] == 0.0]
 
 
+CUT_SHARES = (0.45, 0.3, 0.15)  # corner cuts tried, as shares of the corner's shorter edge
+CUT_RESTART_STEP = 0.25  # local moves after a cut start from this share of the initial step
+_PLANNER = PlannerConfig.model_fields  # the planner's refine_* settings own these defaults
+
+
 @dataclass(frozen=True)
 class RefineSettings:
     initial_step_m: float = 0.5
-    min_step_m: float = 0.05
+    min_step_m: float = _PLANNER["refine_min_step_m"].default
     max_sweeps: int = 200
-    max_checks: int = 20000  # edge checks per path: the deterministic budget
-    time_s: Optional[float] = None  # wall-clock cap on top (a seed then no longer fixes the result)
+    corner_rounds: int = 3  # passes of cut_corners, each followed by local moves
+    max_checks: int = _PLANNER["refine_max_checks"].default  # distinct edge checks per path: the deterministic budget
+    time_s: Optional[float] = _PLANNER["refine_time_s"].default  # wall-clock cap on top (a seed then no longer fixes the result)
+
+    @staticmethod
+    def from_config(planner: PlannerConfig) -> "RefineSettings":
+        return RefineSettings(min_step_m=planner.refine_min_step_m, max_checks=planner.refine_max_checks, time_s=planner.refine_time_s)
 
 
 class _Budget:
@@ -70,43 +86,60 @@ class PathRefiner:
     def __init__(self, world: World, shape: RobotShape, energy: EnergyModel, modes, settings: RefineSettings = RefineSettings()):
         self._world = world
         self._shape = shape
-        self._energy = energy
+        self._pricer = PathPricer(energy)  # trial moves change a few edges: the rest is priced once
         self._modes = tuple(modes)
         self._settings = settings
         self._budget = _Budget(settings)
+        self._edges: dict[tuple, bool] = {}  # (a, its mode, b, its mode) -> the edge is valid, per refine call
+        self._states: dict[tuple, bool] = {}  # (point, mode) -> a valid state
+        self._failed: set[tuple] = set()  # fruitless attempts: (moved offset, count, step, stretch, its modes, heading in)
 
     @property
     def checks_left(self) -> int:
         return self._budget.checks_left
 
-    def _edge_ok(self, p_a, m_a: int, p_b, m_b: int) -> bool:
+    def _edge_ok(self, p_a: np.ndarray, m_a: int, p_b: np.ndarray, m_b: int) -> bool:
         """Every waypoint the refiner keeps is a valid state, so only the edge itself needs checking.
-        A spent budget answers no: the path then stays as it is."""
+        A spent budget answers no: the path then stays as it is.  An edge asked again (a neighbour's
+        later trials meet the same points) is answered from memory, free of the budget."""
+        key = (p_a.tobytes(), int(m_a), p_b.tobytes(), int(m_b))
+        known = self._edges.get(key)
+        if known is not None:
+            return known
         if self._budget.spent:
             return False
         self._budget.checks_left -= 1
-        return (
+        ok = self._edges[key] = (
             edge_rejection(
                 self._world, self._shape, np.inf, self._modes, p_a, Mode.from_index(m_a), p_b, Mode.from_index(m_b),
                 sweep_with_fcl=False, ends_known_valid=True,
             )
             is None
         )
+        return ok
 
-    def _energy_J(self, p: np.ndarray, m: np.ndarray, heading_in=None) -> float:
-        return path_energy(self._energy, p, m, heading_in).total_J
+    def _state_ok(self, p: np.ndarray, m: int) -> bool:
+        key = (p.tobytes(), int(m))
+        known = self._states.get(key)
+        if known is None:
+            known = self._states[key] = state_is_valid(self._world, self._shape, p, Mode.from_index(m))
+        return known
+
+    def _energy_J(self, p: list, m: list, heading_in=None) -> float:
+        """The path's energy, waypoints as lists of floats and modes as a list of ints."""
+        return self._pricer.total_J(p, m, heading_in)
 
     def shortcut(self, p: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """From each kept waypoint, jump to the farthest later one whose direct edge is valid and
         makes the whole path cheaper (turns and flight profiles depend on the neighbours)."""
         keep = [0]
         i = 0
+        pl, ml = p.tolist(), m.tolist()
         while i < len(p) - 1:
             nxt = i + 1
-            current = self._energy_J(p[keep + list(range(i + 1, len(p)))], m[keep + list(range(i + 1, len(p)))])
+            current = self._energy_J([pl[k] for k in keep] + pl[i + 1 :], [ml[k] for k in keep] + ml[i + 1 :])
             for j in range(len(p) - 1, i + 1, -1):
-                idx = keep + list(range(j, len(p)))
-                if self._energy_J(p[idx], m[idx]) < current and self._edge_ok(p[i], m[i], p[j], m[j]):
+                if self._energy_J([pl[k] for k in keep] + pl[j:], [ml[k] for k in keep] + ml[j:]) < current and self._edge_ok(p[i], m[i], p[j], m[j]):
                     nxt = j
                     break
             keep.append(nxt)
@@ -129,56 +162,124 @@ class PathRefiner:
             out.append((int(r1), runs[r1][1], runs[min(r2 + 2, len(runs) - 1)][2]))
         return out
 
-    def local_moves(self, p: np.ndarray, m: np.ndarray) -> np.ndarray:
+    def local_moves(self, p: np.ndarray, m: np.ndarray, initial_step_m: Optional[float] = None) -> np.ndarray:
         """Compass search: try a step of length s towards each of the 26 lattice directions (the 8
         horizontal ones for walk waypoints) at every interior waypoint and keep the best valid
-        improvement of the path's energy; halve s after a sweep that improves nothing."""
+        improvement of the path's energy; when none is found, move each take-off or landing point
+        together with its fly neighbour (horizontally); halve s after a sweep that improves nothing.
+
+        The joint moves leave a local optimum the single ones cannot: a landing point well inside a
+        platform's edge under a fly waypoint that clears the rim (moving either alone tilts the
+        descent into the rim)."""
         p = p.copy()
-        step = self._settings.initial_step_m
+        step = self._settings.initial_step_m if initial_step_m is None else initial_step_m
         sweeps = 0
         windows = self._windows(m) if len(p) > 2 else []
-        headings = segment_headings(self._energy, p, m)
+        changes = [(k, k + 1) for k in range(1, len(p) - 2) if m[k] != m[k + 1]]  # take-off/landing and its fly neighbour
+        self._headings = self._pricer.segment_headings(p, m)
         while step >= self._settings.min_step_m and sweeps < self._settings.max_sweeps and len(p) > 2 and not self._budget.spent:
             sweeps += 1
             improved = False
             for k in range(1, len(p) - 1):
-                directions = _PLANAR if m[k] == Mode.WALK.index else _SPATIAL  # walk waypoints stay on their surface
-                run, lo, hi = windows[k]
-                window = p[lo : hi + 1].copy()
-                mw = m[lo : hi + 1]
-                current = self._energy_J(window, mw, headings[run])
-                trials = p[k] + step * directions
-                energies = []
-                for trial in trials:
-                    window[k - lo] = trial
-                    energies.append(self._energy_J(window, mw, headings[run]))
-                # validity is the expensive part: check candidates cheapest first, stop at the first valid one
-                for i in np.argsort(energies):
-                    if energies[i] >= current:
-                        break
-                    if self._move_ok(p, m, k, trials[i]):
-                        p[k] = trials[i]
-                        improved = True
-                        headings = segment_headings(self._energy, p, m)
-                        break
+                improved |= self._attempt(p, m, (k,), step, windows)
+            if not improved:  # stuck at this step: the joint moves
+                for ks in changes:
+                    improved |= self._attempt(p, m, ks, step, windows)
             if not improved:
                 step /= 2.0
         return p
 
-    def _move_ok(self, p: np.ndarray, m: np.ndarray, k: int, trial: np.ndarray) -> bool:
-        return (
-            state_is_valid(self._world, self._shape, trial, Mode.from_index(m[k]))
-            and self._edge_ok(p[k - 1], m[k - 1], trial, m[k])
-            and self._edge_ok(trial, m[k], p[k + 1], m[k + 1])
-        )
+    def _attempt(self, p: np.ndarray, m: np.ndarray, ks: tuple, step: float, windows: list) -> bool:
+        """Move the waypoints ``ks`` (consecutive) together by the step that lowers the energy most
+        among the valid ones; False if none does."""
+        walks = any(m[k] == Mode.WALK.index for k in ks)
+        directions = _PLANAR if walks else _SPATIAL  # walk waypoints stay on their surface
+        run, lo, _ = windows[ks[0]]
+        hi = windows[ks[-1]][2]
+        heading = self._headings[run]
+        # the same step from the same stretch prices and checks the same trials: it fails again
+        attempt = (ks[0] - lo, len(ks), step, p[lo : hi + 1].tobytes(), m[lo : hi + 1].tobytes(), heading)
+        if attempt in self._failed:
+            return False
+        window = p[lo : hi + 1].tolist()
+        mw = m[lo : hi + 1].tolist()
+        current = self._energy_J(window, mw, heading)
+        shift = step * directions
+        trials = [p[k] + shift for k in ks]
+        lists = [t.tolist() for t in trials]
+        energies = []
+        for i in range(len(directions)):
+            for k, t in zip(ks, lists):
+                window[k - lo] = t[i]
+            energies.append(self._energy_J(window, mw, heading))
+        # validity is the expensive part: check candidates cheapest first, stop at the first valid one
+        for i in np.argsort(energies):
+            if energies[i] >= current:
+                break
+            if self._move_ok(p, m, ks, [t[i] for t in trials]):
+                for k, t in zip(ks, trials):
+                    p[k] = t[i]
+                self._headings = self._pricer.segment_headings(p, m)
+                return True
+        self._failed.add(attempt)
+        return False
+
+    def _move_ok(self, p: np.ndarray, m: np.ndarray, ks: tuple, moved: list) -> bool:
+        """The moved waypoints are valid states and every edge they touch is valid."""
+        if not all(self._state_ok(q, m[k]) for k, q in zip(ks, moved)):
+            return False
+        pts = [p[ks[0] - 1], *moved, p[ks[-1] + 1]]
+        idx = [ks[0] - 1, *ks, ks[-1] + 1]
+        return all(self._edge_ok(pts[i], m[idx[i]], pts[i + 1], m[idx[i + 1]]) for i in range(len(pts) - 1))
 
     def refine(self, positions_m: np.ndarray, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A valid path of no more energy, with the same start, goal and mode sequence (runs may merge).
 
         Stops early, with the best path so far, once ``max_checks`` edge checks (or ``time_s``) are spent."""
         self._budget = _Budget(self._settings)
+        self._edges.clear()  # answers free of the budget would make a call depend on the ones before it
+        self._failed.clear()
         p = np.asarray(positions_m, dtype=float).copy()
         m = np.asarray(modes).copy()
         p, m = self.shortcut(p, m)
-        p = self.local_moves(p, m)
+        p = self.local_moves(p, m, self._settings.initial_step_m)
+        for _ in range(self._settings.corner_rounds):
+            cut = self.cut_corners(p, m)
+            if cut is None:
+                break
+            p, m = cut
+            p = self.local_moves(p, m, self._settings.initial_step_m * CUT_RESTART_STEP)
         return self.shortcut(p, m)
+
+    def cut_corners(self, p: np.ndarray, m: np.ndarray) -> Optional[tuple[np.ndarray, np.ndarray]]:
+        """Round the flight's corners: replace fly waypoints by two, a distance s back along each of
+        its edges (s a share CUT_SHARES of the shorter edge), where that lowers the path's energy
+        most among the valid cuts; None if no cut does.  The flight controller slows down at a
+        corner by its turning angle, so two gentler corners can be quicker than one sharp one,
+        which moving waypoints alone cannot find."""
+        pl, ml = p.tolist(), m.tolist()
+        current = self._energy_J(pl, ml)
+        cuts = []  # (energy, waypoint, two new points)
+        for k in range(1, len(p) - 1):
+            if m[k] == Mode.WALK.index:
+                continue
+            back, ahead = p[k - 1] - p[k], p[k + 1] - p[k]
+            shorter = min(np.linalg.norm(back), np.linalg.norm(ahead))
+            if shorter <= 0.0:
+                continue
+            for share in CUT_SHARES:
+                s = share * shorter
+                q1 = p[k] + s * back / np.linalg.norm(back)
+                q2 = p[k] + s * ahead / np.linalg.norm(ahead)
+                energy = self._energy_J(pl[:k] + [q1.tolist(), q2.tolist()] + pl[k + 1 :], ml[:k] + [ml[k], ml[k]] + ml[k + 1 :])
+                if energy < current:
+                    cuts.append((energy, k, q1, q2))
+        cuts.sort(key=lambda c: (c[0], c[1]))
+        for _, k, q1, q2 in cuts:
+            fly = m[k]
+            if (
+                self._state_ok(q1, fly) and self._state_ok(q2, fly)
+                and self._edge_ok(p[k - 1], m[k - 1], q1, fly) and self._edge_ok(q1, fly, q2, fly) and self._edge_ok(q2, fly, p[k + 1], m[k + 1])
+            ):
+                return np.vstack([p[:k], q1, q2, p[k + 1 :]]), np.concatenate([m[:k], [fly, fly], m[k + 1 :]])
+        return None
