@@ -134,14 +134,6 @@ class SimulationConfig(ConfigModel):
     # -, stated band: simulated energy within this fraction of the plan priced at the flight
     # controller's own speed profile (sim.energy_budget explains the split against the raw plan)
     energy_band_frac: float = Field(0.15, gt=0)
-    # m/s, replaces model.ground.sign_velocity_mps (the tanh regularisation of sgn in eq. 3)
-    # for the tracking run; None keeps the model's (1e-4 m/s = v_s/10, where static friction
-    # holds: tests/sim/test_contact.py).  1e-3 m/s (= v_s) caps the friction at mu_c, so mu_s
-    # never acts; it stays the default because at 1e-4 m/s the trot's four-foot handovers load
-    # the unloading feet beyond the mu_c pyramid (held by static friction, no slip) and the RG,
-    # which governs only the common sweep rate, cannot remove those internal forces
-    # (docs/simulation.md, "Static friction in the tracking run").
-    friction_sign_velocity_mps: Optional[float] = Field(1e-3, gt=0)
     output_dir: Path = Path("out/sim")  # trajectory, summary and figures go here (one sub-folder per experiment)
     rg: ReferenceGovernorConfig = ReferenceGovernorConfig()
     walk: WalkConfig = WalkConfig()

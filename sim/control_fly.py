@@ -33,7 +33,7 @@ import numpy as np
 from mmplan.config_sim import FlightConfig
 from mmplan.errors import ModelError
 from mmplan.sim.frames import R_WB, wrap_angle
-from mmplan.sim.rom_params import U, X
+from mmplan.sim.rom_params import NX, U, X
 
 LEFT_LEGS = (0, 2)  # FL, HL: hip frontal +90° folds them out to +y
 CORNER_MIN_FRAC = 0.25  # a corner of the reference is passed at no less than this fraction of the cruise speed (costs price it too)
@@ -52,7 +52,7 @@ def uav_joints(phi_rad: float, leg_length_m: float, psi_rad: float = 0.0) -> np.
 
 def allocation_matrix(rom, q_uav: np.ndarray) -> np.ndarray:
     """A (4,4): [collective F (N), τ_x, τ_y, τ_z (N m)] per newton of each rotor, from the ROM."""
-    x = np.zeros(12)
+    x = np.zeros(NX)
     x[2] = 100.0  # far above every surface: no contact
     u0 = np.concatenate([q_uav, np.zeros(12), np.zeros(4)])
     a0 = rom.xdot(x, u0)[6:12]

@@ -30,6 +30,7 @@ from mmplan.config_power import PowerModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.control_walk import WalkController
 from mmplan.sim.rg import friction_cone_margin_N
+from mmplan.sim.rom_params import X, ground_point_xy
 
 TRIAL_S = 4.0  # s, each trial: the speed ramp (1 s at 0.3 m/s^2) then steady walking
 HOLD_FRACTION = 0.9  # a trial must reach this fraction of the commanded speed and yaw rate
@@ -86,9 +87,9 @@ def trot_trial(
     wc.reset(0.0, x, u[:12])
     wc.start_gait(0.0)
     K = int(round(duration_s / dt))
-    xs = np.empty((K, 12))
+    xs = np.empty((K, X.body.stop))
     energy = np.zeros(K)
-    feet_prev = rom.outputs(x, u)["foot_W"]
+    ground_prev = ground_point_xy(rom.outputs(x, u)["foot_W"], x)
     violations, worst, slip, rg_steps = 0, np.inf, 0.0, 0
     for k in range(K):
         q, qd, info = wc.step(k * dt, x, speed_mps, yaw_rate_radps, rom.outputs(x, u)["grf_N"])
@@ -106,10 +107,10 @@ def trot_trial(
             m = friction_cone_margin_N(grf[stance], mu_kinetic)
             violations += int(np.sum(m < -cfg.cone_tolerance_N))
             worst = min(worst, float(m.min()))
-            s = np.linalg.norm((feet[:, :2] - feet_prev[:, :2]) / dt, axis=1)
+            s = np.linalg.norm((ground_point_xy(feet, x) - ground_prev) / dt, axis=1)
             slip = max(slip, float(s[stance].max()))
-        feet_prev = feet.copy()
-        xs[k] = x
+        ground_prev = ground_point_xy(feet, x)
+        xs[k] = x[X.body]
     half = K // 2
     t_half = (K - half) * dt
     path_m = float(np.sum(np.linalg.norm(np.diff(xs[half:, :2], axis=0), axis=1)))

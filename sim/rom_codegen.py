@@ -59,8 +59,9 @@ def source_key(n_surf: int, integrator: str) -> str:
     from mmplan.sim import gait
 
     h = hashlib.sha256()
-    for fn in (rom_model._rot_zyx, rom_model._leg_dir, rom_model._ground_force, build_symbolic, gait.trot_controller_sx, friction_base, n_params):
+    for fn in (gait.trot_controller_sx, friction_base, n_params):
         h.update(inspect.getsource(fn).encode())
+    h.update(inspect.getsource(rom_model).encode())  # the whole model
     h.update(inspect.getsource(power_model).encode())  # the power outputs are built from it
     layouts = [layout(c) for c in (P, X, U, E)]
     h.update(repr((layouts, N_BASE_PARAMS, gait.N_GAIT_PARAMS, ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ, LEG_SIDE, gait.TROT_OFFSETS, BIG)).encode())

@@ -13,6 +13,8 @@ from mmplan.sim import power_model as pm
 from mmplan.sim.rom_params import BIG, LEG_SIDE, NU, NX, E, P, U, X, friction_base, leg, n_params
 
 ADV_CHUNKS = (200, 100, 50, 20, 10, 8, 5, 4, 2, 1)
+# -, beta of the feet's bristles (_foot_force): below beta g(v) / sigma_0 a bristle is purely elastic
+BRISTLE_ELASTIC_FRAC = 0.95
 SEQ_LEN = 500  # integration steps per compiled rollout call
 TROT_CTRL_STEPS = (1, 2, 4, 5, 8, 10)  # integration steps per control period the compiled trot supports (ZOH)
 TROT_SEQ = 200  # control periods per compiled trot call
@@ -33,13 +35,11 @@ def _leg_dir(ca, phi, psi):
     return ca.vertcat(-ca.sin(psi), ca.sin(phi) * ca.cos(psi), -ca.cos(phi) * ca.cos(psi))
 
 
-def _ground_force(ca, p, v, Pv, n_surf):
-    """Ground reaction force (world) on a contact point at p moving at v (paper eq. 3).
-
-    Returns (f (3,), touching, df/dp (3,3), df/dv (3,3)); the derivatives feed
-    the integrator's approximate Jacobian.
-    """
-    k_p, k_d, mu_s, mu_c, v_s, mu_v, v_reg, max_pen = (Pv[P.ground][i] for i in range(8))
+def _surface_under(ca, p, Pv, n_surf):
+    """(z of the surface under the contact point p, its mu_s, its mu_c): the highest surface whose
+    rectangle contains p and whose top is at most max_pen above it, the later one at equal height
+    (a patch over the ground); -BIG and the model's coefficients where there is none."""
+    mu_s, mu_c, max_pen = Pv[P.ground][2], Pv[P.ground][3], Pv[P.ground][7]
     z_eff = -BIG
     base, fbase = P.surfaces, friction_base(n_surf)
     for s in range(n_surf):
@@ -48,16 +48,33 @@ def _ground_force(ca, p, v, Pv, n_surf):
             ca.logic_and(ca.logic_and(p[0] >= x0, p[0] <= x1), ca.logic_and(p[1] >= y0, p[1] <= y1)),
             p[2] >= z_s - max_pen,
         )
-        # the highest surface under the point, the later one at equal height (a patch over the ground)
         win = ca.logic_and(cand, z_s >= z_eff) if s else cand
         z_eff = ca.if_else(win, z_s, z_eff)
         mu_s = ca.if_else(win, Pv[fbase + 2 * s], mu_s)
         mu_c = ca.if_else(win, Pv[fbase + 2 * s + 1], mu_c)
+    return z_eff, mu_s, mu_c
+
+
+def _normal_force(ca, p, v, Pv, n_surf):
+    """The normal spring-damper of eq. 3: (f_z, touching, pushing, df_z/dp_z, df_z/dv_z, mu_s, mu_c)."""
+    k_p, k_d = Pv[P.ground][0], Pv[P.ground][1]
+    z_eff, mu_s, mu_c = _surface_under(ca, p, Pv, n_surf)
     pen = z_eff - p[2]
     touching = pen > 0
     fz_raw = k_p * pen - k_d * v[2]
     pushing = ca.logic_and(touching, fz_raw > 0)
     fz = ca.if_else(pushing, fz_raw, 0)
+    return fz, touching, pushing, ca.if_else(pushing, -k_p, 0), ca.if_else(pushing, -k_d, 0), mu_s, mu_c
+
+
+def _ground_force(ca, p, v, Pv, n_surf):
+    """Ground reaction force (world) on a landing skid at p moving at v (paper eq. 3, sgn ~ tanh(v / v_reg)).
+
+    Returns (f (3,), touching, df/dp (3,3), df/dv (3,3)); the derivatives feed
+    the integrator's approximate Jacobian.
+    """
+    v_s, mu_v, v_reg = Pv[P.ground][4], Pv[P.ground][5], Pv[P.ground][6]
+    fz, touching, _, dfz_dpz, dfz_dvz, mu_s, mu_c = _normal_force(ca, p, v, Pv, n_surf)
     visc = ca.if_else(touching, mu_v, 0)
     inv_vreg = 1.0 / ca.fmax(v_reg, 1e-300)
 
@@ -82,8 +99,6 @@ def _ground_force(ca, p, v, Pv, n_surf):
 
     fx, dfx_dfz, dfx_dvx = fric(v[0])
     fy, dfy_dfz, dfy_dvy = fric(v[1])
-    dfz_dpz = ca.if_else(pushing, -k_p, 0)
-    dfz_dvz = ca.if_else(pushing, -k_d, 0)
     Z = 0
     dfdp = ca.vertcat(
         ca.horzcat(Z, Z, dfx_dfz * dfz_dpz), ca.horzcat(Z, Z, dfy_dfz * dfz_dpz), ca.horzcat(Z, Z, dfz_dpz)
@@ -92,6 +107,65 @@ def _ground_force(ca, p, v, Pv, n_surf):
         ca.horzcat(dfx_dvx, Z, dfx_dfz * dfz_dvz), ca.horzcat(Z, dfy_dvy, dfy_dfz * dfz_dvz), ca.horzcat(Z, Z, dfz_dvz)
     )
     return ca.vertcat(fx, fy, fz), touching, dfdp, dfdv
+
+
+def _foot_force(ca, p, v, zb, Pv, n_surf):
+    """Ground reaction force (world) on a foot at p moving at v with bristle deflection zb = (z_x, z_y).
+
+    The tangential law is the elasto-plastic bristle model (Dupont, Hayward, Armstrong &
+    Altpeter 2002: LuGre without its drift below breakaway), with the load factored out as
+    in LuGre's tyre form; per axis a in {x, y}, with r = sigma_0 z / g(v):
+
+        g(v)   = mu_c + (mu_s - mu_c) exp(-v^2 / v_s^2)             (the Stribeck curve of eq. 3)
+        alpha  = 0 for |r| <= beta, 1 for |r| >= 1, C1 cubic between (beta = BRISTLE_ELASTIC_FRAC)
+        dz/dt  = v - alpha sigma_0 z max(v sgn(z), 0) / g(v)        while the foot presses (f_z > 0)
+        dz/dt  = -z / tau_relax                                      otherwise (the bristle relaxes)
+        f_a    = -f_z (sigma_0 z + sigma_1 dz/dt) - mu_v v
+
+    Below beta g(v) / sigma_0 the bristle is a pure spring of stiffness sigma_0 f_z and
+    damping sigma_1 f_z toward the point where the foot landed: any tangential force up to
+    beta g f_z (at the deflection rates of a held foot, g = mu_s) is carried with no sliding
+    at all, and unloading (v against z) is always elastic.  Sliding steadily (dz/dt = 0,
+    alpha = 1, z = g(v) sgn(v) / sigma_0) the force is eq. 3 exactly, with the exact sign:
+    -f_z g(v) sgn(v) - mu_v v.  Because the stiffness scales with the load, the body's
+    tangential load shares among the stance feet as their normal loads do, and a foot
+    being unloaded sheds its tangential force with its normal force.
+
+    Returns (f (3,), touching, dz/dt (2,), df/dp (3,3), df/dv (3,3), df/dz (3,2), d(dz/dt)/dz (2,),
+    d(dz/dt)/dv_a (2,)) -- the derivatives for the integrator's approximate Jacobian.
+    """
+    v_s, mu_v = Pv[P.ground][4], Pv[P.ground][5]
+    sig0, sig1, tau_r = Pv[P.bristle][0], Pv[P.bristle][1], Pv[P.bristle][2]
+    fz, touching, pushing, dfz_dpz, dfz_dvz, mu_s, mu_c = _normal_force(ca, p, v, Pv, n_surf)
+    visc = ca.if_else(touching, mu_v, 0)
+    beta = BRISTLE_ELASTIC_FRAC
+
+    def axis(w, z):
+        """friction along one axis: f, df/dfz, df/dw, df/dz, dz/dt, d(dz/dt)/dz, d(dz/dt)/dw"""
+        w = ca.if_else(touching, w, 0)  # a zero argument makes exp cheap off the ground
+        gv = mu_c + (mu_s - mu_c) * ca.exp(-(w**2) / v_s**2)
+        s = ca.fmin(ca.fmax((sig0 * ca.fabs(z) / gv - beta) / (1 - beta), 0), 1)
+        alpha = s * s * (3 - 2 * s)
+        w_on = ca.fmax(w * ca.sign(z), 0)  # the velocity that stretches the bristle further
+        zd_press = w - alpha * sig0 * z * w_on / gv
+        zd = ca.if_else(pushing, zd_press, -z / tau_r)
+        dzd_dz = ca.if_else(pushing, ca.jacobian(zd_press, z), -1.0 / tau_r)
+        dzd_dw = ca.if_else(pushing, ca.if_else(w * z > 0, 1 - alpha * sig0 * ca.fabs(z) / gv, 1), 0)
+        f = -fz * (sig0 * z + sig1 * zd) - visc * w
+        return f, -(sig0 * z + sig1 * zd), -fz * sig1 * dzd_dw - visc, -fz * (sig0 + sig1 * dzd_dz), zd, dzd_dz, dzd_dw
+
+    fx, dfx_dfz, dfx_dvx, dfx_dz, zdx, dzx_dz, dzx_dv = axis(v[0], zb[0])
+    fy, dfy_dfz, dfy_dvy, dfy_dz, zdy, dzy_dz, dzy_dv = axis(v[1], zb[1])
+    Z = 0
+    dfdp = ca.vertcat(
+        ca.horzcat(Z, Z, dfx_dfz * dfz_dpz), ca.horzcat(Z, Z, dfy_dfz * dfz_dpz), ca.horzcat(Z, Z, dfz_dpz)
+    )
+    dfdv = ca.vertcat(
+        ca.horzcat(dfx_dvx, Z, dfx_dfz * dfz_dvz), ca.horzcat(Z, dfy_dvy, dfy_dfz * dfz_dvz), ca.horzcat(Z, Z, dfz_dvz)
+    )
+    dfdz = ca.vertcat(ca.horzcat(dfx_dz, Z), ca.horzcat(Z, dfy_dz), ca.horzcat(Z, Z))
+    return (ca.vertcat(fx, fy, fz), touching, ca.vertcat(zdx, zdy), dfdp, dfdv, dfdz,
+            ca.vertcat(dzx_dz, dzy_dz), ca.vertcat(dzx_dv, dzy_dv))
 
 
 def build_symbolic(n_surf: int, integrator: str):
@@ -115,7 +189,7 @@ def build_symbolic(n_surf: int, integrator: str):
     k_tau, t_max = Pv[P.k_tau], Pv[P.t_max]
     spin = [Pv[P.spin][i] for i in range(4)]
     dt, cos_lim, fom, rho, area = Pv[P.dt], Pv[P.cos_lim], Pv[P.fom], Pv[P.rho], Pv[P.area]
-    q, qd = x[X.q], x[X.qd]
+    q, qd, zb = x[X.q], x[X.qd], x[X.bristle]
     pos, th = x[X.pos], x[X.theta]
     pd, thd = x[X.vel], x[X.theta_dot]
     R = _rot_zyx(ca, th)
@@ -147,6 +221,10 @@ def build_symbolic(n_surf: int, integrator: str):
     gen = ca.SX.zeros(6)
     K_c = ca.SX.zeros(6, 6)  # sum J^T df/dp J  (contact stiffness)
     D_c = ca.SX.zeros(6, 6)  # sum J^T df/dv J  (contact damping, friction slope)
+    B_c = ca.SX.zeros(6, 8)  # sum J^T df/dz  (the bristles' force on the body)
+    Phi_v = ca.SX.zeros(8, 6)  # d(dz/dt)/dqdot_d
+    phi_z = []  # d(dz/dt)/dz (diagonal)
+    zdot = []
     feet, grfs, contact, taus, thr_pos, thrusts, jp_each, skid_f = [], [], [], [], [], [], [], []
     jac_check = []
     for i in range(4):
@@ -164,10 +242,15 @@ def build_symbolic(n_surf: int, integrator: str):
         J_tk = ca.horzcat(d_t * e_phi, d_t * e_psi, ca.SX.zeros(3))
         p_f, J_f = point(r_f)
         v_f = J_f @ qd + R @ (J_fk @ qkd)
-        f_g, touching, dfdp, dfdv = _ground_force(ca, p_f, v_f, Pv, n_surf)
+        f_g, touching, zd, dfdp, dfdv, dfdz, dzd_dz, dzd_dv = _foot_force(ca, p_f, v_f, zb[2 * i : 2 * i + 2], Pv, n_surf)
         gen += J_f.T @ f_g
         K_c += J_f.T @ dfdp @ J_f
         D_c += J_f.T @ dfdv @ J_f
+        B_c[:, 2 * i : 2 * i + 2] = J_f.T @ dfdz
+        Phi_v[2 * i, :] = dzd_dv[0] * J_f[0, :]
+        Phi_v[2 * i + 1, :] = dzd_dv[1] * J_f[1, :]
+        phi_z += [dzd_dz[0], dzd_dz[1]]
+        zdot += [zd[0], zd[1]]
         a_sag = ca.vertcat(0, ca.cos(phi), ca.sin(phi))
         t_b = LEG_SIDE[i] * a_sag
         f_t_b = thrust * t_b
@@ -194,7 +277,8 @@ def build_symbolic(n_surf: int, integrator: str):
         skid_f.append(f_s)
 
     qdd = ca.solve(M, gen - h)
-    xdot = ca.vertcat(qd, qdd)
+    xdot = ca.vertcat(qd, qdd, *zdot)
+    phi_z = ca.vertcat(*phi_z)
     jp = ca.vertcat(*jp_each)
     tau_all, qdot_all, thr = ca.vertcat(*taus), u[U.qd], ca.vertcat(*thrusts)
     act = pm.JointActuatorParams.from_vector(Pv[P.actuator])
@@ -234,7 +318,7 @@ def build_symbolic(n_surf: int, integrator: str):
         ["x", "u", "p"],
         ["foot", "grf", "contact", "tau", "power", "thruster", "skid", "hip", "jp", "thrust", "qdd"],
     )
-    fns["rom_W"] = fun("rom_W", [x, u, Pv], [M, K_c, D_c])
+    fns["rom_W"] = fun("rom_W", [x, u, Pv], [M, K_c, D_c, B_c, Phi_v, phi_z])
     fns["rom_wb"] = ca.Function("rom_wb", [x], [w_b, w_b_from_R])  # symbolic only (tests)
     # analytic point Jacobians [I, dR/dtheta_k r] against ca.jacobian (symbolic only, tests)
     fns["rom_jcheck"] = ca.Function(
@@ -250,23 +334,31 @@ def build_symbolic(n_surf: int, integrator: str):
         k4 = f_fun(x + dt * k3, u, Pv)
         x_new = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     else:
-        # ROS2 as a W-method: J ~ [[0, I], [M^-1 K_c, M^-1 D_c]] (contact terms, the stiff part).
-        gam = 1.0 + 1.0 / math.sqrt(2.0)
-        S = M - gam * dt * D_c - (gam * dt) ** 2 * K_c
+        # ROS2 as a W-method: J ~ [[0, I, 0], [M^-1 K_c, M^-1 D_c, M^-1 B_c], [0, Phi_v, diag(phi_z)]]
+        # (the contact terms, the stiff part).  (I - gamma dt J) k = r eliminates to one 6x6 solve:
+        #   k_z = D_z (r_z + gamma dt Phi_v k_v),  D_z = diag(1 / (1 - gamma dt phi_z)),
+        #   (M - gamma dt D_c - (gamma dt)^2 (K_c + B_c D_z Phi_v)) k_v = M r_v + gamma dt (K_c r_q + B_c D_z r_z),
+        #   k_q = r_q + gamma dt k_v.
 
-        def wsolve(r):
-            rq, rv = r[0:6], r[6:12]
-            kv = ca.solve(S, M @ rv + gam * dt * (K_c @ rq))
-            return ca.vertcat(rq + gam * dt * kv, kv)
+        def w_solver(gam):
+            hd = gam * dt
+            Dz = 1.0 / (1.0 - hd * phi_z)
+            S = M - hd * D_c - hd**2 * (K_c + B_c @ ca.diag(Dz) @ Phi_v)
+
+            def wsolve(r):
+                rq, rv, rz = r[X.q], r[X.qd], r[X.bristle]
+                kv = ca.solve(S, M @ rv + hd * (K_c @ rq + B_c @ (Dz * rz)))
+                return ca.vertcat(rq + hd * kv, kv, Dz * (rz + hd * (Phi_v @ kv)))
+
+            return wsolve
 
         if integrator == "ros2":
+            wsolve = w_solver(1.0 + 1.0 / math.sqrt(2.0))
             k1 = wsolve(xdot)
             k2 = wsolve(f_fun(x + dt * k1, u, Pv) - 2 * k1)
             x_new = x + dt * (1.5 * k1 + 0.5 * k2)
         else:  # linearly implicit Euler: W k = f(x) with gamma = 1
-            gam = 1.0
-            S = M - dt * D_c - dt**2 * K_c
-            x_new = x + dt * wsolve(xdot)
+            x_new = x + dt * w_solver(1.0)(xdot)
     ok = ca.cos(th[1]) > cos_lim
     x_next = ca.if_else(ok, x_new, x)
     step = fun("rom_step", [x, u, Pv], [x_next, power])

@@ -3,7 +3,7 @@
 ``pack_params`` flattens a :class:`ModelConfig`, the power model's actuator
 data and the walkable surfaces into the parameter vector every compiled
 function takes (so one library serves every configuration); ``P``, ``X`` and
-``U`` name its entries and those of the state ``x`` (12,) and the input ``u``
+``U`` name its entries and those of the state ``x`` (20,) and the input ``u``
 (28,) -- see ``sim.rom`` for their meaning.  ``E`` names the rows of the ROM's
 power vector (and the columns of every energy array), and ``energy_columns``
 is the one place that says which of them a power-model kind integrates.
@@ -23,7 +23,8 @@ from mmplan.sim.power_model import joint_params
 
 LEG_NAMES: tuple[str, str, str, str] = ("FL", "FR", "HL", "HR")
 LEG_SIDE: tuple[int, int, int, int] = (1, -1, 1, -1)  # +1 left, -1 right
-NX = 12
+NX_BODY = 12  # the rigid body's state (q_d, qdot_d)
+NX = 20  # with the feet's bristle deflections
 NU = 28
 
 
@@ -33,7 +34,7 @@ def leg(s: slice, i: int) -> slice:
 
 
 class X:
-    """Named slices of the state x (12,)."""
+    """Named slices of the state x (20,)."""
 
     pos = slice(0, 3)  # m, body COM, world
     theta = slice(3, 6)  # rad, (roll, pitch, yaw) ZYX
@@ -41,6 +42,8 @@ class X:
     vel = slice(6, 9)  # m/s
     theta_dot = slice(9, 12)  # rad/s
     qd = slice(6, 12)
+    body = slice(0, NX_BODY)  # the rigid body: (q_d, qdot_d)
+    bristle = slice(12, 20)  # m, each foot's bristle deflection (z_x, z_y) along world x and y, LEG_NAMES order
 
 
 class U:
@@ -73,7 +76,16 @@ class P:
     lmax = 50
     actuator = slice(51, 58)  # JointActuatorParams in field order: k_t, N, R, eta_g, eta_r, thigh, shank
     drive_eff = 58  # rotor drive efficiency eta_motor eta_ESC
-    surfaces = 59  # then five entries a surface: z, xmin, ymin, xmax, ymax; then two a surface: mu_s, mu_c (``friction``)
+    bristle = slice(59, 62)  # sigma_0 (1/m), sigma_1 (s/m), tau_relax (s): the feet's tangential contact (sim.rom_model)
+    surfaces = 62  # then five entries a surface: z, xmin, ymin, xmax, ymax; then two a surface: mu_s, mu_c (``friction``)
+
+
+def ground_point_xy(foot_W: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """(..., 4, 2) xy of each foot's point on the ground: the foot (..., 4, 3) less its bristle
+    deflection in the state x (..., NX).  This point moves only when the foot slides: the slip
+    speed is its speed, not the foot's, whose pad also deflects elastically (at most
+    mu_s / sigma_0, 60 um at the defaults) while it holds."""
+    return foot_W[..., :2] - x[..., X.bristle].reshape(*x.shape[:-1], 4, 2)
 
 
 def friction_base(n_surf: int) -> int:
@@ -154,6 +166,9 @@ def pack_params(
         cfg.leg_length_max_m,
         *(float(v) for v in act),
         power.rotor_drive.drive_efficiency,
+        g.bristle_stiffness_per_m,
+        g.bristle_damping_s_per_m,
+        g.bristle_relax_s,
     ]
     if len(base) != N_BASE_PARAMS:  # the layout P and this list are edited together
         raise ModelError(f"parameter vector has {len(base)} base entries, the layout P expects {N_BASE_PARAMS}")

@@ -51,7 +51,7 @@ from mmplan.sim.energy_budget import budget_summary, energy_budget, explain
 from mmplan.sim.frames import R_WB_batch, Surface, obb_aabb_penetration_batch_m
 from mmplan.sim.rg import friction_cone_margin_N
 from mmplan.sim.rom import ReducedOrderModel
-from mmplan.sim.rom_params import E, energy_columns
+from mmplan.sim.rom_params import E, X, energy_columns, ground_point_xy
 from mmplan.sim.state_machine import PHASES, Block, Phase, SimWaypoint, StateMachine, checked_waypoints
 from mmplan.world import friction_regions, walk_regions
 
@@ -65,7 +65,7 @@ class TrajectoryRecord:
     """Samples at ``record_rate_Hz`` (arrays, first axis = time)."""
 
     t_s: np.ndarray
-    x: np.ndarray  # (K, 12) ROM state
+    x: np.ndarray  # (K, 12) ROM body state (q_d, qdot_d)
     phase: np.ndarray  # (K,) index into PHASES
     mode: np.ndarray  # (K,) Mode.index
     base_W: np.ndarray  # (K, 3) base point (feet / landing-gear height)
@@ -156,9 +156,6 @@ def build_rom(
 ) -> ReducedOrderModel:
     """The simulation's ROM; ``power_model`` (the experiment's ``costs.power_model``) picks the energy
     columns, ``friction`` gives each surface's (mu_s, mu_c) (None: the model's on all)."""
-    if sim_cfg.friction_sign_velocity_mps is not None:
-        ground = model_cfg.ground.model_copy(update={"sign_velocity_mps": sim_cfg.friction_sign_velocity_mps})
-        model_cfg = model_cfg.model_copy(update={"ground": ground})
     return ReducedOrderModel(model_cfg, surfaces=surfaces, power_model=power_model, friction=friction)
 
 
@@ -312,7 +309,7 @@ def track_path(
     x[5] = wps[0].yaw
     sm.start(0.0, x, u[:12])
     rec_every = max(1, int(round(sim_cfg.control_rate_Hz / sim_cfg.record_rate_Hz)))
-    checker = _Checker(rom, sim_cfg, sm, boxes, robot_boxes, dt, rec_every, rom.outputs(x, u))
+    checker = _Checker(rom, sim_cfg, sm, boxes, robot_boxes, dt, rec_every, rom.outputs(x, u), x)
     out = rom.outputs(x, u)
     bar = _Progress(t_budget) if progress else None
     t = 0.0
@@ -377,7 +374,7 @@ def track_path(
 class _Checker:
     """Accumulates the every-period checks and the record from blocks of periods (vectorised)."""
 
-    def __init__(self, rom, sim_cfg: SimulationConfig, sm: StateMachine, boxes: tuple, robot_boxes: dict, dt: float, rec_every: int, out0: dict):
+    def __init__(self, rom, sim_cfg: SimulationConfig, sm: StateMachine, boxes: tuple, robot_boxes: dict, dt: float, rec_every: int, out0: dict, x0: np.ndarray):
         self.cfg, self.sm, self.dt, self.rec_every, self.rom = sim_cfg, sm, dt, rec_every, rom
         self.box_c, self.box_h = np.asarray(boxes[0], float).reshape(-1, 3), np.asarray(boxes[1], float).reshape(-1, 3)
         self.box_walk = np.asarray(boxes[2], bool) if len(boxes) > 2 else np.zeros(len(self.box_c), dtype=bool)
@@ -387,7 +384,7 @@ class _Checker:
             airborne_by_segment_s=[0.0] * len(sm.segments),
         )
         self.cols = _Columns()
-        self.feet_prev = out0["foot_W"].copy()
+        self.ground_prev = ground_point_xy(out0["foot_W"], x0)
         self.stance_prev = out0["grf_N"][:, 2] > sim_cfg.contact_force_N
         self.k = 0  # control periods so far
 
@@ -427,11 +424,12 @@ class _Checker:
         grf, feet = smp["grf_N"], smp["foot_W"]
         stance = grf[:, :, 2] > cfg.contact_force_N
         margin = friction_cone_margin_N(grf, self.rom.friction_under(feet)[1])  # each foot's surface's mu_c
-        feet_prev = np.concatenate([self.feet_prev[None], feet[:-1]])
+        ground = ground_point_xy(feet, x)  # slip: the speed of each foot's point on the ground
+        ground_prev = np.concatenate([self.ground_prev[None], ground[:-1]])
         stance_prev = np.concatenate([self.stance_prev[None], stance[:-1]])
-        slip = np.linalg.norm((feet[:, :, :2] - feet_prev[:, :, :2]) / self.dt, axis=2)
+        slip = np.linalg.norm((ground - ground_prev) / self.dt, axis=2)
         both = stance & stance_prev
-        self.feet_prev, self.stance_prev = feet[-1].copy(), stance[-1].copy()
+        self.ground_prev, self.stance_prev = ground[-1].copy(), stance[-1].copy()
         st.control_steps += K
 
         def count(mask: np.ndarray, n_attr: str, v_attr: str, m_attr: str) -> None:
@@ -486,7 +484,7 @@ class _Checker:
             keep[-1] = True
         c = self.cols
         c.t.append(t[keep])
-        c.x.append(x[keep])
+        c.x.append(x[keep][:, X.body])  # the rigid body; the bristles are not recorded
         c.phase.append(phase_idx[keep])
         c.mode.append(np.array([p.mode.index for p in phases])[phase_idx[keep]])
         c.base.append(base[keep])

@@ -1,10 +1,10 @@
 """Static friction at the ground contact: a loaded foot holds below mu_s N and slides above it.
 
-The regularisation of sgn(v) in eq. 3 (``model.ground.sign_velocity_mps``, 1e-4 m/s =
-v_s / 10) keeps the Stribeck peak: the friction of a creeping foot reaches about 0.59 N per
-newton of load at 0.25 mm/s, so a push between mu_c N and mu_s N is held with sub-millimetre
-per second creep, and one above mu_s N slides at the kinetic coefficient.  Each result is
-also run at half the integration step: it must not depend on the step.
+The tracking run's ROM (its defaults): each foot stands on an elasto-plastic bristle
+(``sim.rom_model._foot_force``), a spring of sigma_0 f_z below breakaway, so a push between
+mu_c N and mu_s N is held with no sliding (the feet move by the bristles' deflection, tens
+of micrometres, and stop), and one above mu_s N slides at the kinetic coefficient.  Each
+result is also run at half the integration step: it must not depend on the step.
 """
 
 from __future__ import annotations
@@ -23,13 +23,17 @@ DT_S = ModelConfig().dt_s
 
 
 def _rom(dt_s: float):
-    # friction_sign_velocity_mps=None: the tracking run's ROM with the model's own regularisation
-    return build_rom(ModelConfig(dt_s=dt_s), SimulationConfig(friction_sign_velocity_mps=None), GROUND)
+    return build_rom(ModelConfig(dt_s=dt_s), SimulationConfig(), GROUND)
 
 
 def _push(rom, force_N: float, hold_s: float = 1.0):
     """Standing on four feet, the two left thrusters (thrust along +y with the legs down) push
-    sideways with ``force_N`` in all, ramped over 0.2 s, then held for ``hold_s``.
+    sideways with ``force_N`` in all, ramped over 1 s, then held for ``hold_s``.
+
+    The push also rolls the body onto its left feet (the right ones keep about 1 N of 10.8 N).
+    A quasi-static ramp: ramped over 0.2 s it rocks the body on its lightly damped bristles
+    (``model.ground.bristle_damping_s_per_m``), the near-unloaded feet move faster than v_s
+    = 1 mm/s, their Stribeck peak falls and a 0.57 m g push breaks away (docs/simulation.md).
 
     Returns (foot speed over the hold, m/s, worst foot; body y-velocity at the end; y-acceleration
     of the body over the second half of the hold)."""
@@ -38,8 +42,8 @@ def _push(rom, force_N: float, hold_s: float = 1.0):
     x = rom.advance(x, u, int(round(0.3 / rom.dt)))
     u = u.copy()
     thrust = U.thrust.start
-    for k in range(1, 21):
-        u[thrust + 0] = u[thrust + 2] = force_N / 2 * k / 20
+    for k in range(1, 101):
+        u[thrust + 0] = u[thrust + 2] = force_N / 2 * k / 100
         x = rom.advance(x, u, int(round(0.01 / rom.dt)))
     feet0 = rom.foot_from_joints(x, u[U.q])
     half = int(round(hold_s / 2 / rom.dt))
@@ -55,7 +59,6 @@ def _push(rom, force_N: float, hold_s: float = 1.0):
 def test_a_push_between_kinetic_and_static_friction_holds_the_loaded_feet(dt_s):
     rom = _rom(dt_s)
     g = rom.cfg.ground
-    assert g.sign_velocity_mps <= g.v_s_mps / 10  # the regularisation is well below v_s
     weight = rom.mass_kg * rom.gravity_mps2
     mu = 0.5 * (g.mu_c + g.mu_s)  # 0.57: above the kinetic coefficient, below the static one
     creep, v_end, _ = _push(rom, mu * weight)
@@ -92,7 +95,7 @@ def test_each_surface_has_its_own_friction():
     """A 0.3 m g push: held on the ground (mu_s 0.6), slides at mu_c = 0.1 on an ice patch listed after it."""
     ice = (0.12, 0.1)
     surfaces = ((0.0, (-20.0, -20.0, 20.0, 20.0)), (0.0, (-10.0, -10.0, 10.0, 10.0)))  # it slides about 1.5 m
-    on_ice = build_rom(ModelConfig(), SimulationConfig(friction_sign_velocity_mps=None), surfaces, friction=((0.6, 0.54), ice))
+    on_ice = build_rom(ModelConfig(), SimulationConfig(), surfaces, friction=((0.6, 0.54), ice))
     x0, u0 = on_ice.standing_state()
     feet = on_ice.foot_from_joints(x0, u0[U.q])
     assert np.all(on_ice.friction_under(feet)[1] == ice[1])  # the patch wins over the ground at equal height
@@ -101,5 +104,5 @@ def test_each_surface_has_its_own_friction():
     g = on_ice.cfg.ground
     assert creep > 100 * CREEP_MPS
     assert accel == pytest.approx((0.3 * weight - ice[1] * weight - 4 * g.mu_v_N_s_per_m * v_end) / on_ice.mass_kg, rel=0.05)
-    moved = build_rom(ModelConfig(), SimulationConfig(friction_sign_velocity_mps=None), ((0.0, (-20.0, -20.0, 20.0, 20.0)), (0.0, (5.0, 5.0, 6.0, 6.0))), friction=((0.6, 0.54), ice))
+    moved = build_rom(ModelConfig(), SimulationConfig(), ((0.0, (-20.0, -20.0, 20.0, 20.0)), (0.0, (5.0, 5.0, 6.0, 6.0))), friction=((0.6, 0.54), ice))
     assert _push(moved, 0.3 * weight)[0] <= CREEP_MPS  # the same push next to the patch: held

@@ -10,6 +10,7 @@ from mmplan.sim.control_fly import FlightController, FlightReference
 from mmplan.sim.control_walk import WalkController
 from mmplan.sim.rg import friction_cone_margin_N, friction_pyramid_margins, pyramid_faces
 from mmplan.sim.rom_codegen import Buffered
+from mmplan.sim.rom_params import NX
 from mmplan.sim.tracking import build_rom
 from mmplan.sim.transform import fly_configuration
 
@@ -60,7 +61,7 @@ def test_compiled_flight_law_is_the_flight_controller(rom, fns):
     F = fc.param_vector()
     rng = np.random.default_rng(3)
     for _ in range(100):
-        x = np.concatenate([rng.normal(0, 1, 3) + [0, 0, 2], rng.normal(0, 0.2, 3), rng.normal(0, 1, 3), rng.normal(0, 0.5, 3)])
+        x = np.concatenate([rng.normal(0, 1, 3) + [0, 0, 2], rng.normal(0, 0.2, 3), rng.normal(0, 1, 3), rng.normal(0, 0.5, 3), np.zeros(NX - 12)])
         ref = FlightReference(rng.normal(0, 1, 3) + [0, 0, 2], rng.normal(0, 1, 3), rng.normal(0, 2, 3), float(rng.uniform(-3, 3)))
         scale = float(rng.uniform(0, 1))
         r = np.zeros(FLY.ref_size)

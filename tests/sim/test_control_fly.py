@@ -6,6 +6,7 @@ import pytest
 from mmplan.config_model import ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.control_fly import FlightController, FlightReference, PolylineReference, allocation_matrix, uav_joints
+from mmplan.sim.rom_params import NX
 from mmplan.sim.tracking import build_rom
 
 
@@ -40,7 +41,7 @@ def test_flies_to_a_point_and_hovers_at_momentum_theory_power(rom):
     fc = FlightController(rom, cfg.fly, q)
     dt = 1.0 / cfg.control_rate_Hz
     n = int(round(dt / rom.dt))
-    x = np.zeros(12)
+    x = np.zeros(NX)
     x[2] = 1.0
     ref = PolylineReference([x[:3].copy(), [1.5, 0.5, 1.5]], 1.0, 0.8)
     err, E, t = 0.0, 0.0, 0.0

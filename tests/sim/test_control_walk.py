@@ -7,6 +7,7 @@ from mmplan.config_model import ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.control_walk import WalkController, cycloid, unicycle_command
 from mmplan.sim.rg import friction_cone_margin_N
+from mmplan.sim.rom_params import ground_point_xy
 from mmplan.sim.tracking import build_rom
 
 GROUND = ((0.0, (-20.0, -20.0, 20.0, 20.0)),)
@@ -72,7 +73,7 @@ def _velocity_step(rom, rg_on: bool, v_step: float = 0.1, w_step: float = 0.0, r
     x, u = rom.standing_state()
     wc = WalkController(rom, cfg, GROUND, dt)
     wc.reset(0.0, x, u[:12])
-    feet_prev = rom.outputs(x, u)["foot_W"]
+    ground_prev = ground_point_xy(rom.outputs(x, u)["foot_W"], x)
     violations, worst, slip = 0, np.inf, 0.0
     for k in range(int(0.3 / dt)):
         on = k * dt < 0.1
@@ -84,8 +85,9 @@ def _velocity_step(rom, rg_on: bool, v_step: float = 0.1, w_step: float = 0.0, r
         m = friction_cone_margin_N(o["grf_N"][st], rom.cfg.ground.mu_c)
         violations += int(np.sum(m < -cfg.cone_tolerance_N))
         worst = min(worst, float(m.min()))
-        s = np.linalg.norm((o["foot_W"][:, :2] - feet_prev[:, :2]) / dt, axis=1)
-        feet_prev = o["foot_W"].copy()
+        ground = ground_point_xy(o["foot_W"], x)  # slip: the feet's points on the ground (sim.rom_params)
+        s = np.linalg.norm((ground - ground_prev) / dt, axis=1)
+        ground_prev = ground
         slip = max(slip, float(s[st].max()))
     return violations, worst, slip, x
 
@@ -98,7 +100,7 @@ def test_rg_keeps_the_feet_inside_the_pyramid_on_a_velocity_step(rom):
     assert v_on == 0 and worst_on > 0.0  # inside, with margin (tolerance cone_tolerance_N = 1e-3 N)
     assert slip_on < cfg.slip_speed_mps
     assert v_off > 0 and worst_off < -cfg.cone_tolerance_N
-    assert slip_off > 3 * cfg.slip_speed_mps
+    assert slip_off > cfg.slip_speed_mps  # static friction holds most of it (0.021 m/s; 0.08 before the bristle contact)
     assert abs(x_on[0] - x_off[0]) < 0.005  # the RG delays the motion, it does not cancel it
 
 

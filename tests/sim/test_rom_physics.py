@@ -11,7 +11,8 @@ from mmplan.config_model import ModelConfig
 from mmplan.errors import ConfigError, ModelError
 from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.rom_codegen import symbolic_functions
-from mmplan.sim.rom_params import LEG_NAMES, LEG_SIDE
+from mmplan.sim.rom_model import BRISTLE_ELASTIC_FRAC
+from mmplan.sim.rom_params import LEG_NAMES, LEG_SIDE, NX, X
 
 CFG = ModelConfig()
 
@@ -22,7 +23,7 @@ def rom() -> ReducedOrderModel:
 
 
 def _air_state(z: float = 5.0) -> np.ndarray:
-    x = np.zeros(12)
+    x = np.zeros(NX)
     x[2] = z
     return x
 
@@ -48,7 +49,7 @@ def _E_world(th):
 def test_api_shape(rom):
     assert LEG_NAMES == ("FL", "FR", "HL", "HR")
     x0, u0 = rom.standing_state()
-    assert x0.shape == (12,) and u0.shape == (28,)
+    assert x0.shape == (NX,) and u0.shape == (28,)
     out = rom.outputs(x0, u0)
     for key, shape in [("foot_W", (4, 3)), ("grf_N", (4, 3)), ("in_contact", (4,)), ("joint_torque_Nm", (12,)), ("thruster_W", (4, 3))]:
         assert out[key].shape == shape, key
@@ -120,9 +121,10 @@ def _pushed(rom: ReducedOrderModel, force_N: float, seconds: float = 1.0):
     x = rom.advance(x0, u, int(round(0.3 / rom.dt)))
     u = u.copy()
     assert LEG_SIDE[0] == LEG_SIDE[2] == 1
-    # ramp the push up over 0.2 s (a step would overshoot through the elastic lean)
-    for k in range(1, 21):
-        u[24 + 0] = u[24 + 2] = force_N / 2 * k / 20  # FL, HL
+    # ramp the push up over 1 s: quasi-static (a faster ramp rocks the body on the feet's lightly
+    # damped bristles and can break the static friction of the nearly unloaded right feet)
+    for k in range(1, 101):
+        u[24 + 0] = u[24 + 2] = force_N / 2 * k / 100  # FL, HL
         x = rom.advance(x, u, int(round(0.01 / rom.dt)))
     xs = [x]
     for _ in range(10):
@@ -133,7 +135,7 @@ def _pushed(rom: ReducedOrderModel, force_N: float, seconds: float = 1.0):
 
 @pytest.mark.parametrize("fraction", [0.5, 0.95])
 def test_push_below_static_friction_stays_put(rom, fraction):
-    """Below mu_s m g the feet hold (0.95 mu_s is above mu_c: held by the Stribeck peak).
+    """Below mu_s m g the feet hold (0.95 mu_s is above mu_c: held by the bristles' static friction).
 
     The body itself leans elastically on the ground springs (a few mm), so the
     test looks at the feet: they creep by well under a millimetre per second.
@@ -164,11 +166,12 @@ def test_push_above_static_friction_slides_with_kinetic_coefficient(rom):
 
 def _random_states(rng, n):
     for _ in range(n):
-        x = np.zeros(12)
+        x = np.zeros(NX)
         x[0:2] = rng.uniform(-1, 1, 2)
         x[2] = CFG.stand_leg_length_m + rng.uniform(-0.01, 0.004)
         x[3:6] = rng.uniform(-0.3, 0.3, 3)
         x[6:12] = rng.uniform(-0.5, 0.5, 6)
+        x[X.bristle] = rng.uniform(-1, 1, 8) * CFG.ground.mu_s / CFG.ground.bristle_stiffness_per_m
         q = np.zeros(12)
         for i in range(4):
             q[3 * i : 3 * i + 3] = [rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(0.3, 0.4)]
@@ -230,13 +233,16 @@ def test_dynamics_match_newton_euler(rom):
     assert checked_contacts > 20
 
 
-def test_ground_force_is_paper_eq3(rom):
-    """Normal spring-damper never pulling; Stribeck friction along x and y (eq. 3, sgn ~ tanh(v/v_reg))."""
+def test_ground_force_is_paper_eq3_with_the_feet_on_bristles(rom):
+    """Normal spring-damper never pulling; at the feet the elasto-plastic bristle law of
+    ``sim.rom_model._foot_force``, whose steady sliding force is eq. 3's Stribeck friction."""
     g = CFG.ground
+    s0, s1, beta = g.bristle_stiffness_per_m, g.bristle_damping_s_per_m, BRISTLE_ELASTIC_FRAC
     rng = np.random.default_rng(3)
     for x, u in _random_states(rng, 30):
         u[12:24] = 0.0
         out = rom.outputs(x, u)
+        xd = rom.xdot(x, u)
         for i in range(4):
             p = out["foot_W"][i]
             # foot velocity by finite difference of the foot position along the motion
@@ -248,15 +254,47 @@ def test_ground_force_is_paper_eq3(rom):
             pen = -p[2]
             on = 0 < pen <= g.max_penetration_m  # deeper than that the foot is not on this surface
             fz = max(g.k_p_N_per_m * pen - g.k_d_N_s_per_m * v[2], 0.0) if on else 0.0
+            expect = [0.0, 0.0, fz]
+            for a in range(2):
+                w, z = v[a], x[X.bristle][2 * i + a]
+                mu = g.mu_c + (g.mu_s - g.mu_c) * math.exp(-(w**2) / g.v_s_mps**2)
+                r = min(max((s0 * abs(z) / mu - beta) / (1 - beta), 0.0), 1.0)
+                alpha = r * r * (3 - 2 * r)
+                zd = w - alpha * s0 * z * max(w * math.copysign(1.0, z), 0.0) / mu if fz > 0 else -z / g.bristle_relax_s
+                assert xd[X.bristle][2 * i + a] == pytest.approx(zd, rel=1e-5, abs=1e-7)
+                expect[a] = -fz * (s0 * z + s1 * zd) - (g.mu_v_N_s_per_m * w if on else 0.0)
+            assert np.allclose(out["grf_N"][i], expect, rtol=1e-5, atol=1e-5)
+            assert out["grf_N"][i][2] >= 0
+            assert out["in_contact"][i] == on
+
+
+def test_skids_keep_the_regularised_eq3(rom):
+    """The landing skids (no bristles): eq. 3 with sgn ~ tanh(v / v_reg)."""
+    g = CFG.ground
+    rng = np.random.default_rng(8)
+    from mmplan.sim.gait import aerial_joints
+
+    checked = 0
+    for x, _ in _random_states(rng, 30):
+        x[2] = 0.12 + rng.uniform(-0.01, 0.002)  # low enough for the skids to touch
+        u = np.concatenate([aerial_joints(rom, 0.25), np.zeros(12), np.zeros(4)])
+        out = rom.outputs(x, u)
+        R, _, _ = _rot(x[3:6])
+        E = _E_world(x[3:6])
+        for j, r_b in enumerate(np.asarray(CFG.skids_m)):
+            p = x[0:3] + R @ r_b
+            v = x[6:9] + np.cross(E @ x[9:12], R @ r_b)
+            pen = -p[2]
+            on = 0 < pen <= g.max_penetration_m
+            fz = max(g.k_p_N_per_m * pen - g.k_d_N_s_per_m * v[2], 0.0) if on else 0.0
 
             def fr(w):
                 mu = g.mu_c + (g.mu_s - g.mu_c) * math.exp(-(w**2) / g.v_s_mps**2)
                 return -mu * fz * math.tanh(w / g.sign_velocity_mps) - (g.mu_v_N_s_per_m * w if on else 0.0)
 
-            expect = np.array([fr(v[0]), fr(v[1]), fz])
-            assert np.allclose(out["grf_N"][i], expect, rtol=1e-5, atol=1e-5)
-            assert out["grf_N"][i][2] >= 0
-            assert out["in_contact"][i] == on
+            assert np.allclose(out["skid_grf_N"][j], [fr(v[0]), fr(v[1]), fz], rtol=1e-5, atol=1e-5)
+            checked += fz > 0
+    assert checked > 10
 
 
 def test_jacobian_matches_finite_differences(rom):
@@ -264,7 +302,7 @@ def test_jacobian_matches_finite_differences(rom):
 
     fns = symbolic_functions(rom.n_surf, CFG.integrator)
     f = fns["rom_f"]
-    xs = ca.SX.sym("x", 12)
+    xs = ca.SX.sym("x", NX)
     us = ca.SX.sym("u", 28)
     ps = ca.SX.sym("p", rom.params.size)
     jac = ca.Function("f_jacobian", [xs, us, ps], [ca.jacobian(f(xs, us, ps), ca.vertcat(xs, us))])
@@ -275,11 +313,11 @@ def test_jacobian_matches_finite_differences(rom):
         z0 = np.concatenate([x, u])
         fd = np.zeros_like(J)
         h = 1e-6
-        for k in range(40):
+        for k in range(NX + 28):
             zp, zm = z0.copy(), z0.copy()
             zp[k] += h
             zm[k] -= h
-            fd[:, k] = (rom.xdot(zp[:12], zp[12:]) - rom.xdot(zm[:12], zm[12:])) / (2 * h)
+            fd[:, k] = (rom.xdot(zp[:NX], zp[NX:]) - rom.xdot(zm[:NX], zm[NX:])) / (2 * h)
         assert np.allclose(J, fd, rtol=1e-5, atol=1e-5)
         # the compiled C and the symbolic model agree
         assert np.allclose(np.array(f(x, u, rom.params)).ravel(), rom.xdot(x, u), rtol=1e-12, atol=1e-12)
@@ -349,7 +387,7 @@ def test_angular_velocity_is_vee_of_RT_Rdot():
     fns = symbolic_functions()
     rng = np.random.default_rng(6)
     for _ in range(20):
-        x = rng.uniform(-1.2, 1.2, 12)
+        x = rng.uniform(-1.2, 1.2, NX)
         w, w_R = (np.array(v).ravel() for v in fns["rom_wb"](x))
         assert np.allclose(w, w_R, atol=1e-12)
 
