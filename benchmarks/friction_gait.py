@@ -18,6 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 from mmplan import load_experiment  # noqa: E402
+from mmplan.config_power import PowerModelConfig  # noqa: E402
 from mmplan.sim.friction_gait import gait_limit  # noqa: E402
 
 SPEEDS = (0.3, 0.2, 0.15, 0.1, 0.05)
@@ -35,7 +36,8 @@ def main() -> int:
     rows = []
     for mu in (float(m) for m in args.mu.split(",")):
         t0 = time.process_time()
-        lim, trials = gait_limit(exp.model, exp.simulation, mu, SPEEDS, YAW_RATES, power_model=exp.costs.power_model)
+        # energy_per_m_J is joint work under the mechanical power model (simulation.walk.friction_gait says so)
+        lim, trials = gait_limit(exp.model, exp.simulation, mu, SPEEDS, YAW_RATES, power_model=PowerModelConfig(kind="mechanical"))
         print(f"{mu:6.3f} {str(lim.walkable):>8} {lim.speed_mps:11.2f} {lim.yaw_rate_radps:12.2f} {lim.energy_per_m_J:6.2f} {len(trials):6d} {time.process_time() - t0:8.1f}", flush=True)
         if args.trials:
             for t in trials:

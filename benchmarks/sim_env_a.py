@@ -90,8 +90,8 @@ def main() -> int:
     rom = build_rom(experiment.model, experiment.simulation, surfaces_of_world(experiment.world))
     n_sub = max(1, int(round(1.0 / experiment.simulation.control_rate_Hz / rom.dt)))
     t0 = time.perf_counter()
-    control_functions(rom.n_surf, rom.cfg.integrator, n_sub)  # builds the model library alongside when it is missing
-    model_functions(rom.n_surf, rom.cfg.integrator)
+    control_functions(rom.n_surf, rom.cfg.integrator, rom.cfg.ground.foot_contact, n_sub)  # builds the model library alongside when it is missing
+    model_functions(rom.n_surf, rom.cfg.integrator, rom.cfg.ground.foot_contact)
     print(f"compiled libraries ready in {time.perf_counter() - t0:.1f} s (built and cached on first use, loaded afterwards)")
     reports = [simulate_experiment(experiment, result, Path(args.out) / "rg_on", rg_enabled=True)]
     if args.ablation:

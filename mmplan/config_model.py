@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import math
 
+from typing import Literal
+
 from pydantic import Field, field_validator, model_validator
 
 from mmplan.config_base import ConfigModel
@@ -39,26 +41,30 @@ class GroundConfig(ConfigModel):
     # N s/m, viscous friction coefficient mu_v.  Engineering estimate: small, so
     # that at 0.3 m/s slip it adds 0.03 N, well below the dry friction of a foot.
     mu_v_N_s_per_m: float = Field(0.1, ge=0)
-    # m/s, regularisation of sgn(v) in eq. 3 at the landing skids: sgn(v) ~ tanh(v / v_reg).
+    # m/s, regularisation of sgn(v) in eq. 3: sgn(v) ~ tanh(v / v_reg).
     # A numerical device, not physics: the implicit integrator handles the resulting
     # stiffness (slope mu N / v_reg).  v_reg << v_s keeps the static peak mu_s of eq. 3.
-    # 0 means the exact discontinuous sign (only sensible with tiny dt).  The feet use
-    # the bristle contact below instead (sim.rom_model._foot_force).
+    # 0 means the exact discontinuous sign (only sensible with tiny dt).  The feet use it too
+    # unless foot_contact is "bristle".
     sign_velocity_mps: float = Field(1e-4, ge=0)
+    # the feet's tangential law: "regularised" (eq. 3 with sgn ~ tanh(v / v_reg), as the skids)
+    # or "bristle" (the elasto-plastic bristle below: static friction with no creep; opt-in, as it
+    # leaves the mu_c pyramid on low-friction surfaces: docs/simulation.md, "Static friction")
+    foot_contact: Literal["regularised", "bristle"] = "regularised"
     # The feet's tangential contact: a bristle deflection z per foot and axis (elasto-plastic,
-    # sim.rom_model._foot_force), f_t = -f_z (sigma_0 z + sigma_1 dz/dt) - mu_v v.
-    # 1/m, sigma_0: tangential stiffness per newton of load.  Engineering estimate: a rubber
-    # foot pad deflects mu_s / sigma_0 = 60 um before it slides (about 100 kN/m per foot at
-    # half the weight): stiff enough that a held foot deflects far slower than v_s (so mu_s
-    # holds), soft enough that the sub-mm/s mismatches between the stance feet of
-    # position-driven massless legs stay inside the pyramid (docs/simulation.md).
-    bristle_stiffness_per_m: float = Field(1e4, gt=0)
-    # s/m, sigma_1: bristle damping per newton of load: a damping ratio of 0.16 for the body on
-    # its stance feet (critical is 2 sqrt(sigma_0 / g) = 64 s/m at sigma_0 = 1e4 1/m).  Near the
-    # critical value the trot's joint energy needs a smaller step (5% change on halving it at
-    # 64 s/m; tests/sim/test_rom_convergence.py), and env A's walk has more pyramid violations
+    # sim.rom_model._foot_force), f_t = -f_z (sigma_0 z + sigma_1 dz/dt) - mu_v v with
+    # sigma_0 = mu_s / breakaway and sigma_1 = sigma_0 damping, mu_s the surface's.
+    # m, the deflection at which a bristle carries mu_s f_z.  Engineering estimate for a rubber
+    # foot pad: 60 um (sigma_0 = 1e4 1/m on mu_s = 0.6, about 100 kN/m per foot at half the
+    # weight): stiff enough that a held foot deflects far slower than v_s, so mu_s holds; soft
+    # enough that the sub-mm/s mismatches between the stance feet of position-driven massless
+    # legs stay inside the pyramid; the same on every surface as a fraction of its friction
     # (docs/simulation.md, "Static friction in the tracking run").
-    bristle_damping_s_per_m: float = Field(10.0, ge=0)
+    bristle_breakaway_m: float = Field(6e-5, gt=0)
+    # s, sigma_1 / sigma_0: a damping ratio of 0.16 for the body on its stance feet on mu_s = 0.6
+    # (critical: 2 / sqrt(sigma_0 g) = 6.4 ms).  Near critical, env A's walk leaves the pyramid
+    # more often and the trot's joint energy needs a smaller step (docs/simulation.md).
+    bristle_damping_s: float = Field(1e-3, ge=0)
     # s, a foot off the ground (or not pressing) relaxes its bristle to 0 at this time constant
     bristle_relax_s: float = Field(5e-3, gt=0)
     # m, a contact point is "on" a surface when it is inside the surface's xy

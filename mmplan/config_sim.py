@@ -134,6 +134,14 @@ class SimulationConfig(ConfigModel):
     # -, stated band: simulated energy within this fraction of the plan priced at the flight
     # controller's own speed profile (sim.energy_budget explains the split against the raw plan)
     energy_band_frac: float = Field(0.15, gt=0)
+    # m/s, replaces model.ground.sign_velocity_mps (the tanh regularisation of sgn in eq. 3 at the
+    # skids, and at the feet with model.ground.foot_contact: regularised) for the tracking run;
+    # None keeps the model's (1e-4 m/s = v_s/10).  1e-3 m/s (= v_s) caps the friction at mu_c, so
+    # mu_s never acts; it stays the default because at 1e-4 m/s the trot's four-foot handovers
+    # load the unloading feet beyond the mu_c pyramid, and the feet's bristle contact that holds
+    # static friction without that (foot_contact: bristle) still leaves the mu_c pyramid on
+    # env_d's wet floor (docs/simulation.md, "Static friction in the tracking run").
+    friction_sign_velocity_mps: Optional[float] = Field(1e-3, gt=0)
     output_dir: Path = Path("out/sim")  # trajectory, summary and figures go here (one sub-folder per experiment)
     rg: ReferenceGovernorConfig = ReferenceGovernorConfig()
     walk: WalkConfig = WalkConfig()

@@ -351,10 +351,10 @@ def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
     return ca.vertcat(x_next, S_next, fz), energy, sample, flag
 
 
-def _build(n_surf: int, integrator: str, n_sub: int) -> dict:
+def _build(n_surf: int, integrator: str, contact: str, n_sub: int) -> dict:
     import casadi as ca
 
-    sym = symbolic_functions(n_surf, integrator)
+    sym = symbolic_functions(n_surf, integrator, contact)
     step, out_fn = sym["rom_step"], sym["rom_out"]
     n_p = step.sparsity_in(2).numel()
     x = ca.MX.sym("x", NX)
@@ -422,7 +422,7 @@ _LOCK = threading.Lock()
 _LIBS: dict[tuple, dict] = {}
 
 
-def _key(n_surf: int, integrator: str, n_sub: int) -> str:
+def _key(n_surf: int, integrator: str, contact: str, n_sub: int) -> str:
     h = hashlib.sha256()
     from mmplan.sim import control_walk
 
@@ -431,11 +431,11 @@ def _key(n_surf: int, integrator: str, n_sub: int) -> str:
     layouts = [layout(c) for c in (SAMPLE, FLY, U, WALK, WP)]
     walk_constants = (control_walk.DUTY, control_walk.LOAD_RAMP, control_walk.PAIR_A, control_walk.TOUCHDOWN_CLEARANCE_M)
     h.update(repr((layouts, walk_constants, N_WALK_IN, BLOCK, WALK_BLOCK, MAX_GAIT_ROWS, NAMES, n_sub, cflags(), JAC_CFLAGS)).encode())
-    h.update(source_key(n_surf, integrator).encode())
+    h.update(source_key(n_surf, integrator, contact).encode())
     return h.hexdigest()[:16]
 
 
-def control_functions(n_surf: int, integrator: str, n_sub: int) -> dict:
+def control_functions(n_surf: int, integrator: str, contact: str, n_sub: int) -> dict:
     """The compiled (cached) control functions for ``n_sub`` integration steps per control period.
 
     First build: the RG's Jacobian (``ctl_walk_j``, 2.5 MB of C: the forward derivative of a whole
@@ -445,20 +445,20 @@ def control_functions(n_surf: int, integrator: str, n_sub: int) -> dict:
     import casadi as ca
 
     use_vm = os.environ.get("MMPLAN_ROM_NO_COMPILE") == "1"
-    key = (n_surf, integrator, n_sub, use_vm)
+    key = (n_surf, integrator, contact, n_sub, use_vm)
     with _LOCK:
         if key in _LIBS:
             return _LIBS[key]
         if use_vm:
-            _LIBS[key] = _build(n_surf, integrator, n_sub)
+            _LIBS[key] = _build(n_surf, integrator, contact, n_sub)
             return _LIBS[key]
-        tag = f"{integrator}_s{n_surf}_n{n_sub}_{_key(n_surf, integrator, n_sub)}"
+        tag = f"{integrator}_{contact}_s{n_surf}_n{n_sub}_{_key(n_surf, integrator, contact, n_sub)}"
         main = tuple(k for k in NAMES if k != "ctl_walk_j")
         paths = {main: cache_dir() / f"ctl_{tag}.so", ("ctl_walk_j",): cache_dir() / f"ctljac_{tag}.so"}
         if not all(p.exists() for p in paths.values()):
-            sym = _build(n_surf, integrator, n_sub)
+            sym = _build(n_surf, integrator, contact, n_sub)
             units = [CompileUnit(sym, main, paths[main], tuple(cflags())), CompileUnit(sym, ("ctl_walk_j",), paths[("ctl_walk_j",)], JAC_CFLAGS)]
-            rom_unit = pending_unit(n_surf, integrator)
+            rom_unit = pending_unit(n_surf, integrator, contact)
             built = compile_units(units + ([rom_unit] if rom_unit is not None else []))
             if not all(built[:2]):
                 _LIBS[key] = sym

@@ -164,7 +164,7 @@ class WalkController:
         if self.compiled:
             from mmplan.sim.control_compiled import control_functions
 
-            fns = control_functions(rom.n_surf, rom.cfg.integrator, self.n_sub)
+            fns = control_functions(rom.n_surf, rom.cfg.integrator, rom.cfg.ground.foot_contact, self.n_sub)
             self._walk_fn, self._walk_jac_fn = Buffered(fns["ctl_walk"]), Buffered(fns["ctl_walk_j"])
         self.evaluate_nominal = False  # also predict the nominal reference's margins when the RG is off (diagnostics)
         self.mass = float(rom.mass_kg)

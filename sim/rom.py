@@ -8,9 +8,10 @@ API (the control code relies on exactly this)
 ``from mmplan.sim.rom import ReducedOrderModel`` (``LEG_NAMES`` from ``mmplan.sim.rom_params``) with
 ``LEG_NAMES = ("FL", "FR", "HL", "HR")``.
 
-* state ``x`` (12,): ``[p_b (3, m), theta_b = (roll, pitch, yaw) ZYX (3, rad),
-  pdot_b (3, m/s), thetadot_b (3, rad/s)]``; ``R(theta) = Rz(yaw) Ry(pitch) Rx(roll)``
-  maps body to world.
+* state ``x`` (20,): ``[p_b (3, m), theta_b = (roll, pitch, yaw) ZYX (3, rad),
+  pdot_b (3, m/s), thetadot_b (3, rad/s), z (8, m)]``; ``R(theta) = Rz(yaw) Ry(pitch) Rx(roll)``
+  maps body to world; ``z`` is each foot's bristle deflection (z_x, z_y) along world x and y
+  (``X.bristle``; the rigid body is ``X.body``, the first 12).
 * input ``u`` (28,): ``[q_k (12): per leg (phi, psi, l) in LEG_NAMES order,
   qdot_k (12), thrust_N (4, per leg, along the thrust axis, clamped to
   [0, rotor.max_thrust_N])]``.
@@ -64,9 +65,16 @@ reorient).
 Ground (paper eq. 3), per contact point and the surface under it
 ----------------------------------------------------------------
 penetration ``d = z_surface - p_z``; ``u_z = max(0, k_p d - k_d pdot_z)`` if
-``d > 0`` else 0; ``u_x = -(mu_c + (mu_s - mu_c) exp(-pdot_x^2/v_s^2)) u_z
-sgn(pdot_x) - mu_v pdot_x`` (and the same along y), with ``sgn(v) ~
-tanh(v / v_reg)`` (``ground.sign_velocity_mps``; 0 = exact sign).  The surface
+``d > 0`` else 0.  Tangentially, at the landing skids, ``u_x = -(mu_c + (mu_s - mu_c)
+exp(-pdot_x^2/v_s^2)) u_z sgn(pdot_x) - mu_v pdot_x`` (and the same along y), with
+``sgn(v) ~ tanh(v / v_reg)`` (``ground.sign_velocity_mps``; 0 = exact sign).  At the
+feet, the same Stribeck curve is the sliding limit of an elasto-plastic bristle (a
+state ``z`` per foot and axis, ``sim.rom_model._foot_force``): ``u_x = -u_z (sigma_0 z_x
++ sigma_1 dz_x/dt) - mu_v pdot_x``, a spring of stiffness ``sigma_0 u_z`` that holds any
+force up to (nearly) ``mu_s u_z`` with no sliding, and eq. 3 with the exact sign once the
+foot slides (``ground.bristle_*``).  Massless position-driven legs cannot absorb a
+mismatch between stance feet; the bristle can, so static friction can act without the
+feet's internal forces running to the static limit (docs/simulation.md).  The surface
 under a point is the highest one whose xy rectangle contains it and whose top
 is at most ``ground.max_penetration_m`` above it (the later one at equal
 height, so a patch listed after the ground overrides it); mu_s and mu_c are
@@ -74,9 +82,10 @@ that surface's.
 
 Integration
 -----------
-The friction slope ``mu N / v_reg`` acting on the small effective mass of a
+The friction slope ``mu N / v_reg`` of a skid, the bristle damping ``sigma_1 N`` and
+the bristle's plastic rate at a sliding foot, acting on the small effective mass of a
 foot (body mass plus the rotational inertia seen through a 0.35 m lever,
-about 0.3 kg) makes the system stiff: explicit RK4 would need dt <~ 1e-5 s for
+about 0.3 kg), make the system stiff: explicit RK4 would need dt <~ 1e-5 s for
 ``v_reg = 1e-4 m/s``, and a linearisation about a sliding velocity (slope ~ 0)
 lets a step jump through v = 0 and chatter.  The default is therefore the
 L-stable, second-order linearly implicit Rosenbrock method ROS2 (Verwer,
@@ -84,14 +93,17 @@ Spee, Blom & Hundsdorfer 1999, gamma = 1 + 1/sqrt 2) used as a W-method:
 ``W k1 = f(x)``, ``W k2 = f(x + dt k1) - 2 k1``, ``x+ = x + dt (3 k1 + k2) / 2``
 with ``W = I - gamma dt J`` and ``J = [[0, I], [M^-1 K_c, M^-1 D_c]]`` built
 from the contact terms only (``K_c = sum J_c^T df/dp J_c``, ``D_c = sum J_c^T
-df/dv J_c``), where the friction entry of ``df/dv`` is the *secant* slope
+df/dv J_c``, and for the bristles ``B_c = sum J_f^T df/dz``, ``Phi_v = d(dz/dt)/dqdot``,
+``phi_z = d(dz/dt)/dz``), where the skids' friction entry of ``df/dv`` is the *secant* slope
 ``f(v)/v``: friction then acts as an implicit damper and a step can never
 overshoot through v = 0 (the ROS2 stability function is positive for real
-negative arguments).  The 12x12 solve reduces to one 6x6 solve
-``(M - gamma dt D_c - gamma^2 dt^2 K_c) k_v = M r_v + gamma dt K_c r_q``.
-Default dt = 2.5e-4 s; halving it changes a 5 s trot by 3.7 mm (position),
-3.8 mrad (attitude) and 0.7 % (joint energy) (tests/sim/test_rom_convergence.py:
-tolerances 5 mm, 5 mrad, 3 %).  ``integrator: lie`` (linearly implicit Euler,
+negative arguments).  The 20x20 solve reduces to one 6x6 solve
+``(M - gamma dt D_c - gamma^2 dt^2 (K_c + B_c D_z Phi_v)) k_v = M r_v + gamma dt (K_c r_q + B_c D_z r_z)``
+with the diagonal ``D_z = (1 - gamma dt phi_z)^-1`` (``sim.rom_model``).
+Default dt = 2.5e-4 s; halving it changes a 5 s trot by 0.36 mm (position),
+0.65 mrad (attitude) and 1.2 % (joint energy) (tests/sim/test_rom_convergence.py:
+tolerances 5 mm, 5 mrad, 3 %), a held push not at all (0.2 um/s creep either way) and a
+slide's acceleration by 1e-4 (tests/sim/test_contact.py).  ``integrator: lie`` (linearly implicit Euler,
 first order, one function evaluation per step) and ``rk4`` (explicit; only for
 tiny dt) are available.  Every function is generated as C, compiled with gcc
 once and cached under ``$MMPLAN_CACHE_DIR`` (default ``~/.cache/mmplan``)
@@ -151,7 +163,7 @@ from mmplan.sim.rom_params import GROUND, NU, NX, SURFACE_BUCKETS, E, Friction, 
 class Rollout:
     """Result of :meth:`ReducedOrderModel.rollout`.
 
-    ``t_s`` (K+1,) times of the input switches, ``x`` (K+1, 12) states there,
+    ``t_s`` (K+1,) times of the input switches, ``x`` (K+1, 20) states there,
     ``energy_J`` (K, 5) energy per input interval, columns ``E``: [joint positive
     work, joint net work, rotor shaft, joint electrical, rotor electrical].
     """
@@ -213,7 +225,7 @@ class ReducedOrderModel:
         b = self._buffered.get(name)
         if b is None:
             if self._fns is None:
-                self._fns = model_functions(self.n_surf, self.cfg.integrator)
+                self._fns = model_functions(self.n_surf, self.cfg.integrator, self.cfg.ground.foot_contact)
             b = self._buffered[name] = Buffered(self._fns[name])
         return b
 
@@ -239,7 +251,7 @@ class ReducedOrderModel:
 
     # -- dynamics -------------------------------------------------------------
     def xdot(self, x, u) -> np.ndarray:
-        """State derivative f(x, u) (12,)."""
+        """State derivative f(x, u) (20,)."""
         x, u = self._as(x, NX, "x"), self._as(u, NU, "u")
         return self._fn("rom_f")(x, u, self.params)[0].reshape(-1).copy()
 

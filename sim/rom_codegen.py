@@ -33,7 +33,7 @@ from mmplan.sim.rom_params import BIG, LEG_SIDE, N_BASE_PARAMS, E, P, U, X, fric
 
 
 _LIB_LOCK = threading.Lock()
-_LIBS: dict[tuple[int, str, bool], dict] = {}
+_LIBS: dict[tuple[int, str, str, bool], dict] = {}
 
 
 def cache_dir() -> Path:
@@ -51,7 +51,7 @@ def cache_dir() -> Path:
     return Path(tempfile.gettempdir()) / "mmplan-cache"
 
 
-def source_key(n_surf: int, integrator: str) -> str:
+def source_key(n_surf: int, integrator: str, contact: str) -> str:
     import casadi as ca
 
     import inspect
@@ -66,7 +66,7 @@ def source_key(n_surf: int, integrator: str) -> str:
     layouts = [layout(c) for c in (P, X, U, E)]
     h.update(repr((layouts, N_BASE_PARAMS, gait.N_GAIT_PARAMS, ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ, LEG_SIDE, gait.TROT_OFFSETS, BIG)).encode())
     h.update(repr(_FUNCTION_NAMES).encode())
-    h.update(f"{ca.__version__}|{n_surf}|{integrator}|{sys.platform}|{' '.join(cflags())}".encode())
+    h.update(f"{ca.__version__}|{n_surf}|{integrator}|{contact}|{sys.platform}|{' '.join(cflags())}".encode())
     return h.hexdigest()[:16]
 
 
@@ -135,21 +135,21 @@ def compile_units(units: Sequence[CompileUnit]) -> list[bool]:
     return ok
 
 
-def library_path(n_surf: int, integrator: str) -> Path:
-    return cache_dir() / f"rom_{integrator}_s{n_surf}_{source_key(n_surf, integrator)}.so"
+def library_path(n_surf: int, integrator: str, contact: str) -> Path:
+    return cache_dir() / f"rom_{integrator}_{contact}_s{n_surf}_{source_key(n_surf, integrator, contact)}.so"
 
 
-def pending_unit(n_surf: int, integrator: str) -> Optional[CompileUnit]:
+def pending_unit(n_surf: int, integrator: str, contact: str) -> Optional[CompileUnit]:
     """The model library's compile unit if it still has to be built (so another build can run it alongside)."""
-    if os.environ.get("MMPLAN_ROM_NO_COMPILE") == "1" or (n_surf, integrator, False) in _LIBS:
+    if os.environ.get("MMPLAN_ROM_NO_COMPILE") == "1" or (n_surf, integrator, contact, False) in _LIBS:
         return None
-    so_path = library_path(n_surf, integrator)
+    so_path = library_path(n_surf, integrator, contact)
     if so_path.exists():
         return None
-    return CompileUnit(build_symbolic(n_surf, integrator), tuple(_FUNCTION_NAMES), so_path, tuple(cflags()))
+    return CompileUnit(build_symbolic(n_surf, integrator, contact), tuple(_FUNCTION_NAMES), so_path, tuple(cflags()))
 
 
-def model_functions(n_surf: int, integrator: str) -> dict:
+def model_functions(n_surf: int, integrator: str, contact: str) -> dict:
     """Compiled (cached) CasADi functions of the model; built and compiled on first use.
 
     ``MMPLAN_ROM_NO_COMPILE=1`` gives the uncompiled SX functions (CasADi VM).
@@ -157,17 +157,17 @@ def model_functions(n_surf: int, integrator: str) -> dict:
     import casadi as ca
 
     use_vm = os.environ.get("MMPLAN_ROM_NO_COMPILE") == "1"
-    key = (n_surf, integrator, use_vm)
+    key = (n_surf, integrator, contact, use_vm)
     with _LIB_LOCK:
         if key in _LIBS:
             return _LIBS[key]
         fns: Optional[dict] = None
         if use_vm:
-            fns = build_symbolic(n_surf, integrator)
+            fns = build_symbolic(n_surf, integrator, contact)
         else:
-            so_path = library_path(n_surf, integrator)
+            so_path = library_path(n_surf, integrator, contact)
             if not so_path.exists():
-                sym = build_symbolic(n_surf, integrator)
+                sym = build_symbolic(n_surf, integrator, contact)
                 if not compile_units([CompileUnit(sym, tuple(_FUNCTION_NAMES), so_path, tuple(cflags()))])[0]:
                     fns = sym
             if fns is None:
@@ -176,9 +176,9 @@ def model_functions(n_surf: int, integrator: str) -> dict:
         return fns
 
 
-def symbolic_functions(n_surf: int = 2, integrator: str = "ros2") -> dict:
+def symbolic_functions(n_surf: int = 2, integrator: str = "ros2", contact: str = "regularised") -> dict:
     """The uncompiled SX functions (for tests: Jacobians, comparison with the compiled code)."""
-    return build_symbolic(n_surf, integrator)
+    return build_symbolic(n_surf, integrator, contact)
 
 
 class Buffered:

@@ -114,7 +114,10 @@ def _foot_force(ca, p, v, zb, Pv, n_surf):
 
     The tangential law is the elasto-plastic bristle model (Dupont, Hayward, Armstrong &
     Altpeter 2002: LuGre without its drift below breakaway), with the load factored out as
-    in LuGre's tyre form; per axis a in {x, y}, with r = sigma_0 z / g(v):
+    in LuGre's tyre form; per axis a in {x, y}, with sigma_0 = mu_s / breakaway and
+    sigma_1 = sigma_0 damping (``ground.bristle_breakaway_m``, ``ground.bristle_damping_s``;
+    mu_s the surface's, so a bristle deflects as far before it slides on ice as on rock)
+    and r = sigma_0 z / g(v):
 
         g(v)   = mu_c + (mu_s - mu_c) exp(-v^2 / v_s^2)             (the Stribeck curve of eq. 3)
         alpha  = 0 for |r| <= beta, 1 for |r| >= 1, C1 cubic between (beta = BRISTLE_ELASTIC_FRAC)
@@ -135,8 +138,10 @@ def _foot_force(ca, p, v, zb, Pv, n_surf):
     d(dz/dt)/dv_a (2,)) -- the derivatives for the integrator's approximate Jacobian.
     """
     v_s, mu_v = Pv[P.ground][4], Pv[P.ground][5]
-    sig0, sig1, tau_r = Pv[P.bristle][0], Pv[P.bristle][1], Pv[P.bristle][2]
+    breakaway, damping, tau_r = Pv[P.bristle][0], Pv[P.bristle][1], Pv[P.bristle][2]
     fz, touching, pushing, dfz_dpz, dfz_dvz, mu_s, mu_c = _normal_force(ca, p, v, Pv, n_surf)
+    sig0 = mu_s / breakaway  # the bristle carries mu_s f_z at the breakaway deflection, on every surface
+    sig1 = sig0 * damping
     visc = ca.if_else(touching, mu_v, 0)
     beta = BRISTLE_ELASTIC_FRAC
 
@@ -168,8 +173,10 @@ def _foot_force(ca, p, v, zb, Pv, n_surf):
             ca.vertcat(dzx_dz, dzy_dz), ca.vertcat(dzx_dv, dzy_dv))
 
 
-def build_symbolic(n_surf: int, integrator: str):
-    """All SX functions of the model for ``n_surf`` surfaces (parameters are inputs).
+def build_symbolic(n_surf: int, integrator: str, foot_contact: str = "regularised"):
+    """All SX functions of the model for ``n_surf`` surfaces (parameters are inputs) and the feet's
+    tangential ``foot_contact`` (``model.ground.foot_contact``): ``regularised`` (eq. 3 with sgn ~
+    tanh(v / v_reg), as the skids; the bristle states stay 0) or ``bristle`` (``_foot_force``).
 
     M and h come from the Lagrangian by symbolic differentiation.  Contact and
     thruster points enter through their position Jacobians ``dp/dq_d = [I,
@@ -242,13 +249,17 @@ def build_symbolic(n_surf: int, integrator: str):
         J_tk = ca.horzcat(d_t * e_phi, d_t * e_psi, ca.SX.zeros(3))
         p_f, J_f = point(r_f)
         v_f = J_f @ qd + R @ (J_fk @ qkd)
-        f_g, touching, zd, dfdp, dfdv, dfdz, dzd_dz, dzd_dv = _foot_force(ca, p_f, v_f, zb[2 * i : 2 * i + 2], Pv, n_surf)
+        if foot_contact == "bristle":
+            f_g, touching, zd, dfdp, dfdv, dfdz, dzd_dz, dzd_dv = _foot_force(ca, p_f, v_f, zb[2 * i : 2 * i + 2], Pv, n_surf)
+            B_c[:, 2 * i : 2 * i + 2] = J_f.T @ dfdz
+            Phi_v[2 * i, :] = dzd_dv[0] * J_f[0, :]
+            Phi_v[2 * i + 1, :] = dzd_dv[1] * J_f[1, :]
+        else:
+            f_g, touching, dfdp, dfdv = _ground_force(ca, p_f, v_f, Pv, n_surf)
+            zd, dzd_dz = ca.SX.zeros(2), ca.SX.zeros(2)
         gen += J_f.T @ f_g
         K_c += J_f.T @ dfdp @ J_f
         D_c += J_f.T @ dfdv @ J_f
-        B_c[:, 2 * i : 2 * i + 2] = J_f.T @ dfdz
-        Phi_v[2 * i, :] = dzd_dv[0] * J_f[0, :]
-        Phi_v[2 * i + 1, :] = dzd_dv[1] * J_f[1, :]
         phi_z += [dzd_dz[0], dzd_dz[1]]
         zdot += [zd[0], zd[1]]
         a_sag = ca.vertcat(0, ca.cos(phi), ca.sin(phi))

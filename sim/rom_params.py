@@ -76,7 +76,7 @@ class P:
     lmax = 50
     actuator = slice(51, 58)  # JointActuatorParams in field order: k_t, N, R, eta_g, eta_r, thigh, shank
     drive_eff = 58  # rotor drive efficiency eta_motor eta_ESC
-    bristle = slice(59, 62)  # sigma_0 (1/m), sigma_1 (s/m), tau_relax (s): the feet's tangential contact (sim.rom_model)
+    bristle = slice(59, 62)  # breakaway deflection (m), damping sigma_1 / sigma_0 (s), tau_relax (s): the feet's bristles (sim.rom_model)
     surfaces = 62  # then five entries a surface: z, xmin, ymin, xmax, ymax; then two a surface: mu_s, mu_c (``friction``)
 
 
@@ -84,7 +84,7 @@ def ground_point_xy(foot_W: np.ndarray, x: np.ndarray) -> np.ndarray:
     """(..., 4, 2) xy of each foot's point on the ground: the foot (..., 4, 3) less its bristle
     deflection in the state x (..., NX).  This point moves only when the foot slides: the slip
     speed is its speed, not the foot's, whose pad also deflects elastically (at most
-    mu_s / sigma_0, 60 um at the defaults) while it holds."""
+    ``ground.bristle_breakaway_m``, 60 um at the defaults) while it holds."""
     return foot_W[..., :2] - x[..., X.bristle].reshape(*x.shape[:-1], 4, 2)
 
 
@@ -166,8 +166,8 @@ def pack_params(
         cfg.leg_length_max_m,
         *(float(v) for v in act),
         power.rotor_drive.drive_efficiency,
-        g.bristle_stiffness_per_m,
-        g.bristle_damping_s_per_m,
+        g.bristle_breakaway_m,
+        g.bristle_damping_s,
         g.bristle_relax_s,
     ]
     if len(base) != N_BASE_PARAMS:  # the layout P and this list are edited together

@@ -126,7 +126,7 @@ class Block:
     phase: Phase
     segment: int
     u: np.ndarray  # (K, 28) ROM inputs
-    x_next: np.ndarray  # (K, 12) state at the end of each period
+    x_next: np.ndarray  # (K, 20) state at the end of each period
     energy_J: np.ndarray  # (K, 5) per period, columns sim.rom_params.E
     sample: np.ndarray  # (K, SAMPLE.size) outputs at the end of each period
     target: np.ndarray  # (K,) index of the target point within the segment
@@ -157,7 +157,7 @@ class StateMachine:
         if self.compiled:
             from mmplan.sim.control_compiled import control_functions
 
-            fns = control_functions(rom.n_surf, rom.cfg.integrator, self.walk.n_sub)
+            fns = control_functions(rom.n_surf, rom.cfg.integrator, rom.cfg.ground.foot_contact, self.walk.n_sub)
             self._fn = {k: Buffered(fns[k]) for k in ("ctl_period", "ctl_fly", "ctl_fly_block", "ctl_open_block", "ctl_walk_block")}
             self._fly_params = self.fly.param_vector()
         self.gear_m = float(-min(s[2] for s in rom.cfg.skids_m))  # COM above the skid contacts

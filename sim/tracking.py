@@ -156,6 +156,9 @@ def build_rom(
 ) -> ReducedOrderModel:
     """The simulation's ROM; ``power_model`` (the experiment's ``costs.power_model``) picks the energy
     columns, ``friction`` gives each surface's (mu_s, mu_c) (None: the model's on all)."""
+    if sim_cfg.friction_sign_velocity_mps is not None:
+        ground = model_cfg.ground.model_copy(update={"sign_velocity_mps": sim_cfg.friction_sign_velocity_mps})
+        model_cfg = model_cfg.model_copy(update={"ground": ground})
     return ReducedOrderModel(model_cfg, surfaces=surfaces, power_model=power_model, friction=friction)
 
 

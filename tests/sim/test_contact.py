@@ -1,10 +1,13 @@
 """Static friction at the ground contact: a loaded foot holds below mu_s N and slides above it.
 
-The tracking run's ROM (its defaults): each foot stands on an elasto-plastic bristle
-(``sim.rom_model._foot_force``), a spring of sigma_0 f_z below breakaway, so a push between
-mu_c N and mu_s N is held with no sliding (the feet move by the bristles' deflection, tens
-of micrometres, and stop), and one above mu_s N slides at the kinetic coefficient.  Each
-result is also run at half the integration step: it must not depend on the step.
+Two foot contacts hold static friction (``model.ground.foot_contact``): eq. 3 regularised
+well below v_s (``sign_velocity_mps`` 1e-4 m/s = v_s / 10, the model's own; the tracking
+run's default 1e-3 m/s does not hold, see ``simulation.friction_sign_velocity_mps``), and the
+elasto-plastic bristle (``sim.rom_model._foot_force``), a spring of sigma_0 f_z below
+breakaway that holds with no sliding at all (the feet move by the bristles' deflection, tens
+of micrometres, and stop).  A push between mu_c N and mu_s N is held with under 1 mm/s of
+creep, one above mu_s N slides at the kinetic coefficient.  Each result is also run at half
+the integration step: it must not depend on the step.
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mmplan.config_model import ModelConfig
+from mmplan.config_model import GroundConfig, ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.rom_params import LEG_SIDE, U
 from mmplan.sim.tracking import build_rom
@@ -20,10 +23,16 @@ from mmplan.sim.tracking import build_rom
 GROUND = ((0.0, (-20.0, -20.0, 20.0, 20.0)),)
 CREEP_MPS = 1e-3  # the issue's bound on a held foot
 DT_S = ModelConfig().dt_s
+CONTACTS = ("regularised", "bristle")
+NO_OVERRIDE = SimulationConfig(friction_sign_velocity_mps=None)  # the model's own regularisation (1e-4 m/s)
 
 
-def _rom(dt_s: float):
-    return build_rom(ModelConfig(dt_s=dt_s), SimulationConfig(), GROUND)
+def _model(contact: str, dt_s: float = DT_S) -> ModelConfig:
+    return ModelConfig(dt_s=dt_s, ground=GroundConfig(foot_contact=contact))
+
+
+def _rom(contact: str, dt_s: float):
+    return build_rom(_model(contact, dt_s), NO_OVERRIDE, GROUND)
 
 
 def _push(rom, force_N: float, hold_s: float = 1.0):
@@ -32,8 +41,8 @@ def _push(rom, force_N: float, hold_s: float = 1.0):
 
     The push also rolls the body onto its left feet (the right ones keep about 1 N of 10.8 N).
     A quasi-static ramp: ramped over 0.2 s it rocks the body on its lightly damped bristles
-    (``model.ground.bristle_damping_s_per_m``), the near-unloaded feet move faster than v_s
-    = 1 mm/s, their Stribeck peak falls and a 0.57 m g push breaks away (docs/simulation.md).
+    (``model.ground.bristle_damping_s``), the near-unloaded feet move faster than v_s = 1 mm/s,
+    their Stribeck peak falls and a 0.57 m g push breaks away (docs/simulation.md).
 
     Returns (foot speed over the hold, m/s, worst foot; body y-velocity at the end; y-acceleration
     of the body over the second half of the hold)."""
@@ -55,9 +64,10 @@ def _push(rom, force_N: float, hold_s: float = 1.0):
     return creep, float(x_end[7]), accel
 
 
+@pytest.mark.parametrize("contact", CONTACTS)
 @pytest.mark.parametrize("dt_s", [DT_S, DT_S / 2])
-def test_a_push_between_kinetic_and_static_friction_holds_the_loaded_feet(dt_s):
-    rom = _rom(dt_s)
+def test_a_push_between_kinetic_and_static_friction_holds_the_loaded_feet(dt_s, contact):
+    rom = _rom(contact, dt_s)
     g = rom.cfg.ground
     weight = rom.mass_kg * rom.gravity_mps2
     mu = 0.5 * (g.mu_c + g.mu_s)  # 0.57: above the kinetic coefficient, below the static one
@@ -66,9 +76,10 @@ def test_a_push_between_kinetic_and_static_friction_holds_the_loaded_feet(dt_s):
     assert abs(v_end) <= CREEP_MPS
 
 
+@pytest.mark.parametrize("contact", CONTACTS)
 @pytest.mark.parametrize("dt_s", [DT_S, DT_S / 2])
-def test_a_push_above_static_friction_slides_at_the_kinetic_coefficient(dt_s):
-    rom = _rom(dt_s)
+def test_a_push_above_static_friction_slides_at_the_kinetic_coefficient(dt_s, contact):
+    rom = _rom(contact, dt_s)
     g = rom.cfg.ground
     weight = rom.mass_kg * rom.gravity_mps2
     force = 1.05 * g.mu_s * weight  # 5% above static friction
@@ -78,9 +89,10 @@ def test_a_push_above_static_friction_slides_at_the_kinetic_coefficient(dt_s):
     assert accel == pytest.approx(expect, rel=0.05, abs=0.02)
 
 
-def test_halving_the_step_changes_neither_the_hold_nor_the_slide():
+@pytest.mark.parametrize("contact", CONTACTS)
+def test_halving_the_step_changes_neither_the_hold_nor_the_slide(contact):
     """Convergence: the creep of a held push and the acceleration of a slide at dt and dt/2."""
-    coarse, fine = _rom(DT_S), _rom(DT_S / 2)
+    coarse, fine = _rom(contact, DT_S), _rom(contact, DT_S / 2)
     g = coarse.cfg.ground
     weight = coarse.mass_kg * coarse.gravity_mps2
     hold_c, _, _ = _push(coarse, 0.57 * weight)
@@ -91,11 +103,20 @@ def test_halving_the_step_changes_neither_the_hold_nor_the_slide():
     assert a_c == pytest.approx(a_f, rel=0.01)
 
 
-def test_each_surface_has_its_own_friction():
+def test_the_tracking_default_does_not_hold_static_friction():
+    """simulation.friction_sign_velocity_mps = 1e-3 m/s (= v_s): the friction never exceeds mu_c,
+    so the same 0.57 m g push that the contacts above hold slides (docs/simulation.md)."""
+    rom = build_rom(ModelConfig(), SimulationConfig(), GROUND)
+    creep, _, _ = _push(rom, 0.57 * rom.mass_kg * rom.gravity_mps2)
+    assert creep > 100 * CREEP_MPS
+
+
+@pytest.mark.parametrize("contact", CONTACTS)
+def test_each_surface_has_its_own_friction(contact):
     """A 0.3 m g push: held on the ground (mu_s 0.6), slides at mu_c = 0.1 on an ice patch listed after it."""
     ice = (0.12, 0.1)
     surfaces = ((0.0, (-20.0, -20.0, 20.0, 20.0)), (0.0, (-10.0, -10.0, 10.0, 10.0)))  # it slides about 1.5 m
-    on_ice = build_rom(ModelConfig(), SimulationConfig(), surfaces, friction=((0.6, 0.54), ice))
+    on_ice = build_rom(_model(contact), NO_OVERRIDE, surfaces, friction=((0.6, 0.54), ice))
     x0, u0 = on_ice.standing_state()
     feet = on_ice.foot_from_joints(x0, u0[U.q])
     assert np.all(on_ice.friction_under(feet)[1] == ice[1])  # the patch wins over the ground at equal height
@@ -104,5 +125,5 @@ def test_each_surface_has_its_own_friction():
     g = on_ice.cfg.ground
     assert creep > 100 * CREEP_MPS
     assert accel == pytest.approx((0.3 * weight - ice[1] * weight - 4 * g.mu_v_N_s_per_m * v_end) / on_ice.mass_kg, rel=0.05)
-    moved = build_rom(ModelConfig(), SimulationConfig(), ((0.0, (-20.0, -20.0, 20.0, 20.0)), (0.0, (5.0, 5.0, 6.0, 6.0))), friction=((0.6, 0.54), ice))
+    moved = build_rom(_model(contact), NO_OVERRIDE, ((0.0, (-20.0, -20.0, 20.0, 20.0)), (0.0, (5.0, 5.0, 6.0, 6.0))), friction=((0.6, 0.54), ice))
     assert _push(moved, 0.3 * weight)[0] <= CREEP_MPS  # the same push next to the patch: held

@@ -25,7 +25,7 @@ def rom():
 @pytest.fixture(scope="module")
 def fns(rom):
     n_sub = int(round(1.0 / SimulationConfig().control_rate_Hz / rom.dt))
-    return control_functions(rom.n_surf, rom.cfg.integrator, n_sub), n_sub
+    return control_functions(rom.n_surf, rom.cfg.integrator, rom.cfg.ground.foot_contact, n_sub), n_sub
 
 
 def test_pyramid_faces_are_the_four_sides_and_the_normal_force():

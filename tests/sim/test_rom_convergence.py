@@ -10,7 +10,7 @@ from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.rom_model import TROT_CTRL_STEPS
 
 # Stated tolerances for a 5 s trot (0.5 s standing, 1 s speed ramp, 0.3 m/s):
-# measured (ROS2, dt 2.5e-4 vs 1.25e-4 s): 3.7 mm, 3.8 mrad, 0.7 %
+# measured (ROS2, dt 2.5e-4 vs 1.25e-4 s, the feet on bristles): 0.36 mm, 0.65 mrad, 1.2 %
 POSITION_TOL_M = 5e-3  # COM position, max over the run
 ATTITUDE_TOL_RAD = 5e-3  # roll/pitch/yaw, max over the run
 ENERGY_RTOL = 0.03  # positive joint work over the run

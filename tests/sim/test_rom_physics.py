@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from mmplan.config_model import ModelConfig
+from mmplan.config_model import GroundConfig, ModelConfig
 from mmplan.errors import ConfigError, ModelError
 from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.rom_codegen import symbolic_functions
@@ -20,6 +20,14 @@ CFG = ModelConfig()
 @pytest.fixture(scope="module")
 def rom() -> ReducedOrderModel:
     return ReducedOrderModel(CFG)
+
+
+BRISTLE_CFG = ModelConfig(ground=GroundConfig(foot_contact="bristle"))
+
+
+@pytest.fixture(scope="module")
+def bristle_rom() -> ReducedOrderModel:
+    return ReducedOrderModel(BRISTLE_CFG)
 
 
 def _air_state(z: float = 5.0) -> np.ndarray:
@@ -171,7 +179,7 @@ def _random_states(rng, n):
         x[2] = CFG.stand_leg_length_m + rng.uniform(-0.01, 0.004)
         x[3:6] = rng.uniform(-0.3, 0.3, 3)
         x[6:12] = rng.uniform(-0.5, 0.5, 6)
-        x[X.bristle] = rng.uniform(-1, 1, 8) * CFG.ground.mu_s / CFG.ground.bristle_stiffness_per_m
+        x[X.bristle] = rng.uniform(-1, 1, 8) * CFG.ground.bristle_breakaway_m
         q = np.zeros(12)
         for i in range(4):
             q[3 * i : 3 * i + 3] = [rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(0.3, 0.4)]
@@ -233,11 +241,43 @@ def test_dynamics_match_newton_euler(rom):
     assert checked_contacts > 20
 
 
-def test_ground_force_is_paper_eq3_with_the_feet_on_bristles(rom):
-    """Normal spring-damper never pulling; at the feet the elasto-plastic bristle law of
-    ``sim.rom_model._foot_force``, whose steady sliding force is eq. 3's Stribeck friction."""
+def test_ground_force_is_paper_eq3(rom):
+    """Normal spring-damper never pulling; Stribeck friction along x and y (eq. 3, sgn ~ tanh(v/v_reg))."""
     g = CFG.ground
-    s0, s1, beta = g.bristle_stiffness_per_m, g.bristle_damping_s_per_m, BRISTLE_ELASTIC_FRAC
+    rng = np.random.default_rng(3)
+    for x, u in _random_states(rng, 30):
+        u[12:24] = 0.0
+        out = rom.outputs(x, u)
+        assert np.all(rom.xdot(x, u)[X.bristle] == 0.0)  # no bristles with the regularised contact
+        for i in range(4):
+            p = out["foot_W"][i]
+            # foot velocity by finite difference of the foot position along the motion
+            h = 1e-7
+            xp, xm = x.copy(), x.copy()
+            xp[0:6] += h * x[6:12]
+            xm[0:6] -= h * x[6:12]
+            v = (rom.foot_from_joints(xp, u[:12])[i] - rom.foot_from_joints(xm, u[:12])[i]) / (2 * h)
+            pen = -p[2]
+            on = 0 < pen <= g.max_penetration_m  # deeper than that the foot is not on this surface
+            fz = max(g.k_p_N_per_m * pen - g.k_d_N_s_per_m * v[2], 0.0) if on else 0.0
+
+            def fr(w):
+                mu = g.mu_c + (g.mu_s - g.mu_c) * math.exp(-(w**2) / g.v_s_mps**2)
+                return -mu * fz * math.tanh(w / g.sign_velocity_mps) - (g.mu_v_N_s_per_m * w if on else 0.0)
+
+            expect = np.array([fr(v[0]), fr(v[1]), fz])
+            assert np.allclose(out["grf_N"][i], expect, rtol=1e-5, atol=1e-5)
+            assert out["grf_N"][i][2] >= 0
+            assert out["in_contact"][i] == on
+
+
+def test_ground_force_with_the_feet_on_bristles(bristle_rom):
+    """foot_contact: bristle -- at the feet the elasto-plastic bristle law of
+    ``sim.rom_model._foot_force``, whose steady sliding force is eq. 3's Stribeck friction."""
+    rom = bristle_rom
+    g = BRISTLE_CFG.ground
+    s0, beta = g.mu_s / g.bristle_breakaway_m, BRISTLE_ELASTIC_FRAC  # sigma_0 on the model's surface
+    s1 = s0 * g.bristle_damping_s
     rng = np.random.default_rng(3)
     for x, u in _random_states(rng, 30):
         u[12:24] = 0.0
@@ -297,10 +337,12 @@ def test_skids_keep_the_regularised_eq3(rom):
     assert checked > 10
 
 
-def test_jacobian_matches_finite_differences(rom):
+@pytest.mark.parametrize("contact", ["regularised", "bristle"])
+def test_jacobian_matches_finite_differences(contact):
     import casadi as ca
 
-    fns = symbolic_functions(rom.n_surf, CFG.integrator)
+    rom = ReducedOrderModel(ModelConfig(ground=GroundConfig(foot_contact=contact)))
+    fns = symbolic_functions(rom.n_surf, CFG.integrator, contact)
     f = fns["rom_f"]
     xs = ca.SX.sym("x", NX)
     us = ca.SX.sym("u", 28)
