@@ -67,14 +67,15 @@ Ground (paper eq. 3), per contact point and the surface under it
 penetration ``d = z_surface - p_z``; ``u_z = max(0, k_p d - k_d pdot_z)`` if
 ``d > 0`` else 0.  Tangentially, at the landing skids, ``u_x = -(mu_c + (mu_s - mu_c)
 exp(-pdot_x^2/v_s^2)) u_z sgn(pdot_x) - mu_v pdot_x`` (and the same along y), with
-``sgn(v) ~ tanh(v / v_reg)`` (``ground.sign_velocity_mps``; 0 = exact sign).  At the
-feet, the same Stribeck curve is the sliding limit of an elasto-plastic bristle (a
+``sgn(v) ~ tanh(v / v_reg)`` (``ground.sign_velocity_mps``; 0 = exact sign), and at the
+feet the same by default.  With ``ground.foot_contact: bristle`` (a compiled variant) the
+same Stribeck curve is the sliding limit of an elasto-plastic bristle at each foot (a
 state ``z`` per foot and axis, ``sim.rom_model._foot_force``): ``u_x = -u_z (sigma_0 z_x
 + sigma_1 dz_x/dt) - mu_v pdot_x``, a spring of stiffness ``sigma_0 u_z`` that holds any
 force up to (nearly) ``mu_s u_z`` with no sliding, and eq. 3 with the exact sign once the
 foot slides (``ground.bristle_*``).  Massless position-driven legs cannot absorb a
-mismatch between stance feet; the bristle can, so static friction can act without the
-feet's internal forces running to the static limit (docs/simulation.md).  The surface
+mismatch between stance feet; the bristle can (docs/simulation.md).  With the regularised
+contact the bristle states stay 0.  The surface
 under a point is the highest one whose xy rectangle contains it and whose top
 is at most ``ground.max_penetration_m`` above it (the later one at equal
 height, so a patch listed after the ground overrides it); mu_s and mu_c are
@@ -100,10 +101,11 @@ overshoot through v = 0 (the ROS2 stability function is positive for real
 negative arguments).  The 20x20 solve reduces to one 6x6 solve
 ``(M - gamma dt D_c - gamma^2 dt^2 (K_c + B_c D_z Phi_v)) k_v = M r_v + gamma dt (K_c r_q + B_c D_z r_z)``
 with the diagonal ``D_z = (1 - gamma dt phi_z)^-1`` (``sim.rom_model``).
-Default dt = 2.5e-4 s; halving it changes a 5 s trot by 0.36 mm (position),
-0.65 mrad (attitude) and 1.2 % (joint energy) (tests/sim/test_rom_convergence.py:
-tolerances 5 mm, 5 mrad, 3 %), a held push not at all (0.2 um/s creep either way) and a
-slide's acceleration by 1e-4 (tests/sim/test_contact.py).  ``integrator: lie`` (linearly implicit Euler,
+Default dt = 2.5e-4 s; halving it changes a 5 s trot by 3.7 mm (position),
+3.8 mrad (attitude) and 0.7 % (joint energy), with the bristles by 0.36 mm, 0.65 mrad and
+1.2 % (tests/sim/test_rom_convergence.py: tolerances 5 mm, 5 mrad, 3 %); on the bristles
+a held push not at all (0.2 um/s creep either way) and a slide's acceleration by 1e-4
+(tests/sim/test_contact.py).  ``integrator: lie`` (linearly implicit Euler,
 first order, one function evaluation per step) and ``rk4`` (explicit; only for
 tiny dt) are available.  Every function is generated as C, compiled with gcc
 once and cached under ``$MMPLAN_CACHE_DIR`` (default ``~/.cache/mmplan``)

@@ -5,27 +5,29 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mmplan.config_model import ModelConfig
+from mmplan.config_model import GroundConfig, ModelConfig
 from mmplan.sim.rom import ReducedOrderModel
 from mmplan.sim.rom_model import TROT_CTRL_STEPS
 
 # Stated tolerances for a 5 s trot (0.5 s standing, 1 s speed ramp, 0.3 m/s):
-# measured (ROS2, dt 2.5e-4 vs 1.25e-4 s, the feet on bristles): 0.36 mm, 0.65 mrad, 1.2 %
+# measured (ROS2, dt 2.5e-4 vs 1.25e-4 s): 3.7 mm, 3.8 mrad, 0.7 % (foot_contact regularised, the
+# model's 1e-4 m/s); 0.36 mm, 0.65 mrad, 1.2 % (foot_contact bristle)
 POSITION_TOL_M = 5e-3  # COM position, max over the run
 ATTITUDE_TOL_RAD = 5e-3  # roll/pitch/yaw, max over the run
 ENERGY_RTOL = 0.03  # positive joint work over the run
 
 
-def _trot(dt_s: float):
-    cfg = ModelConfig(dt_s=dt_s)
+def _trot(dt_s: float, foot_contact: str):
+    cfg = ModelConfig(dt_s=dt_s, ground=GroundConfig(foot_contact=foot_contact))
     rom = ReducedOrderModel(cfg)
     x0 = rom.standing_state(cfg.gait.body_height_m)[0]
     return rom.trot_rollout(x0, cfg.gait, 5.0)
 
 
-def test_halving_dt_changes_a_5s_trot_by_less_than_the_tolerance():
+@pytest.mark.parametrize("foot_contact", ["regularised", "bristle"])
+def test_halving_dt_changes_a_5s_trot_by_less_than_the_tolerance(foot_contact):
     dt = ModelConfig().dt_s
-    coarse, fine = _trot(dt), _trot(dt / 2)
+    coarse, fine = _trot(dt, foot_contact), _trot(dt / 2, foot_contact)
     # same 1 ms control period in both runs: samples coincide
     fine_x = fine.x
     assert coarse.x.shape == fine_x.shape
