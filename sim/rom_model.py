@@ -1,8 +1,9 @@
 """The ROM's equations in CasADi: Euler-Lagrange dynamics, the ground, the integrators.
 
-``build_symbolic(n_surf, integrator)`` returns every SX / MX function of the
+``build_symbolic(n_surf, integrator, foot_contact)`` returns every SX / MX function of the
 model with the parameter vector (``sim.rom_params``) as an input; ``sim.rom_codegen``
-compiles them.  The physics is documented in ``sim.rom``.
+compiles them.  The physics is documented in ``sim.rom``; the feet's bristle contact
+(``foot_contact="bristle"``) in ``_foot_force``.
 """
 
 from __future__ import annotations
