@@ -282,3 +282,55 @@ def test_the_take_off_point_moves_too():
     assert np.linalg.norm(out[1] - p[1]) == pytest.approx(0.5, rel=1e-12) and out[1][2] == 0.0
     landing = _open_refiner(max_sweeps=1).local_moves(p[::-1].copy(), m[::-1].copy())
     assert np.linalg.norm(landing[1] - p[1]) == pytest.approx(0.5, rel=1e-12)
+
+
+def test_one_sweep_with_turns_and_a_flight_profile_picks_the_move_that_lowers_the_whole_paths_energy():
+    """With turns, walk starts and the flight controller's profile a move changes the neighbouring
+    segments too (the walk after a landing turns from the heading the flight landed with): the
+    refiner prices a window of the path, and its pick must be the best for the whole path."""
+    from mmplan.config import FlightProfileConfig
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25, yaw_rate_radps=0.3)
+    model = EnergyModel.from_config(CostConfig(turn_J_per_rad=60.0, turn_in_place_rad=0.2, walk_run_J=20.0, takeoff_J=50.0, landing_J=80.0, flight_profile=prof))
+
+    def whole(p):
+        return path_energy(model, p, MODES_OF_PATH).total_J
+
+    for step in (0.5, 0.3):
+        p0 = PATH.copy()
+        p = PathRefiner(WORLD, SHAPE, model, MODES, RefineSettings(initial_step_m=step, max_sweeps=1)).local_moves(p0, MODES_OF_PATH)
+        moved = 0
+        for k in range(1, len(p) - 1):
+            m = MODES_OF_PATH
+            base = np.concatenate([p[:k], p0[k:]])
+            best = whole(base)
+            for d in _directions(m[k]):
+                trial = base.copy()
+                trial[k] = p0[k] + step * d
+                if state_is_valid(WORLD, SHAPE, trial[k], Mode.from_index(m[k])) and _edge_ok(trial[k - 1], m[k - 1], trial[k], m[k]) and _edge_ok(trial[k], m[k], trial[k + 1], m[k + 1]):
+                    best = min(best, whole(trial))
+            assert whole(np.concatenate([p[: k + 1], p0[k + 1 :]])) == pytest.approx(best, rel=1e-12), k
+            moved += bool(np.any(p[k] != p0[k]))
+        assert moved >= 3
+
+
+@pytest.mark.parametrize("accel, yaw_rate", [(0.3, 0.1), (0.8, 1.0)])
+def test_with_turns_and_a_flight_profile_the_moved_path_is_a_local_optimum_of_its_whole_energy(accel, yaw_rate):
+    """Each move is priced on a window of the path; the windows must hold every segment a move
+    changes, so that no compass move at the last step length lowers the whole path's energy."""
+    from mmplan.config import FlightProfileConfig
+
+    prof = FlightProfileConfig(accel_mps2=accel, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25, yaw_rate_radps=yaw_rate)
+    model = EnergyModel.from_config(CostConfig(turn_J_per_rad=60.0, turn_in_place_rad=0.2, walk_run_J=20.0, flight_profile=prof))
+    settings = RefineSettings()
+    m = MODES_OF_PATH
+    p = PathRefiner(WORLD, SHAPE, model, MODES, settings).local_moves(PATH.copy(), m)
+    energy = path_energy(model, p, m).total_J
+    assert energy < path_energy(model, PATH, m).total_J
+    step = _last_step(settings)
+    for k in range(1, len(p) - 1):
+        for d in _directions(m[k]):
+            trial = p.copy()
+            trial[k] = p[k] + step * d
+            if state_is_valid(WORLD, SHAPE, trial[k], Mode.from_index(m[k])) and _edge_ok(trial[k - 1], m[k - 1], trial[k], m[k]) and _edge_ok(trial[k], m[k], trial[k + 1], m[k + 1]):
+                assert path_energy(model, trial, m).total_J >= energy - 1e-9, (k, d)
