@@ -252,34 +252,37 @@ class PathRefiner:
         return self.shortcut(p, m)
 
     def cut_corners(self, p: np.ndarray, m: np.ndarray) -> Optional[tuple[np.ndarray, np.ndarray]]:
-        """Round the flight's corners: replace fly waypoints by two, a distance s back along each of
-        its edges (s a share CUT_SHARES of the shorter edge), where that lowers the path's energy
-        most among the valid cuts; None if no cut does.  The flight controller slows down at a
-        corner by its turning angle, so two gentler corners can be quicker than one sharp one,
-        which moving waypoints alone cannot find."""
-        pl, ml = p.tolist(), m.tolist()
-        current = self._energy_J(pl, ml)
-        cuts = []  # (energy, waypoint, two new points)
-        for k in range(1, len(p) - 1):
+        """Round the flights' corners: each fly waypoint (from the goal back, so the indices before
+        it stay) is replaced by two, a distance s back along each of its edges (s a share CUT_SHARES
+        of the shorter edge), by the valid cut that lowers the path's energy most; None if no cut
+        does.  The flight controller slows down at a corner by its turning angle, so two gentler
+        corners can be quicker than one sharp one, which moving waypoints alone cannot find."""
+        cut_any = False
+        for k in range(len(p) - 2, 0, -1):
             if m[k] == Mode.WALK.index:
                 continue
+            pl, ml = p.tolist(), m.tolist()
+            current = self._energy_J(pl, ml)
             back, ahead = p[k - 1] - p[k], p[k + 1] - p[k]
             shorter = min(np.linalg.norm(back), np.linalg.norm(ahead))
             if shorter <= 0.0:
                 continue
+            cuts = []  # (energy, two new points)
             for share in CUT_SHARES:
                 s = share * shorter
                 q1 = p[k] + s * back / np.linalg.norm(back)
                 q2 = p[k] + s * ahead / np.linalg.norm(ahead)
                 energy = self._energy_J(pl[:k] + [q1.tolist(), q2.tolist()] + pl[k + 1 :], ml[:k] + [ml[k], ml[k]] + ml[k + 1 :])
                 if energy < current:
-                    cuts.append((energy, k, q1, q2))
-        cuts.sort(key=lambda c: (c[0], c[1]))
-        for _, k, q1, q2 in cuts:
+                    cuts.append((energy, q1, q2))
+            cuts.sort(key=lambda c: c[0])
             fly = m[k]
-            if (
-                self._state_ok(q1, fly) and self._state_ok(q2, fly)
-                and self._edge_ok(p[k - 1], m[k - 1], q1, fly) and self._edge_ok(q1, fly, q2, fly) and self._edge_ok(q2, fly, p[k + 1], m[k + 1])
-            ):
-                return np.vstack([p[:k], q1, q2, p[k + 1 :]]), np.concatenate([m[:k], [fly, fly], m[k + 1 :]])
-        return None
+            for _, q1, q2 in cuts:
+                if (
+                    self._state_ok(q1, fly) and self._state_ok(q2, fly)
+                    and self._edge_ok(p[k - 1], m[k - 1], q1, fly) and self._edge_ok(q1, fly, q2, fly) and self._edge_ok(q2, fly, p[k + 1], m[k + 1])
+                ):
+                    p, m = np.vstack([p[:k], q1, q2, p[k + 1 :]]), np.concatenate([m[:k], [fly, fly], m[k + 1 :]])
+                    cut_any = True
+                    break
+        return (p, m) if cut_any else None

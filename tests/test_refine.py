@@ -104,10 +104,10 @@ def test_corner_cuts_round_a_sharp_flight_corner():
     m = np.array([w, f, f, w])
     refiner, energy = _wall_refiner()
     q, qm = refiner.cut_corners(p, m)
-    assert qm.tolist() == [w, f, f, f, w] and q[0].tolist() == p[0].tolist() and q[-1].tolist() == p[-1].tolist()
+    # both corners are replaced by two points each, on their edges
+    assert qm.tolist() == [w, f, f, f, f, w] and q[0].tolist() == p[0].tolist() and q[-1].tolist() == p[-1].tolist()
+    assert p[1].tolist() not in q.tolist() and p[2].tolist() not in q.tolist()
     assert path_energy(energy, q, qm).total_J < path_energy(energy, p, m).total_J
-    # the corner's point is replaced by two on its edges
-    assert p[1].tolist() not in q.tolist() and p[2].tolist() in q.tolist() or p[2].tolist() not in q.tolist() and p[1].tolist() in q.tolist()
     rounded = path_energy(energy, *refiner.refine(p, m)).total_J
     plain_refiner, _ = _wall_refiner(corner_rounds=0)
     assert rounded < path_energy(energy, *plain_refiner.refine(p, m)).total_J
