@@ -91,6 +91,9 @@ MODULES: dict[str, tuple[str, ...]] = {
     "sim/rg.py::ReferenceGovernor": ("tests/sim/test_rg_mutants.py", "tests/sim/test_rg.py"),  # the step and its bounded restore
     # the walking controller's friction constraint: the one pyramid the controller, the RG and the checks share
     "sim/rg.py::pyramid_faces": ("tests/sim/test_control_compiled.py", "tests/sim/test_rg.py"),
+    # the walking controller's RG constraint h(pose) (the pyramid of the predicted forces, compiled and numpy) and its mu
+    "sim/control_walk.py::_lookahead": ("tests/sim/test_control_compiled.py", "tests/sim/test_control_walk_mutants.py"),
+    "sim/control_walk.py::mu_rg_feet": ("tests/sim/test_control_compiled.py", "tests/sim/test_control_walk_mutants.py"),
 }
 # the packages setuptools maps from top-level folders (pyproject: package-dir)
 MAPPED = {"costs": "costs", "statespaces": "statespaces", "sim": "sim"}
