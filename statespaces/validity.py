@@ -240,7 +240,6 @@ class MultiModalMotionValidator(ob.MotionValidator):
         self._shape = shape
         self._radius_m = radius_m
         self._allowed = tuple(allowed_modes)
-        self._table = table
         self._lookup = table.lookup  # bound once: PRM calls checkMotion for every candidate edge
         self.table_checks = 0
         self.direct_checks = 0
@@ -373,7 +372,3 @@ class EdgeTable:
         """Drop the remembered OMPL state objects (before PRM frees its states)."""
         self._by_object.clear()
         self._last = (None, None, 0.0)
-
-    @property
-    def n_valid(self) -> int:
-        return len(self._valid)
