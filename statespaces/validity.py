@@ -368,6 +368,10 @@ class EdgeTable:
             return None
         return self._valid.get((i << _PAIR_SHIFT) | j if i < j else (j << _PAIR_SHIFT) | i)
 
+    @property
+    def n_valid(self) -> int:
+        return len(self._valid)
+
     def forget_objects(self) -> None:
         """Drop the remembered OMPL state objects (before PRM frees its states)."""
         self._by_object.clear()
