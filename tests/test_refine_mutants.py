@@ -334,3 +334,85 @@ def test_with_turns_and_a_flight_profile_the_moved_path_is_a_local_optimum_of_it
             trial[k] = p[k] + step * d
             if state_is_valid(WORLD, SHAPE, trial[k], Mode.from_index(m[k])) and _edge_ok(trial[k - 1], m[k - 1], trial[k], m[k]) and _edge_ok(trial[k], m[k], trial[k + 1], m[k + 1]):
                 assert path_energy(model, trial, m).total_J >= energy - 1e-9, (k, d)
+
+
+def _pillar_world(pillar: bool):
+    boxes = [{"center": [18.5, 14.0, 5.0], "size": [3.0, 3.0, 10.0]}] if pillar else []
+    return World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [40, 40, 20]}, "boxes": boxes}), RobotConfig().safety_margin_m)
+
+
+@pytest.mark.parametrize("pillar, share", [(False, 0.45), (True, 0.3)])
+def test_a_corner_cut_is_the_cheapest_valid_one_at_45_30_or_15_percent_of_the_shorter_edge(pillar, share):
+    """A level flight turning 90 degrees at C: the cuts (two points a share s of the shorter edge back
+    along each edge) shorten it more the larger s, so the 45 % cut wins in the open; a pillar inside
+    the turn blocks that one's chord (and lets the 30 % one pass), so the 30 % cut wins there."""
+    world = _pillar_world(pillar)
+    a, c, b = np.array([5.0, 10.0, 5.0]), np.array([25.0, 10.0, 5.0]), np.array([25.0, 30.0, 5.0])
+    p, m = np.array([a, c, b]), np.array([F, F, F])
+    refiner = PathRefiner(world, SHAPE, ENERGY, MODES, RefineSettings())
+    out = refiner.cut_corners(p, m)
+
+    def valid(q, qm):
+        return all(state_is_valid(world, SHAPE, x, Mode.from_index(k)) for x, k in zip(q, qm)) and all(
+            edge_rejection(world, SHAPE, np.inf, MODES, q[i], Mode.from_index(qm[i]), q[i + 1], Mode.from_index(qm[i + 1])) is None for i in range(len(q) - 1)
+        )
+
+    shorter = min(np.linalg.norm(a - c), np.linalg.norm(b - c))
+    candidates = []
+    for s in (0.45, 0.3, 0.15):
+        q = np.array([a, c + s * shorter * (a - c) / np.linalg.norm(a - c), c + s * shorter * (b - c) / np.linalg.norm(b - c), b])
+        if valid(q, np.full(4, F)) and _energy(q, np.full(4, F)) < _energy(p, m):
+            candidates.append((_energy(q, np.full(4, F)), s, q))
+    best_energy, best_share, best = min(candidates, key=lambda t: t[0])
+    assert best_share == share
+    assert out is not None and out[1].tolist() == [F] * 4
+    assert out[0] == pytest.approx(best, abs=1e-12) and valid(*out)
+
+
+def test_the_budget_counts_distinct_edge_checks_an_edge_asked_again_is_free(monkeypatch):
+    """``max_checks`` is a budget of distinct edge checks: an edge the refiner asks about again (a
+    neighbour's trials meet the same points) is answered from memory, so no edge is checked twice
+    and the budget spent is the number of distinct edges checked."""
+    import mmplan.refine as refine
+
+    asked = []
+    plain = refine.edge_rejection
+
+    def counted(world, shape, r, modes, a, ma, b, mb, **kw):
+        asked.append((tuple(a), ma, tuple(b), mb))
+        return plain(world, shape, r, modes, a, ma, b, mb, **kw)
+
+    monkeypatch.setattr(refine, "edge_rejection", counted)
+    refiner = _refiner(max_checks=5000)
+    p, m = refiner.refine(PATH, MODES_OF_PATH)
+    assert len(asked) == len(set(asked)) > 50
+    assert refiner.checks_left == 5000 - len(asked)
+    assert _valid(p, m) and _energy(p, m) < _energy(PATH, MODES_OF_PATH)
+
+
+def test_refine_is_shortcuts_moves_then_three_rounds_of_corner_cuts_each_followed_by_moves_from_a_quarter_step():
+    """The documented order of the default refinement, composed here from its public steps: shortcut,
+    local moves from the initial step, then up to three rounds of corner cuts, each followed by local
+    moves from a quarter of the initial step, and a last shortcut pass.  With a flight profile the
+    hand path's flight gets cut in every round (a fourth round would cut again, and restarting the
+    moves from another step ends elsewhere), so the composition pins each stage."""
+    from mmplan.config import FlightProfileConfig
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25, yaw_rate_radps=0.3)
+    model = EnergyModel.from_config(CostConfig(turn_J_per_rad=60.0, turn_in_place_rad=0.2, walk_run_J=20.0, takeoff_J=50.0, landing_J=80.0, flight_profile=prof))
+    steps = PathRefiner(WORLD, SHAPE, model, MODES, RefineSettings())
+    p, m = steps.shortcut(PATH.copy(), MODES_OF_PATH)
+    p = steps.local_moves(p, m, 0.5)
+    rounds = 0
+    for _ in range(3):
+        cut = steps.cut_corners(p, m)
+        if cut is None:
+            break
+        rounds += 1
+        p, m = cut
+        p = steps.local_moves(p, m, 0.5 / 4)
+    assert rounds == 3 and steps.cut_corners(p, m) is not None  # a fourth round would still cut
+    p, m = steps.shortcut(p, m)
+    q, qm = PathRefiner(WORLD, SHAPE, model, MODES, RefineSettings()).refine(PATH.copy(), MODES_OF_PATH)
+    assert qm.tolist() == m.tolist() and q.tolist() == p.tolist()
+    assert _valid(q, qm) and path_energy(model, q, qm).total_J < path_energy(model, PATH, MODES_OF_PATH).total_J

@@ -63,6 +63,11 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/costs/test_surfaces_mutants.py",
         "tests/costs/test_surfaces.py",
     ),
+    # refinement's price memo: the same prices and headings as path_energy / segment_headings, path after path
+    "costs/energy.py::PathPricer": (
+        "tests/costs/test_energy_mutants.py::test_one_path_pricer_prices_many_related_paths_as_path_energy_does",
+        "tests/test_refine.py::test_cached_pricing_refines_exactly_as_the_plain_path_energy",
+    ),
     "costs/surfaces.py": ("tests/costs/test_surfaces_mutants.py", "tests/costs/test_surfaces.py"),
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
     "statespaces/roadmap_objective.py": ("tests/statespaces/test_edge_table.py", "tests/costs/test_objective_mutants.py"),

@@ -348,3 +348,35 @@ def test_path_energy_of_random_mixed_paths_is_the_readme_formula(profiled):
         for term in ("walk_J", "fly_J", "climb_J", "transition_J", "turn_J", "walk_run_J", "total_J"):
             assert getattr(e, term) == pytest.approx(want[term], rel=1e-6, abs=1e-6), (term, p.tolist(), m.tolist())
         assert e.transitions == int(np.count_nonzero(m[1:] != m[:-1]))
+
+
+@pytest.mark.parametrize("profiled", [False, True])
+def test_one_path_pricer_prices_many_related_paths_as_path_energy_does(profiled):
+    """Refinement prices thousands of paths that differ in a waypoint or two with one ``PathPricer``,
+    which remembers each walk edge, flight and mode sequence it has priced: every later price and
+    arrival heading must still be the plain function's, bit for bit, with or without a heading in."""
+    from mmplan.config import FlightProfileConfig
+    from mmplan.costs.energy import PathPricer, segment_headings
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.4, corner_min_frac=0.25, yaw_rate_radps=0.15) if profiled else None
+    costs = CostConfig(turn_J_per_rad=40.0, turn_in_place_rad=0.3, walk_run_J=5.0, takeoff_J=20.0, landing_J=70.0, climb_J_per_m=9.0, flight_profile=prof)
+    model = EnergyModel.from_config(costs)
+    pricer = PathPricer(model)
+    rng = np.random.default_rng(11)
+    priced = 0
+    for p, m in _random_paths(5, 60):
+        # the path, then trials moving one waypoint (its edges and flight change, the rest is remembered)
+        for trial in range(4):
+            q = p.copy()
+            if trial:
+                k = int(rng.integers(0, len(q)))
+                q[k, :2] += rng.uniform(-0.5, 0.5, 2)
+            for heading_in in (None, float(rng.uniform(-math.pi, math.pi))):
+                got = pricer.total_J(q.tolist(), m.tolist(), heading_in)
+                assert got == path_energy(model, q, m, heading_in).total_J, (q.tolist(), m.tolist(), heading_in)
+            assert pricer.segment_headings(q, m) == segment_headings(model, q, m)
+            priced += 1
+    assert priced == 240  # each path is priced twice (both headings in): the second reads the memos
+    # and against the README's formula for the first few
+    for p, m in list(_random_paths(5, 60))[:5]:
+        assert pricer.total_J(p.tolist(), m.tolist()) == pytest.approx(_readme_total(costs, p, m)["total_J"], rel=1e-6, abs=1e-6)
