@@ -416,3 +416,46 @@ def test_refine_is_shortcuts_moves_then_three_rounds_of_corner_cuts_each_followe
     q, qm = PathRefiner(WORLD, SHAPE, model, MODES, RefineSettings()).refine(PATH.copy(), MODES_OF_PATH)
     assert qm.tolist() == m.tolist() and q.tolist() == p.tolist()
     assert _valid(q, qm) and path_energy(model, q, qm).total_J < path_energy(model, PATH, MODES_OF_PATH).total_J
+
+
+def _single_step_case(seed):
+    """Random walks and walk-fly-walks across the open world; the last case lands flying +x and walks
+    off at about 80 degrees (the walk's first turn is priced from the heading the flight landed with)."""
+    if seed == 8:
+        p = np.array([[5.0, 70.0, 0.0], [10.0, 70.0, 4.0], [20.0, 70.0, 4.0], [22.0, 70.0, 0.0], [23.0, 76.0, 0.0], [30.0, 78.0, 0.0]])
+        return p, np.array([W, F, F, W, W, W])
+    rng = np.random.default_rng(seed)
+    n = 4 + seed % 4
+    p = np.column_stack([np.linspace(5.0, 35.0, n), 70.0 + rng.uniform(-6.0, 6.0, n), np.zeros(n)])
+    m = np.full(n, W)
+    if seed >= 4:  # fly the middle
+        m[2:4] = F
+        p[2:4, 2] = rng.uniform(2.0, 6.0, 2)
+    return p, m
+
+
+@pytest.mark.parametrize("turn_J_per_rad", [60.0, 400.0])
+@pytest.mark.parametrize("seed", range(9))
+def test_at_a_single_step_length_the_moves_stop_only_at_a_local_optimum_of_that_step(seed, turn_J_per_rad):
+    """With min_step = initial step there is one step length: the search sweeps until no waypoint's
+    compass move at it lowers the whole path's energy.  A waypoint is skipped only while its stretch
+    (the segments its move can change) and step are as at its last fruitless attempt, so a neighbour's
+    move re-opens it; and the stretch is priced from the heading the robot arrives there with."""
+    from mmplan.config import FlightProfileConfig
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25, yaw_rate_radps=0.3)
+    model = EnergyModel.from_config(CostConfig(turn_J_per_rad=turn_J_per_rad, turn_in_place_rad=0.2, walk_run_J=20.0, flight_profile=prof))
+    p, m = _single_step_case(seed)
+    n = len(p)
+    step = 0.5
+    out = PathRefiner(OPEN, SHAPE, model, MODES, RefineSettings(initial_step_m=step, min_step_m=step, max_sweeps=1000)).local_moves(p, m)
+    energy = path_energy(model, out, m).total_J
+    assert energy < path_energy(model, p, m).total_J
+    for k in range(1, n - 1):
+        for d in _directions(m[k]):
+            trial = out.copy()
+            trial[k] = out[k] + step * d
+            if state_is_valid(OPEN, SHAPE, trial[k], Mode.from_index(m[k])) and all(
+                edge_rejection(OPEN, SHAPE, np.inf, MODES, trial[i], Mode.from_index(m[i]), trial[i + 1], Mode.from_index(m[i + 1])) is None for i in (k - 1, k)
+            ):
+                assert path_energy(model, trial, m).total_J >= energy - 1e-9, (k, d)
