@@ -428,14 +428,17 @@ def _single_step_case(seed):
     n = 4 + seed % 4
     p = np.column_stack([np.linspace(5.0, 35.0, n), 70.0 + rng.uniform(-6.0, 6.0, n), np.zeros(n)])
     m = np.full(n, W)
-    if seed >= 4:  # fly the middle
+    if seed > 8:  # land on the last interior waypoint
+        m[1 : n - 2] = F
+        p[1 : n - 2, 2] = rng.uniform(2.0, 6.0, n - 3)
+    elif seed >= 4:  # fly the middle
         m[2:4] = F
         p[2:4, 2] = rng.uniform(2.0, 6.0, 2)
     return p, m
 
 
 @pytest.mark.parametrize("turn_J_per_rad", [60.0, 400.0])
-@pytest.mark.parametrize("seed", range(9))
+@pytest.mark.parametrize("seed", range(13))
 def test_at_a_single_step_length_the_moves_stop_only_at_a_local_optimum_of_that_step(seed, turn_J_per_rad):
     """With min_step = initial step there is one step length: the search sweeps until no waypoint's
     compass move at it lowers the whole path's energy.  A waypoint is skipped only while its stretch
@@ -459,3 +462,21 @@ def test_at_a_single_step_length_the_moves_stop_only_at_a_local_optimum_of_that_
                 edge_rejection(OPEN, SHAPE, np.inf, MODES, trial[i], Mode.from_index(m[i]), trial[i + 1], Mode.from_index(m[i + 1])) is None for i in (k - 1, k)
             ):
                 assert path_energy(model, trial, m).total_J >= energy - 1e-9, (k, d)
+    # nor does moving a take-off or landing point together with its fly neighbour (horizontally)
+    for k in range(1, n - 2):
+        if m[k] != m[k + 1]:
+            for d in _directions(W):
+                trial = out.copy()
+                trial[k : k + 2] += step * d
+                if all(state_is_valid(OPEN, SHAPE, trial[i], Mode.from_index(m[i])) for i in (k, k + 1)) and all(
+                    edge_rejection(OPEN, SHAPE, np.inf, MODES, trial[i], Mode.from_index(m[i]), trial[i + 1], Mode.from_index(m[i + 1])) is None for i in (k - 1, k, k + 1)
+                ):
+                    assert path_energy(model, trial, m).total_J >= energy - 1e-9, (k, k + 1, d)
+
+
+def test_a_path_with_no_fly_corner_to_cut_is_left_alone():
+    """cut_corners answers None when there is no fly corner (a walk only)."""
+    walk = np.array([[2.0, 10.0, 0.0], [5.0, 14.0, 0.0], [9.0, 8.0, 0.0]])
+    assert _open_refiner().cut_corners(walk, np.array([W, W, W])) is None
+    # so refinement stops its corner rounds: the result is that of no rounds at all
+    assert _open_refiner().refine(walk, np.array([W, W, W]))[0].tolist() == _open_refiner(corner_rounds=0).refine(walk, np.array([W, W, W]))[0].tolist()
