@@ -334,3 +334,149 @@ def test_with_turns_and_a_flight_profile_the_moved_path_is_a_local_optimum_of_it
             trial[k] = p[k] + step * d
             if state_is_valid(WORLD, SHAPE, trial[k], Mode.from_index(m[k])) and _edge_ok(trial[k - 1], m[k - 1], trial[k], m[k]) and _edge_ok(trial[k], m[k], trial[k + 1], m[k + 1]):
                 assert path_energy(model, trial, m).total_J >= energy - 1e-9, (k, d)
+
+
+def _pillar_world(pillar: bool):
+    boxes = [{"center": [18.5, 14.0, 5.0], "size": [3.0, 3.0, 10.0]}] if pillar else []
+    return World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [40, 40, 20]}, "boxes": boxes}), RobotConfig().safety_margin_m)
+
+
+@pytest.mark.parametrize("pillar, share", [(False, 0.45), (True, 0.3)])
+def test_a_corner_cut_is_the_cheapest_valid_one_at_45_30_or_15_percent_of_the_shorter_edge(pillar, share):
+    """A level flight turning 90 degrees at C: the cuts (two points a share s of the shorter edge back
+    along each edge) shorten it more the larger s, so the 45 % cut wins in the open; a pillar inside
+    the turn blocks that one's chord (and lets the 30 % one pass), so the 30 % cut wins there."""
+    world = _pillar_world(pillar)
+    a, c, b = np.array([5.0, 10.0, 5.0]), np.array([25.0, 10.0, 5.0]), np.array([25.0, 30.0, 5.0])
+    p, m = np.array([a, c, b]), np.array([F, F, F])
+    refiner = PathRefiner(world, SHAPE, ENERGY, MODES, RefineSettings())
+    out = refiner.cut_corners(p, m)
+
+    def valid(q, qm):
+        return all(state_is_valid(world, SHAPE, x, Mode.from_index(k)) for x, k in zip(q, qm)) and all(
+            edge_rejection(world, SHAPE, np.inf, MODES, q[i], Mode.from_index(qm[i]), q[i + 1], Mode.from_index(qm[i + 1])) is None for i in range(len(q) - 1)
+        )
+
+    shorter = min(np.linalg.norm(a - c), np.linalg.norm(b - c))
+    candidates = []
+    for s in (0.45, 0.3, 0.15):
+        q = np.array([a, c + s * shorter * (a - c) / np.linalg.norm(a - c), c + s * shorter * (b - c) / np.linalg.norm(b - c), b])
+        if valid(q, np.full(4, F)) and _energy(q, np.full(4, F)) < _energy(p, m):
+            candidates.append((_energy(q, np.full(4, F)), s, q))
+    best_energy, best_share, best = min(candidates, key=lambda t: t[0])
+    assert best_share == share
+    assert out is not None and out[1].tolist() == [F] * 4
+    assert out[0] == pytest.approx(best, abs=1e-12) and valid(*out)
+
+
+def test_the_budget_counts_distinct_edge_checks_an_edge_asked_again_is_free(monkeypatch):
+    """``max_checks`` is a budget of distinct edge checks: an edge the refiner asks about again (a
+    neighbour's trials meet the same points) is answered from memory, so no edge is checked twice
+    and the budget spent is the number of distinct edges checked."""
+    import mmplan.refine as refine
+
+    asked = []
+    plain = refine.edge_rejection
+
+    def counted(world, shape, r, modes, a, ma, b, mb, **kw):
+        asked.append((tuple(a), ma, tuple(b), mb))
+        return plain(world, shape, r, modes, a, ma, b, mb, **kw)
+
+    monkeypatch.setattr(refine, "edge_rejection", counted)
+    refiner = _refiner(max_checks=5000)
+    p, m = refiner.refine(PATH, MODES_OF_PATH)
+    assert len(asked) == len(set(asked)) > 50
+    assert refiner.checks_left == 5000 - len(asked)
+    assert _valid(p, m) and _energy(p, m) < _energy(PATH, MODES_OF_PATH)
+
+
+def test_refine_is_shortcuts_moves_then_three_rounds_of_corner_cuts_each_followed_by_moves_from_a_quarter_step():
+    """The documented order of the default refinement, composed here from its public steps: shortcut,
+    local moves from the initial step, then up to three rounds of corner cuts, each followed by local
+    moves from a quarter of the initial step, and a last shortcut pass.  With a flight profile the
+    hand path's flight gets cut in every round (a fourth round would cut again, and restarting the
+    moves from another step ends elsewhere), so the composition pins each stage."""
+    from mmplan.config import FlightProfileConfig
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25, yaw_rate_radps=0.3)
+    model = EnergyModel.from_config(CostConfig(turn_J_per_rad=60.0, turn_in_place_rad=0.2, walk_run_J=20.0, takeoff_J=50.0, landing_J=80.0, flight_profile=prof))
+    steps = PathRefiner(WORLD, SHAPE, model, MODES, RefineSettings())
+    p, m = steps.shortcut(PATH.copy(), MODES_OF_PATH)
+    p = steps.local_moves(p, m, 0.5)
+    rounds = 0
+    for _ in range(3):
+        cut = steps.cut_corners(p, m)
+        if cut is None:
+            break
+        rounds += 1
+        p, m = cut
+        p = steps.local_moves(p, m, 0.5 / 4)
+    assert rounds == 3 and steps.cut_corners(p, m) is not None  # a fourth round would still cut
+    p, m = steps.shortcut(p, m)
+    q, qm = PathRefiner(WORLD, SHAPE, model, MODES, RefineSettings()).refine(PATH.copy(), MODES_OF_PATH)
+    assert qm.tolist() == m.tolist() and q.tolist() == p.tolist()
+    assert _valid(q, qm) and path_energy(model, q, qm).total_J < path_energy(model, PATH, MODES_OF_PATH).total_J
+
+
+def _single_step_case(seed):
+    """Random walks and walk-fly-walks across the open world; the last case lands flying +x and walks
+    off at about 80 degrees (the walk's first turn is priced from the heading the flight landed with)."""
+    if seed == 8:
+        p = np.array([[5.0, 70.0, 0.0], [10.0, 70.0, 4.0], [20.0, 70.0, 4.0], [22.0, 70.0, 0.0], [23.0, 76.0, 0.0], [30.0, 78.0, 0.0]])
+        return p, np.array([W, F, F, W, W, W])
+    rng = np.random.default_rng(seed)
+    n = 4 + seed % 4
+    p = np.column_stack([np.linspace(5.0, 35.0, n), 70.0 + rng.uniform(-6.0, 6.0, n), np.zeros(n)])
+    m = np.full(n, W)
+    if seed > 8:  # land on the last interior waypoint
+        m[1 : n - 2] = F
+        p[1 : n - 2, 2] = rng.uniform(2.0, 6.0, n - 3)
+    elif seed >= 4:  # fly the middle
+        m[2:4] = F
+        p[2:4, 2] = rng.uniform(2.0, 6.0, 2)
+    return p, m
+
+
+@pytest.mark.parametrize("turn_J_per_rad", [60.0, 400.0])
+@pytest.mark.parametrize("seed", range(13))
+def test_at_a_single_step_length_the_moves_stop_only_at_a_local_optimum_of_that_step(seed, turn_J_per_rad):
+    """With min_step = initial step there is one step length: the search sweeps until no waypoint's
+    compass move at it lowers the whole path's energy.  A waypoint is skipped only while its stretch
+    (the segments its move can change) and step are as at its last fruitless attempt, so a neighbour's
+    move re-opens it; and the stretch is priced from the heading the robot arrives there with."""
+    from mmplan.config import FlightProfileConfig
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25, yaw_rate_radps=0.3)
+    model = EnergyModel.from_config(CostConfig(turn_J_per_rad=turn_J_per_rad, turn_in_place_rad=0.2, walk_run_J=20.0, flight_profile=prof))
+    p, m = _single_step_case(seed)
+    n = len(p)
+    step = 0.5
+    out = PathRefiner(OPEN, SHAPE, model, MODES, RefineSettings(initial_step_m=step, min_step_m=step, max_sweeps=1000)).local_moves(p, m)
+    energy = path_energy(model, out, m).total_J
+    assert energy < path_energy(model, p, m).total_J
+    for k in range(1, n - 1):
+        for d in _directions(m[k]):
+            trial = out.copy()
+            trial[k] = out[k] + step * d
+            if state_is_valid(OPEN, SHAPE, trial[k], Mode.from_index(m[k])) and all(
+                edge_rejection(OPEN, SHAPE, np.inf, MODES, trial[i], Mode.from_index(m[i]), trial[i + 1], Mode.from_index(m[i + 1])) is None for i in (k - 1, k)
+            ):
+                assert path_energy(model, trial, m).total_J >= energy - 1e-9, (k, d)
+    # nor does moving a take-off or landing point together with its fly neighbour (horizontally)
+    for k in range(1, n - 2):
+        if m[k] != m[k + 1]:
+            for d in _directions(W):
+                trial = out.copy()
+                trial[k : k + 2] += step * d
+                if all(state_is_valid(OPEN, SHAPE, trial[i], Mode.from_index(m[i])) for i in (k, k + 1)) and all(
+                    edge_rejection(OPEN, SHAPE, np.inf, MODES, trial[i], Mode.from_index(m[i]), trial[i + 1], Mode.from_index(m[i + 1])) is None for i in (k - 1, k, k + 1)
+                ):
+                    assert path_energy(model, trial, m).total_J >= energy - 1e-9, (k, k + 1, d)
+
+
+def test_a_path_with_no_fly_corner_to_cut_is_left_alone():
+    """cut_corners answers None when there is no fly corner (a walk only)."""
+    walk = np.array([[2.0, 10.0, 0.0], [5.0, 14.0, 0.0], [9.0, 8.0, 0.0]])
+    assert _open_refiner().cut_corners(walk, np.array([W, W, W])) is None
+    # so refinement stops its corner rounds: the result is that of no rounds at all
+    assert _open_refiner().refine(walk, np.array([W, W, W]))[0].tolist() == _open_refiner(corner_rounds=0).refine(walk, np.array([W, W, W]))[0].tolist()
