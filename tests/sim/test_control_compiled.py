@@ -13,6 +13,7 @@ from mmplan.sim.rom_codegen import Buffered
 from mmplan.sim.rom_params import NX
 from mmplan.sim.tracking import build_rom
 from mmplan.sim.transform import fly_configuration
+from tests.sim.walk_lookahead import lookahead_pair
 
 GROUND = ((0.0, (-20.0, -20.0, 20.0, 20.0)),)
 
@@ -74,19 +75,7 @@ def test_compiled_flight_law_is_the_flight_controller(rom, fns):
 def test_walking_lookahead_and_its_jacobian_match_the_reference_path(rom):
     """The compiled h (IK, one ROM period, pyramid faces) equals the numpy reference on a state
     whose feet push sideways and forward (f_x != f_y), and dh/dpose equals forward differences."""
-    cfg = SimulationConfig()
-    dt = 1.0 / cfg.control_rate_Hz
-    x, u = rom.standing_state()
-    x[6:9] = (0.08, -0.05, 0.0)
-    x[11] = 0.2
-    comp, ref = (WalkController(rom, cfg, GROUND, dt, compiled=c) for c in (True, False))
-    for wc in (comp, ref):
-        wc.reset(0.0, x, u[:12])
-    feet = rom.foot_from_joints(x, u[:12])
-    targets = feet - np.array([0.0, 0.0, 0.004])
-    rows = np.repeat(np.ones(4, dtype=bool), 5)
-    period, h_c, jac_c = comp._lookahead(x, targets, 0.35, rows)
-    _, h_r, jac_r = ref._lookahead(x, targets, 0.35, rows)
+    x, feet, comp, (period, h_c, jac_c), (_, h_r, jac_r) = lookahead_pair(rom, (0.08, -0.05, 0.0), 0.2)
     assert jac_r is None
     pose = np.array([x[0] + 0.001, x[1] - 0.0005, 0.002])
     hc, hr = h_c(pose), h_r(pose)

@@ -8,8 +8,7 @@ from mmplan.config_model import ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.control_walk import WalkController
 from mmplan.sim.tracking import build_rom
-
-GROUND = ((0.0, (-20.0, -20.0, 20.0, 20.0)),)
+from tests.sim.walk_lookahead import GROUND, lookahead_pair
 
 
 @pytest.fixture(scope="module")
@@ -20,18 +19,7 @@ def rom():
 def test_the_compiled_constraint_answers_for_each_pose_it_is_asked_about(rom):
     """The RG evaluates h at several candidate poses in one step (its own, halvings, corrections,
     forward differences): each answer is the numpy reference's at that pose, in any order, repeated."""
-    cfg = SimulationConfig()
-    dt = 1.0 / cfg.control_rate_Hz
-    x, u = rom.standing_state()
-    x[6:9] = (0.1, -0.05, 0.0)
-    comp, ref = (WalkController(rom, cfg, GROUND, dt, compiled=c) for c in (True, False))
-    for wc in (comp, ref):
-        wc.reset(0.0, x, u[:12])
-    feet = rom.foot_from_joints(x, u[:12])
-    targets = feet - np.array([0.0, 0.0, 0.004])
-    rows = np.repeat(np.ones(4, dtype=bool), 5)
-    period, h_c, _ = comp._lookahead(x, targets, 0.35, rows)
-    ref_period, h_r, _ = ref._lookahead(x, targets, 0.35, rows)
+    x, _, _, (period, h_c, _), (ref_period, h_r, _) = lookahead_pair(rom, (0.1, -0.05, 0.0))
     poses = [np.array([x[0] + dx, x[1] + dy, yaw]) for dx, dy, yaw in ((0.001, -0.0005, 0.002), (-0.002, 0.001, -0.01), (0.0, 0.0, 0.0), (0.003, 0.002, 0.02))]
     answers = [h_r(p) for p in poses]
     assert min(np.abs(a - answers[0]).max() for a in answers[1:]) > 1e-3  # the poses load the feet differently

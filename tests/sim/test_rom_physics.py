@@ -241,6 +241,20 @@ def test_dynamics_match_newton_euler(rom):
     assert checked_contacts > 20
 
 
+def _foot_velocity_contact_and_normal_force(rom, g, x, u, p_foot_W, i):
+    """Foot i's velocity (finite difference of its position along the motion), whether it is on
+    the surface, and the normal spring-damper force eq. 3 gives it."""
+    h = 1e-7
+    xp, xm = x.copy(), x.copy()
+    xp[0:6] += h * x[6:12]
+    xm[0:6] -= h * x[6:12]
+    v = (rom.foot_from_joints(xp, u[:12])[i] - rom.foot_from_joints(xm, u[:12])[i]) / (2 * h)
+    pen = -p_foot_W[2]
+    on = 0 < pen <= g.max_penetration_m  # deeper than that the foot is not on this surface
+    fz = max(g.k_p_N_per_m * pen - g.k_d_N_s_per_m * v[2], 0.0) if on else 0.0
+    return v, on, fz
+
+
 def test_ground_force_is_paper_eq3(rom):
     """Normal spring-damper never pulling; Stribeck friction along x and y (eq. 3, sgn ~ tanh(v/v_reg))."""
     g = CFG.ground
@@ -250,16 +264,7 @@ def test_ground_force_is_paper_eq3(rom):
         out = rom.outputs(x, u)
         assert np.all(rom.xdot(x, u)[X.bristle] == 0.0)  # no bristles with the regularised contact
         for i in range(4):
-            p = out["foot_W"][i]
-            # foot velocity by finite difference of the foot position along the motion
-            h = 1e-7
-            xp, xm = x.copy(), x.copy()
-            xp[0:6] += h * x[6:12]
-            xm[0:6] -= h * x[6:12]
-            v = (rom.foot_from_joints(xp, u[:12])[i] - rom.foot_from_joints(xm, u[:12])[i]) / (2 * h)
-            pen = -p[2]
-            on = 0 < pen <= g.max_penetration_m  # deeper than that the foot is not on this surface
-            fz = max(g.k_p_N_per_m * pen - g.k_d_N_s_per_m * v[2], 0.0) if on else 0.0
+            v, on, fz = _foot_velocity_contact_and_normal_force(rom, g, x, u, out["foot_W"][i], i)
 
             def fr(w):
                 mu = g.mu_c + (g.mu_s - g.mu_c) * math.exp(-(w**2) / g.v_s_mps**2)
@@ -284,16 +289,7 @@ def test_ground_force_with_the_feet_on_bristles(bristle_rom):
         out = rom.outputs(x, u)
         xd = rom.xdot(x, u)
         for i in range(4):
-            p = out["foot_W"][i]
-            # foot velocity by finite difference of the foot position along the motion
-            h = 1e-7
-            xp, xm = x.copy(), x.copy()
-            xp[0:6] += h * x[6:12]
-            xm[0:6] -= h * x[6:12]
-            v = (rom.foot_from_joints(xp, u[:12])[i] - rom.foot_from_joints(xm, u[:12])[i]) / (2 * h)
-            pen = -p[2]
-            on = 0 < pen <= g.max_penetration_m  # deeper than that the foot is not on this surface
-            fz = max(g.k_p_N_per_m * pen - g.k_d_N_s_per_m * v[2], 0.0) if on else 0.0
+            v, on, fz = _foot_velocity_contact_and_normal_force(rom, g, x, u, out["foot_W"][i], i)
             expect = [0.0, 0.0, fz]
             for a in range(2):
                 w, z = v[a], x[X.bristle][2 * i + a]
