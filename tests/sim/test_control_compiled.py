@@ -7,7 +7,6 @@ from mmplan.config_model import ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.control_compiled import FLY, control_functions, sample_of, unpack_sample
 from mmplan.sim.control_fly import FlightController, FlightReference
-from mmplan.sim.control_walk import WalkController
 from mmplan.sim.rg import friction_cone_margin_N, friction_pyramid_margins, pyramid_faces
 from mmplan.sim.rom_codegen import Buffered
 from mmplan.sim.rom_params import NX
