@@ -449,29 +449,69 @@ def test_at_a_single_step_length_the_moves_stop_only_at_a_local_optimum_of_that_
     prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25, yaw_rate_radps=0.3)
     model = EnergyModel.from_config(CostConfig(turn_J_per_rad=turn_J_per_rad, turn_in_place_rad=0.2, walk_run_J=20.0, flight_profile=prof))
     p, m = _single_step_case(seed)
-    n = len(p)
     step = 0.5
     out = PathRefiner(OPEN, SHAPE, model, MODES, RefineSettings(initial_step_m=step, min_step_m=step, max_sweeps=1000)).local_moves(p, m)
-    energy = path_energy(model, out, m).total_J
-    assert energy < path_energy(model, p, m).total_J
-    for k in range(1, n - 1):
+    assert path_energy(model, out, m).total_J < path_energy(model, p, m).total_J
+    assert _improving_moves(model, OPEN, out, m, step) == []
+
+
+def _improving_moves(model, world, p, m, step):
+    """The valid moves by ``step`` that lower the whole path's energy, as (moved waypoints, direction):
+    each interior waypoint alone along its lattice directions, and each take-off or landing point
+    together with its fly neighbour horizontally.  [] at a local optimum of that step."""
+    energy = path_energy(model, p, m).total_J
+    found = []
+
+    def improves(trial, ks):
+        return (
+            all(state_is_valid(world, SHAPE, trial[i], Mode.from_index(m[i])) for i in ks)
+            and all(
+                edge_rejection(world, SHAPE, np.inf, MODES, trial[i], Mode.from_index(m[i]), trial[i + 1], Mode.from_index(m[i + 1])) is None
+                for i in range(ks[0] - 1, ks[-1] + 1)
+            )
+            and path_energy(model, trial, m).total_J < energy - 1e-9
+        )
+
+    for k in range(1, len(p) - 1):
         for d in _directions(m[k]):
-            trial = out.copy()
-            trial[k] = out[k] + step * d
-            if state_is_valid(OPEN, SHAPE, trial[k], Mode.from_index(m[k])) and all(
-                edge_rejection(OPEN, SHAPE, np.inf, MODES, trial[i], Mode.from_index(m[i]), trial[i + 1], Mode.from_index(m[i + 1])) is None for i in (k - 1, k)
-            ):
-                assert path_energy(model, trial, m).total_J >= energy - 1e-9, (k, d)
-    # nor does moving a take-off or landing point together with its fly neighbour (horizontally)
-    for k in range(1, n - 2):
+            trial = p.copy()
+            trial[k] = p[k] + step * d
+            if improves(trial, (k,)):
+                found.append(((k,), tuple(d)))
+    for k in range(1, len(p) - 2):
         if m[k] != m[k + 1]:
             for d in _directions(W):
-                trial = out.copy()
+                trial = p.copy()
                 trial[k : k + 2] += step * d
-                if all(state_is_valid(OPEN, SHAPE, trial[i], Mode.from_index(m[i])) for i in (k, k + 1)) and all(
-                    edge_rejection(OPEN, SHAPE, np.inf, MODES, trial[i], Mode.from_index(m[i]), trial[i + 1], Mode.from_index(m[i + 1])) is None for i in (k - 1, k, k + 1)
-                ):
-                    assert path_energy(model, trial, m).total_J >= energy - 1e-9, (k, k + 1, d)
+                if improves(trial, (k, k + 1)):
+                    found.append(((k, k + 1), tuple(d)))
+    return found
+
+
+@pytest.mark.parametrize(
+    "path, modes",
+    [
+        # walk, take off at waypoint 2, hop over waypoint 3 and land at the goal
+        ([[5.0, 65.0, 0.0], [12.5, 67.0, 0.0], [20.0, 74.0, 0.0], [27.5, 71.0, 4.0], [35.0, 65.0, 0.0]], [W, W, W, F, W]),
+        # take off and land at interior waypoints around a one-waypoint flight
+        ([[5.0, 74.0, 0.0], [12.5, 68.0, 0.0], [20.0, 66.0, 6.0], [27.5, 70.0, 0.0], [35.0, 70.0, 0.0]], [W, W, F, W, W]),
+    ],
+)
+def test_the_take_off_point_of_a_one_waypoint_flight_moves_together_with_it(path, modes):
+    """A take-off point before a flight of one waypoint has a joint move like any other: when no
+    single move helps, it and its fly neighbour step together horizontally, so the search ends at
+    a local optimum of those moves too (not only of the landing's)."""
+    p, m = np.array(path), np.array(modes)
+    step = 0.5
+    out = PathRefiner(OPEN, SHAPE, ENERGY, MODES, RefineSettings(initial_step_m=step, min_step_m=step, max_sweeps=1000)).local_moves(p, m)
+    assert _valid_in(OPEN, out, m) and path_energy(ENERGY, out, m).total_J < path_energy(ENERGY, p, m).total_J
+    assert _improving_moves(ENERGY, OPEN, out, m, step) == []
+
+
+def _valid_in(world, p, m):
+    return all(state_is_valid(world, SHAPE, p[i], Mode.from_index(m[i])) for i in range(len(p))) and all(
+        edge_rejection(world, SHAPE, np.inf, MODES, p[i], Mode.from_index(m[i]), p[i + 1], Mode.from_index(m[i + 1])) is None for i in range(len(p) - 1)
+    )
 
 
 def test_a_path_with_no_fly_corner_to_cut_is_left_alone():
