@@ -508,6 +508,29 @@ def test_the_take_off_point_of_a_one_waypoint_flight_moves_together_with_it(path
     assert _improving_moves(ENERGY, OPEN, out, m, step) == []
 
 
+@pytest.mark.parametrize(
+    "path",
+    [
+        [[5.0, 67.0, 0.0], [11.0, 68.0, 0.0], [17.0, 74.0, 3.0], [23.0, 65.0, 2.0], [29.0, 71.0, 0.0], [35.0, 73.0, 0.0]],
+        [[5.0, 71.0, 0.0], [11.0, 73.0, 0.0], [17.0, 69.0, 4.0], [23.0, 66.0, 2.0], [29.0, 66.0, 0.0], [35.0, 66.0, 0.0]],
+    ],
+)
+def test_a_joint_move_that_improves_keeps_the_search_going_though_a_later_one_does_not(path):
+    """Walk, take off at waypoint 1, fly two waypoints, land at waypoint 4: two joint moves per sweep
+    (take-off, then landing).  A sweep whose take-off move improves but whose landing move does not
+    has still improved the path, so the search carries on at the same step (here the only step)
+    and ends at a local optimum of single and joint moves."""
+    from mmplan.config import FlightProfileConfig
+
+    prof = FlightProfileConfig(accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.3, corner_min_frac=0.25, yaw_rate_radps=0.3)
+    model = EnergyModel.from_config(CostConfig(turn_J_per_rad=60.0, turn_in_place_rad=0.2, walk_run_J=20.0, flight_profile=prof))
+    p, m = np.array(path), np.array([W, W, F, F, W, W])
+    step = 0.5
+    out = PathRefiner(OPEN, SHAPE, model, MODES, RefineSettings(initial_step_m=step, min_step_m=step, max_sweeps=1000)).local_moves(p, m)
+    assert _valid_in(OPEN, out, m) and path_energy(model, out, m).total_J < path_energy(model, p, m).total_J
+    assert _improving_moves(model, OPEN, out, m, step) == []
+
+
 def _valid_in(world, p, m):
     return all(state_is_valid(world, SHAPE, p[i], Mode.from_index(m[i])) for i in range(len(p))) and all(
         edge_rejection(world, SHAPE, np.inf, MODES, p[i], Mode.from_index(m[i]), p[i + 1], Mode.from_index(m[i + 1])) is None for i in range(len(p) - 1)
