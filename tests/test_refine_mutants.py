@@ -390,6 +390,41 @@ def test_the_budget_counts_distinct_edge_checks_an_edge_asked_again_is_free(monk
     assert _valid(p, m) and _energy(p, m) < _energy(PATH, MODES_OF_PATH)
 
 
+def test_a_corner_cut_checks_its_take_off_and_landing_edges_with_the_modes_of_their_ends(monkeypatch):
+    """Cutting a fly corner next to the take-off or landing point creates a take-off or landing edge:
+    it is checked as that edge (the walk end walking, where the robot must have room to transform),
+    each end with its mode in the path it would create.  An end checked in another mode is a check
+    of another edge (on a valid path today's rules happen to answer the same), and the edge memo,
+    keyed by the modes, can then charge the budget twice for one edge.  The hand path's flight has two corners: after the take-off point and before the landing
+    point, both cut (cheaper, the cut points clear of the wall)."""
+    import mmplan.refine as refine
+
+    asked = []
+    plain = refine.edge_rejection
+
+    def counted(world, shape, r, modes, a, ma, b, mb, **kw):
+        asked.append(((tuple(a), ma), (tuple(b), mb)))
+        return plain(world, shape, r, modes, a, ma, b, mb, **kw)
+
+    monkeypatch.setattr(refine, "edge_rejection", counted)
+    cut = _refiner().cut_corners(PATH, MODES_OF_PATH)
+    assert cut is not None and len(cut[0]) == len(PATH) + 2 and _valid(*cut)
+    mode_of = {tuple(q): Mode.from_index(k) for q, k in zip(PATH.tolist(), MODES_OF_PATH)}
+    ends = [end for pair in asked for end in pair]
+    # every end is a waypoint of the path, in its mode, or a new cut point, flying
+    assert all(mode is mode_of.get(point, Mode.FLY) for point, mode in ends), [e for e in ends if e[1] is not mode_of.get(e[0], Mode.FLY)]
+    # both cuts' outer edges were checked: from the take-off point (3) and the fly waypoint 4
+    # (the corner at 5 is cut first), and to the landing point (6)
+    assert {point for point, _ in ends} >= {tuple(PATH[k]) for k in (3, 4, 6)}
+    # over a whole refinement (moves, corner rounds) each point is asked in one mode only
+    asked.clear()
+    refine.PathRefiner(WORLD, SHAPE, ENERGY, MODES, RefineSettings()).refine(PATH, MODES_OF_PATH)
+    modes_of_point = {}
+    for point, mode in (end for pair in asked for end in pair):
+        modes_of_point.setdefault(point, set()).add(mode)
+    assert all(len(m) == 1 for m in modes_of_point.values())
+
+
 def test_refine_is_shortcuts_moves_then_three_rounds_of_corner_cuts_each_followed_by_moves_from_a_quarter_step():
     """The documented order of the default refinement, composed here from its public steps: shortcut,
     local moves from the initial step, then up to three rounds of corner cuts, each followed by local
