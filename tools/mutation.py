@@ -55,6 +55,23 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # module (optionally ::function or ::class) -> the tests that judge its mutants (files or pytest node ids), fastest first:
 # pytest stops at the first failure, so a killed mutant costs the tests up to the one that kills it
+_FRICTION_TESTS = (
+    "tests/test_world_friction.py",
+    "tests/test_world.py::test_friction_regions_give_each_surface_its_friction",
+    "tests/statespaces/test_slippery.py",
+    "tests/costs/test_surfaces_mutants.py",
+    "tests/costs/test_surfaces.py",
+)
+_WALKABLE_RULE_TESTS = (
+    "tests/statespaces/test_slippery.py",
+    "tests/test_validity_mutants.py",
+    "tests/statespaces/test_validity.py::test_edge_rules",
+    "tests/statespaces/test_validity.py::test_state_rules_name_the_reason",
+    "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes0-True]",
+    "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes1-False]",
+    "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes2-False]",
+    "tests/test_body_geometry.py",
+)
 MODULES: dict[str, tuple[str, ...]] = {
     "costs/energy.py": (
         "tests/costs/test_energy.py",
@@ -91,6 +108,16 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/statespaces/test_validity.py::test_edge_rules",
         "tests/statespaces/test_validity.py::test_state_rules_name_the_reason",
     ),  # test_world_mutants.py holds a smaller twin of the batch-vs-fcl test (a seventh of its time)
+    # the friction of the surfaces: the regions, the one under a point (the ROM's rule), what walking there costs
+    "mmplan/world.py::friction_regions": _FRICTION_TESTS,
+    "mmplan/world.py::region_under": _FRICTION_TESTS,
+    "mmplan/world.py::walk_regions": _FRICTION_TESTS,
+    "mmplan/world.py::FrictionRegion": _FRICTION_TESTS,
+    "mmplan/config_sim.py::gait_at": _FRICTION_TESTS,  # walk_regions' trot per friction
+    # the walkable-region rule (the feet r off unwalkable surfaces) in the state rule, the single edge and the batch
+    "statespaces/validity.py::_state_problem": _WALKABLE_RULE_TESTS,
+    "statespaces/validity.py::edge_rejection": _WALKABLE_RULE_TESTS,
+    "statespaces/validity.py::batch_edge_validity": _WALKABLE_RULE_TESTS,
     "mmplan/refine.py": ("tests/test_refine_mutants.py", "tests/test_refine.py"),
     "sim/rg.py": ("tests/sim/test_rg_mutants.py", "tests/sim/test_rg.py"),
     "sim/rg.py::ReferenceGovernor": ("tests/sim/test_rg_mutants.py", "tests/sim/test_rg.py"),  # the step and its bounded restore
