@@ -89,6 +89,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
     "statespaces/roadmap_objective.py": ("tests/statespaces/test_edge_table.py", "tests/costs/test_objective_mutants.py"),
     "statespaces/validity.py": (
+        "tests/statespaces/test_slippery.py",
         "tests/test_validity_mutants.py",
         "tests/statespaces/test_edge_table.py",
         "tests/statespaces/test_validity.py::test_edge_rules",
@@ -103,6 +104,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "statespaces/validity.py::EdgeTable": ("tests/statespaces/test_edge_table.py", "tests/test_validity_mutants.py"),
     "statespaces/validity.py::MultiModalMotionValidator": ("tests/statespaces/test_edge_table.py", "tests/test_validity_mutants.py"),
     "mmplan/world.py": (
+        "tests/test_world_friction.py",
         "tests/test_world_mutants.py",
         "tests/test_world.py",
         "tests/statespaces/test_validity.py::test_edge_rules",
