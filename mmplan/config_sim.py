@@ -66,6 +66,16 @@ class WalkConfig(ConfigModel):
     step_height_m: float = Field(0.05, gt=0)  # m, swing-foot apex above the touchdown height
     stand_height_m: Optional[float] = Field(None, gt=0)  # m, body COM above the feet; None: the model's standing height
     raibert_k: float = Field(0.03, ge=0)  # s, foot placement gain on the body-velocity error
+    # how a swing foot meets the ground (sim.control_walk, "Touchdown"): "clearance" ends the swing
+    # 2 mm above the surface and lowers the foot at the load ramp's rate (it lands at 0.1-0.15 m/s);
+    # "soft" ends the swing touchdown_lead_s early, touchdown_clearance_m above the surface, lowers
+    # the foot by its measured height to arrive at touchdown_speed_mps, holds the unloading pair's
+    # load until the landing feet touch, and ramps the load in (runs the walking controller period
+    # by period: the compiled walking block has the clearance touchdown only)
+    touchdown: Literal["clearance", "soft"] = "clearance"
+    touchdown_speed_mps: float = Field(0.02, gt=0)  # m/s, "soft": the foot's descent rate at contact (before the body's motion)
+    touchdown_lead_s: float = Field(0.02, ge=0)  # s, "soft": the swing's motion ends this early (the landing descent takes it)
+    touchdown_clearance_m: float = Field(0.001, ge=0)  # m, "soft": the swing ends this far above the surface
     # the RG-limited gait per friction, ascending in mu_kinetic: a surface has the row of the largest
     # mu_kinetic not above its mu_c; below the first row's mu_kinetic it is not walkable
     friction_gait: tuple[FrictionGaitRow, ...] = Field(DEFAULT_FRICTION_GAIT, min_length=1, max_length=8)  # 8: the compiled walking block's rows

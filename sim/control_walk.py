@@ -34,10 +34,25 @@ candidate q_k, q̇_k, then ``rom.outputs``); its Jacobian by forward
 differences.  When applying ``x_r`` now is predicted feasible it passes
 unchanged; otherwise the RG step of eqs. 4-6 runs.
 
-Touchdown: the swing ends ``TOUCHDOWN_CLEARANCE_M`` above the surface and
-the load ramp lowers the foot from there; a foot arriving at the swing's
-descent speed (about 0.2 m/s) kicked its neighbours through the ground damper
-into sliding, which no choice of sweep rate can prevent.
+Touchdown (``simulation.walk.touchdown``).  "clearance": the swing ends
+``TOUCHDOWN_CLEARANCE_M`` above the surface and the load ramp lowers the foot
+from there; a foot arriving at the swing's descent speed (about 0.2 m/s)
+kicked its neighbours through the ground damper into sliding, which no choice
+of sweep rate can prevent.  Still, the foot lands at 0.1-0.15 m/s: the load
+ramp's 0.075 m/s, plus the body sinking onto it as the other pair unloads (the
+damper's k_d·ż is a 13 N step, and with the feet held by static friction the
+body's roll and pitch kick load the stance feet sideways).  "soft": the swing's
+motion ends ``touchdown_lead_s`` early, ``touchdown_clearance_m`` above the
+surface; from there a landing leg lowers its foot at
+``touchdown_speed_mps + SOFT_APPROACH_GAIN_PER_S · h`` (h: the foot's measured
+height above its surface, from the actual body pose, so the body's attitude
+does not decide the contact speed); once it touches, its load rate rises at
+``SOFT_LOAD_ACCEL_MPS2`` to the ramp's; the unloading pair starts shedding
+its load when the other pair begins to land, but holds it until every landing
+foot touches (the body then does not sink onto the landing feet) and then
+sheds it at a rate rising as the landing legs' does.  The compiled walking
+block has the clearance touchdown only: "soft" runs the controller period by
+period (``block_ready``).
 
 Readings and limits found in development (kept in the code as choices):
 governing each stance joint separately made the feet fight each other
@@ -70,6 +85,13 @@ LOAD_RAMP = 0.1  # fraction of the gait cycle over which a stance leg is loaded 
 # m, the swing ends this far above the surface: a foot arriving with the swing's descent speed
 # kicks through the ground damper (k_d·ż) into its neighbours' friction; the load ramp is slower
 TOUCHDOWN_CLEARANCE_M = 0.002
+# 1/s, "soft" touchdown: a landing foot h above its surface descends at touchdown_speed_mps + this
+# · h (exponentially onto the ground: from 1 mm about 20 ms); 50 and 200 landed as softly but left
+# the mu_c = 0.2 pyramid more often (docs/simulation.md, "Static friction in the tracking run")
+SOFT_APPROACH_GAIN_PER_S = 100.0
+# m/s^2, "soft" touchdown: a touching landing leg's load rate rises at this to the ramp's (from
+# touchdown_speed_mps to 0.075 m/s in 11 ms: the damper's k_d·(rate) grows at 500 N/s, k_p·rate at 600)
+SOFT_LOAD_ACCEL_MPS2 = 5.0
 
 
 @dataclass
@@ -173,6 +195,15 @@ class WalkController:
         self.period = float(self.wc.gait_period_s)
         self.t_swing = (1.0 - DUTY) * self.period
         self.t_stance = DUTY * self.period
+        self.soft = self.wc.touchdown == "soft"
+        # "soft": the swing's motion ends lead_s before its phase does; the leg lands in that time
+        self.lead_s = float(self.wc.touchdown_lead_s) if self.soft else 0.0
+        if self.lead_s >= 0.5 * self.t_swing:
+            raise ModelError(
+                f"simulation.walk.touchdown_lead_s = {self.lead_s:g} s: must be below half the swing, {0.5 * self.t_swing:g} s "
+                f"((1 - {DUTY}) x gait_period_s / 2)"
+            )
+        self.clearance_m = float(self.wc.touchdown_clearance_m) if self.soft else TOUCHDOWN_CLEARANCE_M
         # P = diag(1, 1, r²): a yaw rate counts as the foot speed it causes at the hips' radius r
         r_hip_m = float(np.max(np.linalg.norm(rom.hips_body[:, :2], axis=1)))
         self.rg_scale = np.array([1.0, 1.0, r_hip_m])
@@ -225,6 +256,11 @@ class WalkController:
         self.gait_on = False
         self.stop_requested = True
         self.pen_leg = np.full(N_LEGS, self._pen_nominal(N_LEGS))
+        # "soft" touchdown: legs landing (in stance, load not yet ramping at full rate) and each leg's
+        # load rate (m/s; the ramp's for every other leg)
+        self.landing = np.zeros(N_LEGS, dtype=bool)
+        self.load_rate_mps = np.full(N_LEGS, self._ramp_rate_mps())
+        self.unload_rate_mps = np.zeros(N_LEGS)
         self.pose_w = np.array([x[0], x[1], x[5]], dtype=float)  # applied planar pose
         self.v_w = np.zeros(3)  # applied (RG) sweep rate (m/s, m/s, rad/s), world
 
@@ -244,8 +280,9 @@ class WalkController:
 
     # ------------------------------------------------------------------ compiled blocks
     def block_ready(self) -> bool:
-        """The compiled walking block can run this controller (gait on, no stop, no diagnostics)."""
-        return self.compiled and self.gait_on and not self.stop_requested and not self.evaluate_nominal
+        """The compiled walking block can run this controller (gait on, no stop, no diagnostics, the
+        clearance touchdown: the block has no soft one)."""
+        return self.compiled and self.gait_on and not self.stop_requested and not self.evaluate_nominal and not self.soft
 
     def pack_state(self) -> np.ndarray:
         """The controller's state as the compiled walking block carries it (``sim.control_compiled.WALK``)."""
@@ -313,25 +350,58 @@ class WalkController:
         ph = ((t_s - self.gait_t0) / self.period) % 1.0
         return ph if i in PAIR_A else (ph - 0.5) % 1.0
 
-    def _update_load(self, t_s: float, stance: np.ndarray) -> None:
+    def _update_load(self, t_s: float, stance: np.ndarray, touching: np.ndarray) -> None:
         """Per-leg spring compression (m): loaded stance legs share the weight; a leg is
         unloaded over ``LOAD_RAMP`` of the cycle before lift-off and loaded over the same
         time after touchdown (rate-limited, so the leg lengths never step -- a step in l
-        kicks through the ground damper)."""
+        kicks through the ground damper).  "soft" touchdown: a landing leg at its own load rate
+        (``_update_landing``), and the unloading legs hold while a landing foot has not touched."""
         ramp_s = LOAD_RAMP * self.period
+        walking = self.gait_on and not self.stop_requested
         loaded = np.zeros(N_LEGS, dtype=bool)
         for i in range(N_LEGS):
             if not stance[i]:
                 continue
-            if self.gait_on and not self.stop_requested:
-                until_lo = (DUTY - self._phase(t_s, i)) * self.period
-                loaded[i] = until_lo > ramp_s
+            if walking:
+                # modulo: a soft landing leg is in stance from 1 - lead_s / period of its phase
+                until_lo = ((DUTY - self._phase(t_s, i)) % 1.0) * self.period
+                # "soft": the unloading starts when the other pair begins to land (and waits for it to touch)
+                loaded[i] = until_lo > ramp_s + self.lead_s
             else:
                 loaded[i] = True
         n_loaded = max(int(loaded.sum()), 1)
         target = np.where(loaded, self._pen_nominal(n_loaded), 0.0)
-        rate = self._pen_nominal(2) / ramp_s * self.dt
-        self.pen_leg = self.pen_leg + np.clip(target - self.pen_leg, -rate, rate)
+        rate = self._ramp_rate_mps() * self.dt
+        down = np.full(N_LEGS, rate)
+        if self.soft and walking:
+            # no leg sheds load while a landing foot is in the air (the body would sink onto it); then
+            # the shedding rate rises as the landing legs' load rate does
+            if np.any(self.landing & ~touching):
+                self.unload_rate_mps[:] = 0.0
+            else:
+                self.unload_rate_mps = np.minimum(self.unload_rate_mps + SOFT_LOAD_ACCEL_MPS2 * self.dt, self._ramp_rate_mps())
+            down = self.unload_rate_mps * self.dt
+        self.pen_leg = self.pen_leg + np.clip(target - self.pen_leg, -down, self.load_rate_mps * self.dt)
+
+    def _ramp_rate_mps(self) -> float:
+        """The load ramp's rate: the compression of a leg carrying half the weight over ``LOAD_RAMP``."""
+        return self._pen_nominal(2) / (LOAD_RAMP * self.period)
+
+    def _update_landing(self, x: np.ndarray, stance: np.ndarray, touching: np.ndarray) -> None:
+        """"soft" touchdown: each landing leg's load rate (module doc, "Touchdown")."""
+        full = self._ramp_rate_mps()
+        if not self.soft:
+            self.load_rate_mps[:] = full
+            return
+        surface = np.array([leg.anchor_W[2] for leg in self.legs])
+        h_m = self.rom.foot_from_joints(x, self.q_applied)[:, 2] - surface
+        self.landing &= stance & ~(touching & (self.load_rate_mps >= full))
+        # in the air the descent may be fast (no force); only the speed at contact matters.  Capped at
+        # the ramp's rate instead, a foot 1-2 mm high (the body's roll) landed late, and the pair it
+        # relieved lifted off still loaded (docs/simulation.md)
+        approach = self.wc.touchdown_speed_mps + SOFT_APPROACH_GAIN_PER_S * np.maximum(h_m, 0.0)
+        load_in = np.minimum(self.load_rate_mps + SOFT_LOAD_ACCEL_MPS2 * self.dt, full)
+        self.load_rate_mps = np.where(self.landing, np.where(touching, load_in, approach), full)
 
     def _pen_nominal(self, n_stance: int) -> float:
         return self.mass * self.g / (max(n_stance, 1) * self.k_p)
@@ -342,7 +412,7 @@ class WalkController:
         v_W = np.asarray(x[6:8])
         p_td = self.pose_w[:2] + self.v_des_W * t_remaining
         p_td = p_td + (rot_z(yaw_td)[:2, :2] @ hip_xy)
-        p_td = p_td + 0.5 * self.t_stance * self.v_des_W + self.wc.raibert_k * (v_W - self.v_des_W)
+        p_td = p_td + 0.5 * (self.t_stance + self.lead_s) * self.v_des_W + self.wc.raibert_k * (v_W - self.v_des_W)
         z = self.surface_z(p_td[0], p_td[1], self.p_des[2] - self.h_stand)
         return np.array([p_td[0], p_td[1], z])
 
@@ -373,35 +443,39 @@ class WalkController:
             if not self.gait_on:
                 continue
             ph = self._phase(t_s + dt, i)
-            want_stance = ph < DUTY
+            want_stance = ph < DUTY or ph >= 1.0 - self.lead_s / self.period
             if leg.stance and not want_stance and not self.stop_requested:
                 leg.stance = False
                 leg.liftoff_W = leg.anchor_W - np.array([0.0, 0.0, self.pen_leg[i]])  # where its reference is
                 leg.swing_t0_s = t_s
-                leg.touchdown_W = self._touchdown_target(x, i, self.t_swing, w_cmd)
+                leg.touchdown_W = self._touchdown_target(x, i, self.t_swing - self.lead_s, w_cmd)
             elif not leg.stance and want_stance and (t_s + dt - leg.swing_t0_s) >= 0.5 * self.t_swing:
                 leg.stance = True
                 leg.anchor_W = leg.touchdown_W.copy()
-                # the swing ended TOUCHDOWN_CLEARANCE_M above the surface; the rate-limited load
-                # ramp lowers the foot from there, so it meets the ground slowly (see _update_load)
-                self.pen_leg[i] = -TOUCHDOWN_CLEARANCE_M
+                # the swing ended clearance_m above the surface; the rate-limited load ramp lowers
+                # the foot from there, so it meets the ground slowly (see _update_load)
+                self.pen_leg[i] = -self.clearance_m
+                self.landing[i] = self.soft
         if self.stop_requested and all(leg.stance for leg in self.legs):
             self.gait_on = False
         stance = np.array([leg.stance for leg in self.legs])
         n_st = int(stance.sum())
-        self._update_load(t_s + dt, stance)
+        touching = np.asarray(grf_N, float)[:, 2] >= self.cfg.contact_force_N
+        self._update_landing(x, stance, touching)
+        self._update_load(t_s + dt, stance, touching)
         zs = self.surface_z(x[0], x[1], self.p_des[2] - self.h_stand)
         self.p_des[2] = zs + self.h_stand
         # swing-foot targets in the world (independent of the applied pose)
         swing_W = {}
         for i, leg in enumerate(self.legs):
             if not leg.stance:
-                s = min((self._phase(t_s + dt, i) - DUTY) / (1.0 - DUTY), 1.0)
+                t_motion = self.t_swing - self.lead_s
+                s = min((self._phase(t_s + dt, i) - DUTY) / (1.0 - DUTY - self.lead_s / self.period), 1.0)
                 if s < 0.7:
-                    leg.touchdown_W = self._touchdown_target(x, i, max(self.t_swing * (1 - s), 0.0), w_cmd)
+                    leg.touchdown_W = self._touchdown_target(x, i, max(t_motion * (1 - s), 0.0), w_cmd)
                 frac, _ = cycloid(s)
                 lo = leg.liftoff_W
-                td = leg.touchdown_W + np.array([0.0, 0.0, TOUCHDOWN_CLEARANCE_M])
+                td = leg.touchdown_W + np.array([0.0, 0.0, self.clearance_m])
                 p = lo + (td - lo) * frac
                 p[2] += self.wc.step_height_m * 0.5 * (1.0 - np.cos(2 * np.pi * min(max(s, 0.0), 1.0)))
                 swing_W[i] = p
@@ -410,7 +484,7 @@ class WalkController:
         # ramp), swing feet on their cycloids; both relative to the applied pose, so the references
         # stay continuous at lift-off and touchdown (a step in l kicks through the damper)
         targets_W = np.array([swing_W[i] if i in swing_W else leg.anchor_W - np.array([0.0, 0.0, self.pen_leg[i]]) for i, leg in enumerate(self.legs)])
-        loaded = stance & (np.asarray(grf_N, float)[:, 2] >= self.cfg.contact_force_N)
+        loaded = stance & touching
         period_at, h_pose, jac_pose = self._lookahead(x, targets_W, z_des, np.repeat(loaded, 5))
 
         # The reference governor acts on the stance legs' planar sweep rate x_w = (v_x, v_y, ω_z)
