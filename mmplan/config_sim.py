@@ -66,12 +66,12 @@ class WalkConfig(ConfigModel):
     step_height_m: float = Field(0.05, gt=0)  # m, swing-foot apex above the touchdown height
     stand_height_m: Optional[float] = Field(None, gt=0)  # m, body COM above the feet; None: the model's standing height
     raibert_k: float = Field(0.03, ge=0)  # s, foot placement gain on the body-velocity error
-    # how a swing foot meets the ground (sim.control_walk, "Touchdown"): "clearance" ends the swing
-    # 2 mm above the surface and lowers the foot at the load ramp's rate (it lands at 0.1-0.15 m/s);
-    # "soft" ends the swing touchdown_lead_s early, touchdown_clearance_m above the surface, lowers
-    # the foot by its measured height to arrive at touchdown_speed_mps, holds the unloading pair's
-    # load until the landing feet touch, and ramps the load in (runs the walking controller period
-    # by period: the compiled walking block has the clearance touchdown only)
+    # how a swing foot meets the ground (sim.control_walk, "Touchdown"): "soft" ends the swing
+    # touchdown_lead_s early, touchdown_clearance_m above the surface, lowers the foot by its
+    # measured height to arrive at touchdown_speed_mps, holds the unloading pair's load until the
+    # landing feet touch, and ramps the load in; "clearance" ends the swing 2 mm above the surface
+    # and lowers the foot at the load ramp's rate (it lands at 0.1-0.15 m/s: with the bristle
+    # contact env_d's wet floor then leaves the pyramid; docs/simulation.md, "Static friction")
     touchdown: Literal["clearance", "soft"] = "clearance"
     touchdown_speed_mps: float = Field(0.02, gt=0)  # m/s, "soft": the foot's descent rate at contact (before the body's motion)
     touchdown_lead_s: float = Field(0.02, ge=0)  # s, "soft": the swing's motion ends this early (the landing descent takes it)
@@ -149,8 +149,9 @@ class SimulationConfig(ConfigModel):
     # None keeps the model's (1e-4 m/s = v_s/10).  1e-3 m/s (= v_s) caps the friction at mu_c, so
     # mu_s never acts; it stays the default because at 1e-4 m/s the trot's four-foot handovers
     # load the unloading feet beyond the mu_c pyramid, and the feet's bristle contact that holds
-    # static friction without that (foot_contact: bristle) still leaves the mu_c pyramid on
-    # env_d's wet floor (docs/simulation.md, "Static friction in the tracking run").
+    # static friction without that (foot_contact: bristle; with walk.touchdown: soft it holds
+    # env_d's wet floor) still fails the RG's step grid at mu_c 0.2 (docs/simulation.md, "Static
+    # friction in the tracking run").
     friction_sign_velocity_mps: Optional[float] = Field(1e-3, gt=0)
     output_dir: Path = Path("out/sim")  # trajectory, summary and figures go here (one sub-folder per experiment)
     rg: ReferenceGovernorConfig = ReferenceGovernorConfig()

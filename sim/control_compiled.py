@@ -104,7 +104,10 @@ class _WalkStateSlices:
     yaw_des: int = 69
     v_des: slice = slice(70, 72)  # desired planar velocity, world
     v_cmd: int = 72  # ramped forward speed command
-    size: int = 73
+    landing: slice = slice(73, 77)  # 1.0 for a leg landing ("soft" touchdown)
+    load_rate: slice = slice(77, 81)  # m/s, each leg's load rate
+    unload_rate: slice = slice(81, 85)  # m/s, the shedding rate ("soft" touchdown)
+    size: int = 85
 
 
 class _WalkParamSlices:
@@ -136,7 +139,11 @@ class _WalkParamSlices:
     gait_mu: slice = slice(23, 23 + MAX_GAIT_ROWS)
     gait_speed: slice = slice(23 + MAX_GAIT_ROWS, 23 + 2 * MAX_GAIT_ROWS)
     gait_rows: int = 23 + 2 * MAX_GAIT_ROWS
-    size: int = 24 + 2 * MAX_GAIT_ROWS
+    soft: int = 24 + 2 * MAX_GAIT_ROWS  # 1.0: simulation.walk.touchdown "soft"
+    lead_s: int = 25 + 2 * MAX_GAIT_ROWS  # s, the swing's motion ends this early (0 for "clearance")
+    clearance: int = 26 + 2 * MAX_GAIT_ROWS  # m, the swing ends this far above the surface
+    td_speed: int = 27 + 2 * MAX_GAIT_ROWS  # m/s, simulation.walk.touchdown_speed_mps
+    size: int = 28 + 2 * MAX_GAIT_ROWS
 
 
 WALK = _WalkStateSlices
@@ -233,7 +240,7 @@ def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
     no stop requested, the target not yet reached and (RG on) the nominal reference feasible --
     the cases Python is not needed for.  Returns (Z_next, energy, sample, flag): ``flag`` = 1
     where one of those assumptions fails, and that period must be run by Python instead."""
-    from mmplan.sim.control_walk import DUTY, PAIR_A, TOUCHDOWN_CLEARANCE_M
+    from mmplan.sim.control_walk import DUTY, PAIR_A, SOFT_APPROACH_GAIN_PER_S, SOFT_LOAD_ACCEL_MPS2
 
     x, S, fz_prev = Z[0:NX], Z[NX : NX + WALK.size], Z[NX + WALK.size :]
     g = lambda k: Wp[k]  # noqa: E731
@@ -276,6 +283,7 @@ def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
     pose = ca.vertcat(pose[0], pose[1], ca.if_else(ca.fabs(yerr_w) > 0.15, x[5] + ca.sign(yerr_w) * 0.15, pose[2]))
     hips = [Pv[leg(P.hips, i)] for i in range(4)]
     T, t_swing, t_stance = g(WP.period), g(WP.t_swing), g(WP.t_stance)
+    soft, lead, clear = g(WP.soft) > 0.5, g(WP.lead_s), g(WP.clearance)
 
     def phase(tt, i):
         a = (tt - g(WP.gait_t0)) / T
@@ -291,41 +299,71 @@ def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
         hx, hy = hips[i][0], hips[i][1]
         p_td = pose[0:2] + v_des * t_rem
         p_td = p_td + ca.vertcat(c * hx - s_ * hy, s_ * hx + c * hy)
-        p_td = p_td + 0.5 * t_stance * v_des + g(WP.raibert) * (x[6:8] - v_des)
+        p_td = p_td + 0.5 * (t_stance + lead) * v_des + g(WP.raibert) * (x[6:8] - v_des)
         return ca.vertcat(p_td, _surface_z_sx(ca, Pv, n_surf, p_td[0], p_td[1], z_ref - g(WP.h_stand)))
 
-    stance, anchor, liftoff, td_W, swing_t0, pen = [], [], [], [], [], []
+    stance, anchor, liftoff, td_W, swing_t0, pen, landing = [], [], [], [], [], [], []
     t1 = t + dt
     for i in range(4):
         st = S[WALK.stance][i] > 0.5
         an, lo, td = S[WALK.anchor][3 * i : 3 * i + 3], S[WALK.liftoff][3 * i : 3 * i + 3], S[WALK.touchdown][3 * i : 3 * i + 3]
         t0, pe = S[WALK.swing_t0][i], S[WALK.pen][i]
-        want = phase(t1, i) < DUTY
+        want = ca.logic_or(phase(t1, i) < DUTY, phase(t1, i) >= 1.0 - lead / T)
         lift = ca.logic_and(st, ca.logic_not(want))
         land = ca.logic_and(ca.logic_and(ca.logic_not(st), want), (t1 - t0) >= 0.5 * t_swing)
         lo = ca.if_else(lift, an - ca.vertcat(0, 0, pe), lo)
         t0 = ca.if_else(lift, t, t0)
-        td = ca.if_else(lift, touchdown(i, t_swing, p_z), td)
+        td = ca.if_else(lift, touchdown(i, t_swing - lead, p_z), td)
         an = ca.if_else(land, td, an)
-        pe = ca.if_else(land, -TOUCHDOWN_CLEARANCE_M, pe)
+        pe = ca.if_else(land, -clear, pe)
         stance.append(ca.if_else(lift, 0, ca.if_else(land, 1, S[WALK.stance][i])))
+        landing.append(ca.if_else(land, ca.if_else(soft, 1, 0), S[WALK.landing][i]))
         anchor.append(an), liftoff.append(lo), td_W.append(td), swing_t0.append(t0), pen.append(pe)
-    # load ramp (WalkController._update_load)
+    # "soft" touchdown: each landing leg's load rate (WalkController._update_landing), from the feet's
+    # measured heights (the foot of the applied joints on the current body pose)
     ramp_s = g(WP.ramp_s)
-    loaded_ramp = [ca.logic_and(stance[i] > 0.5, (DUTY - phase(t1, i)) * T > ramp_s) for i in range(4)]
+    full = g(WP.mg_over_kp) / 2 / ramp_s
+    touching = [fz_prev[i] >= g(WP.contact_N) for i in range(4)]
+    cr, sr, cp, sp = ca.cos(x[3]), ca.sin(x[3]), ca.cos(x[4]), ca.sin(x[4])
+    load_rate = []
+    for i in range(4):
+        phi, psi, ell = S[WALK.q][3 * i], S[WALK.q][3 * i + 1], S[WALK.q][3 * i + 2]
+        r_b = hips[i] + ell * ca.vertcat(-ca.sin(psi), ca.sin(phi) * ca.cos(psi), -ca.cos(phi) * ca.cos(psi))
+        h_m = x[2] - sp * r_b[0] + cp * sr * r_b[1] + cp * cr * r_b[2] - anchor[i][2]
+        lr_prev = S[WALK.load_rate][i]
+        landing[i] = ca.if_else(
+            ca.logic_and(ca.logic_and(landing[i] > 0.5, stance[i] > 0.5), ca.logic_not(ca.logic_and(touching[i], lr_prev >= full))), 1, 0
+        )
+        approach = g(WP.td_speed) + SOFT_APPROACH_GAIN_PER_S * ca.fmax(h_m, 0.0)
+        load_in = ca.fmin(lr_prev + SOFT_LOAD_ACCEL_MPS2 * dt, full)
+        load_rate.append(ca.if_else(landing[i] > 0.5, ca.if_else(touching[i], load_in, approach), full))
+    # load ramp (WalkController._update_load)
+    loaded_ramp = []
+    for i in range(4):
+        a = DUTY - phase(t1, i)
+        loaded_ramp.append(ca.logic_and(stance[i] > 0.5, (a - ca.floor(a)) * T > ramp_s + lead))
     n_loaded = ca.fmax(sum(ca.if_else(lr, 1, 0) for lr in loaded_ramp), 1)
     rate = g(WP.mg_over_kp) / 2 / ramp_s * dt
-    pen = [pen[i] + ca.fmin(ca.fmax(ca.if_else(loaded_ramp[i], g(WP.mg_over_kp) / n_loaded, 0) - pen[i], -rate), rate) for i in range(4)]
+    in_air = sum(ca.if_else(ca.logic_and(landing[i] > 0.5, ca.logic_not(touching[i])), 1, 0) for i in range(4)) > 0
+    unload_rate = [
+        ca.if_else(soft, ca.if_else(in_air, 0, ca.fmin(S[WALK.unload_rate][i] + SOFT_LOAD_ACCEL_MPS2 * dt, full)), S[WALK.unload_rate][i])
+        for i in range(4)
+    ]
+    down = [ca.if_else(soft, unload_rate[i] * dt, rate) for i in range(4)]
+    pen = [
+        pen[i] + ca.fmin(ca.fmax(ca.if_else(loaded_ramp[i], g(WP.mg_over_kp) / n_loaded, 0) - pen[i], -down[i]), load_rate[i] * dt)
+        for i in range(4)
+    ]
     p_z = _surface_z_sx(ca, Pv, n_surf, x[0], x[1], p_z - g(WP.h_stand)) + g(WP.h_stand)
     # swing feet on their cycloids, stance feet at their anchors (lowered by the load ramp)
     targets = []
     for i in range(4):
-        s_ = ca.fmin((phase(t1, i) - DUTY) / (1.0 - DUTY), 1.0)
+        s_ = ca.fmin((phase(t1, i) - DUTY) / (1.0 - DUTY - lead / T), 1.0)
         swing = stance[i] < 0.5
-        td_W[i] = ca.if_else(ca.logic_and(swing, s_ < 0.7), touchdown(i, ca.fmax(t_swing * (1 - s_), 0.0), p_z), td_W[i])
+        td_W[i] = ca.if_else(ca.logic_and(swing, s_ < 0.7), touchdown(i, ca.fmax((t_swing - lead) * (1 - s_), 0.0), p_z), td_W[i])
         sc = ca.fmin(ca.fmax(s_, 0.0), 1.0)
         frac = sc - ca.sin(2 * math.pi * sc) / (2 * math.pi)
-        lo, td = liftoff[i], td_W[i] + ca.vertcat(0, 0, TOUCHDOWN_CLEARANCE_M)
+        lo, td = liftoff[i], td_W[i] + ca.vertcat(0, 0, clear)
         p_sw = lo + (td - lo) * frac
         p_sw = ca.vertcat(p_sw[0], p_sw[1], p_sw[2] + g(WP.step_h) * 0.5 * (1.0 - ca.cos(2 * math.pi * sc)))
         targets.append(ca.if_else(swing, p_sw, anchor[i] - ca.vertcat(0, 0, pen[i])))
@@ -346,6 +384,7 @@ def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
     S_next = ca.vertcat(
         ca.vertcat(*stance), *anchor, *liftoff, *td_W, *swing_t0, *pen, u[0:12],
         ca.vertcat(pose_w[0], pose_w[1], p_z), pose_w, v_w, pose_w[2], v_des, v_cmd,
+        ca.vertcat(*landing), ca.vertcat(*load_rate), ca.vertcat(*unload_rate),
     )
     fz = ca.reshape(sample[SAMPLE.grf_N], 3, 4)[2, :].T
     return ca.vertcat(x_next, S_next, fz), energy, sample, flag
@@ -429,7 +468,7 @@ def _key(n_surf: int, integrator: str, contact: str, n_sub: int) -> str:
     for fn in (_wrap_sx, walk_joints_sx, fly_thrusts_sx, _surface_z_sx, surface_mu_c_sx, walk_period_sx, _build, rg_module.pyramid_faces):
         h.update(inspect.getsource(fn).encode())
     layouts = [layout(c) for c in (SAMPLE, FLY, U, WALK, WP)]
-    walk_constants = (control_walk.DUTY, control_walk.LOAD_RAMP, control_walk.PAIR_A, control_walk.TOUCHDOWN_CLEARANCE_M)
+    walk_constants = (control_walk.DUTY, control_walk.LOAD_RAMP, control_walk.PAIR_A, control_walk.SOFT_APPROACH_GAIN_PER_S, control_walk.SOFT_LOAD_ACCEL_MPS2)
     h.update(repr((layouts, walk_constants, N_WALK_IN, BLOCK, WALK_BLOCK, MAX_GAIT_ROWS, NAMES, n_sub, cflags(), JAC_CFLAGS)).encode())
     h.update(source_key(n_surf, integrator, contact).encode())
     return h.hexdigest()[:16]

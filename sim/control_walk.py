@@ -50,9 +50,8 @@ does not decide the contact speed); once it touches, its load rate rises at
 ``SOFT_LOAD_ACCEL_MPS2`` to the ramp's; the unloading pair starts shedding
 its load when the other pair begins to land, but holds it until every landing
 foot touches (the body then does not sink onto the landing feet) and then
-sheds it at a rate rising as the landing legs' does.  The compiled walking
-block has the clearance touchdown only: "soft" runs the controller period by
-period (``block_ready``).
+sheds it at a rate rising as the landing legs' does
+(``sim.control_compiled.walk_period_sx`` mirrors all of it).
 
 Readings and limits found in development (kept in the code as choices):
 governing each stance joint separately made the feet fight each other
@@ -280,9 +279,8 @@ class WalkController:
 
     # ------------------------------------------------------------------ compiled blocks
     def block_ready(self) -> bool:
-        """The compiled walking block can run this controller (gait on, no stop, no diagnostics, the
-        clearance touchdown: the block has no soft one)."""
-        return self.compiled and self.gait_on and not self.stop_requested and not self.evaluate_nominal and not self.soft
+        """The compiled walking block can run this controller (gait on, no stop, no diagnostics)."""
+        return self.compiled and self.gait_on and not self.stop_requested and not self.evaluate_nominal
 
     def pack_state(self) -> np.ndarray:
         """The controller's state as the compiled walking block carries it (``sim.control_compiled.WALK``)."""
@@ -297,6 +295,7 @@ class WalkController:
         S[WALK.pen], S[WALK.q], S[WALK.p_des] = self.pen_leg, self.q_applied, self.p_des
         S[WALK.pose], S[WALK.v_w], S[WALK.yaw_des] = self.pose_w, self.v_w, self.yaw_des
         S[WALK.v_des], S[WALK.v_cmd] = self.v_des_W, self.v_cmd
+        S[WALK.landing], S[WALK.load_rate], S[WALK.unload_rate] = self.landing, self.load_rate_mps, self.unload_rate_mps
         return S
 
     def unpack_state(self, S: np.ndarray) -> None:
@@ -311,6 +310,8 @@ class WalkController:
         self.pen_leg, self.q_applied, self.p_des = S[WALK.pen].copy(), S[WALK.q].copy(), S[WALK.p_des].copy()
         self.pose_w, self.v_w, self.yaw_des = S[WALK.pose].copy(), S[WALK.v_w].copy(), float(S[WALK.yaw_des])
         self.v_des_W, self.v_cmd = S[WALK.v_des].copy(), float(S[WALK.v_cmd])
+        self.landing = S[WALK.landing] > 0.5
+        self.load_rate_mps, self.unload_rate_mps = S[WALK.load_rate].copy(), S[WALK.unload_rate].copy()
 
     def nominal_speed(self, x: np.ndarray) -> float:
         """The trot's commanded speed: ``model.gait.speed_mps``, or slower where
@@ -343,6 +344,7 @@ class WalkController:
         W[WP.gait_mu.start : WP.gait_mu.start + len(rows)] = [r.mu_kinetic for r in rows]
         W[WP.gait_speed.start : WP.gait_speed.start + len(rows)] = [r.speed_mps for r in rows]
         W[WP.gait_rows] = len(rows)
+        W[WP.soft], W[WP.lead_s], W[WP.clearance], W[WP.td_speed] = float(self.soft), self.lead_s, self.clearance_m, self.wc.touchdown_speed_mps
         return W
 
     # ------------------------------------------------------------------ gait clock

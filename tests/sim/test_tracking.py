@@ -217,21 +217,24 @@ def test_compiled_loop_matches_the_reference_python_loop():
     assert c.stats.gait_min_margin_N == pytest.approx(r.stats.gait_min_margin_N, rel=0.01, abs=1e-3)
 
 
-def test_compiled_and_reference_loops_agree_walking_onto_a_wet_patch():
+@pytest.mark.parametrize("contact, touchdown", [("regularised", "clearance"), ("bristle", "soft")])
+def test_compiled_and_reference_loops_agree_walking_onto_a_wet_patch(contact, touchdown):
     """The same cross-check on a walk from the ground onto a wet patch (mu_c 0.2, a slower trot by
     simulation.walk.friction_gait; each foot's pyramid its own surface's): the compiled block picks
-    each period's speed and pyramids as the Python controller does."""
-    from mmplan.config_model import ModelConfig
+    each period's speed and pyramids as the Python controller does, with either touchdown
+    (simulation.walk.touchdown; the soft one with the feet's bristle contact it is built for)."""
+    from mmplan.config_model import GroundConfig, ModelConfig
     from mmplan.config_sim import SimulationConfig
     from mmplan.sim.tracking import build_rom, track_path
 
-    cfg = SimulationConfig()
+    cfg = SimulationConfig(walk={"touchdown": touchdown})
+    model = ModelConfig(ground=GroundConfig(foot_contact=contact))
     wps = waypoints_from_records([{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [1.6, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}])
     surfaces = ((0.0, (-5.0, -5.0, 5.0, 5.0)), (0.0, (0.6, -5.0, 5.0, 5.0)))
     friction = ((0.6, 0.54), (0.25, 0.2))
     runs = {}
     for compiled in (True, False):
-        rom = build_rom(ModelConfig(), cfg, surfaces, friction=friction)
+        rom = build_rom(model, cfg, surfaces, friction=friction)
         runs[compiled], _ = track_path(rom, cfg, wps, max_time_s=12.0, compiled=compiled)
     c, r = runs[True], runs[False]
     assert c.stats.done and r.stats.done
@@ -240,10 +243,14 @@ def test_compiled_and_reference_loops_agree_walking_onto_a_wet_patch():
     on_patch = (c.x[:, 0] > 1.0) & (c.x[:, 0] < 1.3)
     assert speed[on_patch].max() < 0.21  # the wet floor's trot, 0.2 m/s, not the ground's 0.3
     assert speed[(c.x[:, 0] > 0.3) & (c.x[:, 0] < 0.4)].max() > 0.25  # still the full trot on the ground
-    for name in ("gait_violations", "walk_slip_samples", "control_steps"):
+    for name in ("walk_slip_samples", "control_steps"):
         assert getattr(c.stats, name) == getattr(r.stats, name), name
     # the paths differ by far under a millimetre, which moves a foot's load across contact_force_N
-    # a period earlier or later in 2 of 8,776 samples
+    # a period earlier or later in 2 of 8,776 samples; with the soft touchdown, where the wet patch
+    # holds its pyramid only just (worst -0.03 N), it moves one sample across the 1 mN tolerance
+    # too (4 violations compiled, 5 in the reference loop; the compiled block and the compiled
+    # controller run period by period agree to 1e-6 m and in every count)
+    assert abs(c.stats.gait_violations - r.stats.gait_violations) <= (0 if touchdown == "clearance" else 1)
     assert abs(c.stats.gait_stance_samples - r.stats.gait_stance_samples) <= 5
     assert c.stats.gait_min_margin_N == pytest.approx(r.stats.gait_min_margin_N, abs=2e-3)
 
