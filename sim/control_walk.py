@@ -80,6 +80,13 @@ PAIR_A = (0, 3)  # FL, HR
 PAIR_B = (1, 2)  # FR, HL
 DUTY = 0.6  # stance fraction of the trot (> 0.5: short four-foot support phases)
 V_W_MAX = 0.3  # m/s, the RG's applied sweep velocity never leaves the nominal by more than this
+# -, by the feet's contact (model.ground.foot_contact): the RG's applied sweep changes by at most
+# this x mu_rg g per second.  On the bristles at 1 (all of it) the body rocked on its held feet as
+# the sweep stopped after a 0.2 m/s + 0.3 rad/s step on mu_c 0.2 (one foot unloaded) and a foot slid
+# at 0.03 m/s; 0.6 leaves room for the rocking (0.5 and 0.55 held the step grid too, 0.7 did not).
+# The regularised feet slide the rocking off instead, and there 0.6 made the sweep lag: env_d read
+# 28 violations and 0.094 m/s of slip against 0 and 0.014 at 1 (docs/simulation.md, "Static friction")
+SWEEP_ACCEL_FRAC = {"bristle": 0.6, "regularised": 1.0}
 LOAD_RAMP = 0.1  # fraction of the gait cycle over which a stance leg is loaded / unloaded
 # m, the swing ends this far above the surface: a foot arriving with the swing's descent speed
 # kicks through the ground damper (k_d·ż) into its neighbours' friction; the load ramp is slower
@@ -177,6 +184,7 @@ class WalkController:
         ground = rom.cfg.ground
         self.k_p = float(ground.k_p_N_per_m)
         self.k_d = float(ground.k_d_N_s_per_m)
+        self.sweep_accel_frac = SWEEP_ACCEL_FRAC[ground.foot_contact]
         # the RG's pyramid: simulation.rg.mu for every foot if given, else each foot's surface's mu_c
         # (rom.friction_under), times mu_safety
         self.mu_safety = float(cfg.rg.mu_safety)
@@ -514,12 +522,13 @@ class WalkController:
                 dv_w = out.x_w - x_r
                 nrm = float(np.linalg.norm(dv_w * self.rg_scale))
                 v_new = x_r + dv_w * (min(1.0, V_W_MAX / nrm) if nrm > 0 else 1.0)
-                # and it changes no faster than friction can accelerate the body, mu_rg g (P-metric):
-                # the lookahead sees one period, and a sweep it passes there can still be one the
-                # feet cannot follow over the next ones (a 0.3 m/s step from standing slid them)
+                # and it changes no faster than SWEEP_ACCEL_FRAC of what friction can accelerate the
+                # body with, mu_rg g (P-metric): the lookahead sees one period, and a sweep it passes
+                # there can still be one the feet cannot follow over the next ones (a 0.3 m/s step
+                # from standing slid them)
                 step_w = v_new - self.v_w
                 n_step = float(np.linalg.norm(step_w * self.rg_scale))
-                cap = self.mu_rg_at(np.array([leg.anchor_W for leg in self.legs])[stance]) * self.g * dt
+                cap = self.sweep_accel_frac * self.mu_rg_at(np.array([leg.anchor_W for leg in self.legs])[stance]) * self.g * dt
                 self.v_w = self.v_w + step_w * (cap / n_step) if n_step > cap else v_new
                 info.rg_min_h = float(np.min(out.h_w))
                 info.rg_active = bool(np.max(np.abs(out.x_w - x_r) * self.rg_scale) > 1e-6)

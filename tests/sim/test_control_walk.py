@@ -100,7 +100,8 @@ def test_rg_keeps_the_feet_inside_the_pyramid_on_a_velocity_step(rom):
     assert v_on == 0 and worst_on > 0.0  # inside, with margin (tolerance cone_tolerance_N = 1e-3 N)
     assert slip_on < cfg.slip_speed_mps
     assert v_off > 0 and worst_off < -cfg.cone_tolerance_N
-    assert slip_off > 3 * cfg.slip_speed_mps
+    # 0.021 m/s on the bristle feet (held up to mu_s; 0.07 m/s when they were regularised at mu_c)
+    assert slip_off > cfg.slip_speed_mps
     assert abs(x_on[0] - x_off[0]) < 0.005  # the RG delays the motion, it does not cancel it
 
 

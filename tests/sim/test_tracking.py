@@ -243,16 +243,42 @@ def test_compiled_and_reference_loops_agree_walking_onto_a_wet_patch(contact, to
     on_patch = (c.x[:, 0] > 1.0) & (c.x[:, 0] < 1.3)
     assert speed[on_patch].max() < 0.21  # the wet floor's trot, 0.2 m/s, not the ground's 0.3
     assert speed[(c.x[:, 0] > 0.3) & (c.x[:, 0] < 0.4)].max() > 0.25  # still the full trot on the ground
-    for name in ("walk_slip_samples", "control_steps"):
-        assert getattr(c.stats, name) == getattr(r.stats, name), name
+    assert c.stats.walk_slip_samples == r.stats.walk_slip_samples
     # the paths differ by far under a millimetre, which moves a foot's load across contact_force_N
-    # a period earlier or later in 2 of 8,776 samples; with the soft touchdown, where the wet patch
-    # holds its pyramid only just (worst -0.03 N), it moves one sample across the 1 mN tolerance
-    # too (4 violations compiled, 5 in the reference loop; the compiled block and the compiled
-    # controller run period by period agree to 1e-6 m and in every count)
-    assert abs(c.stats.gait_violations - r.stats.gait_violations) <= (0 if touchdown == "clearance" else 1)
+    # a period earlier or later in 2 of 8,776 samples; with the soft touchdown, whose landing waits
+    # for contact, it also moves one sample across the 1 mN tolerance (the wet patch holds its
+    # pyramid only just there, worst -0.03 N: 4 violations compiled, 5 in the reference loop) and
+    # the goal one control period (the compiled block and the compiled controller run period by
+    # period agree to 1e-6 m and in every count)
+    slack = 0 if touchdown == "clearance" else 1
+    assert abs(c.stats.gait_violations - r.stats.gait_violations) <= slack
+    assert abs(c.stats.control_steps - r.stats.control_steps) <= slack
     assert abs(c.stats.gait_stance_samples - r.stats.gait_stance_samples) <= 5
-    assert c.stats.gait_min_margin_N == pytest.approx(r.stats.gait_min_margin_N, abs=2e-3)
+    # the worst margin: -0.0288 N compiled, -0.0340 N in the reference loop with the soft touchdown
+    assert c.stats.gait_min_margin_N == pytest.approx(r.stats.gait_min_margin_N, abs=2e-3 if touchdown == "clearance" else 1e-2)
+
+
+def test_the_compiled_walking_block_runs_the_soft_touchdown_as_the_controller_does(monkeypatch):
+    """The compiled walking block (sim.control_compiled.walk_period_sx) against the same compiled
+    controller run period by period from Python (the block switched off): the soft touchdown's
+    landing and load rates are the block's state too, so the two runs agree to rounding."""
+    from mmplan.config_model import GroundConfig, ModelConfig
+    from mmplan.config_sim import SimulationConfig
+    from mmplan.sim.control_walk import WalkController
+    from mmplan.sim.tracking import build_rom, track_path
+
+    cfg = SimulationConfig(walk={"touchdown": "soft"})
+    model = ModelConfig(ground=GroundConfig(foot_contact="bristle"))
+    wps = waypoints_from_records([{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [1.6, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}])
+    surfaces = ((0.0, (-5.0, -5.0, 5.0, 5.0)), (0.0, (0.6, -5.0, 5.0, 5.0)))
+    friction = ((0.6, 0.54), (0.25, 0.2))
+    block, _ = track_path(build_rom(model, cfg, surfaces, friction=friction), cfg, wps, max_time_s=12.0, compiled=True)
+    monkeypatch.setattr(WalkController, "block_ready", lambda self: False)
+    periods, _ = track_path(build_rom(model, cfg, surfaces, friction=friction), cfg, wps, max_time_s=12.0, compiled=True)
+    assert block.stats.done and periods.stats.done and block.x.shape == periods.x.shape
+    assert np.max(np.abs(block.x[:, 0:6] - periods.x[:, 0:6])) < 1e-5
+    for name in ("gait_violations", "walk_slip_samples", "control_steps", "gait_stance_samples"):
+        assert getattr(block.stats, name) == getattr(periods.stats, name), name
 
 
 def test_costs_for_another_robot_are_refused_before_anything_is_written(small_run, tmp_path):
