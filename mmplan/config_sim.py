@@ -66,13 +66,14 @@ class WalkConfig(ConfigModel):
     step_height_m: float = Field(0.05, gt=0)  # m, swing-foot apex above the touchdown height
     stand_height_m: Optional[float] = Field(None, gt=0)  # m, body COM above the feet; None: the model's standing height
     raibert_k: float = Field(0.03, ge=0)  # s, foot placement gain on the body-velocity error
-    # how a swing foot meets the ground (sim.control_walk, "Touchdown"): "soft" ends the swing
+    # how a swing foot meets the ground (sim.control_walk, "Touchdown"; soft is what the bristle feet
+    # need, opt-in with them until the cost table is refitted: docs/simulation.md): "soft" ends the swing
     # touchdown_lead_s early, touchdown_clearance_m above the surface, lowers the foot by its
     # measured height to arrive at touchdown_speed_mps, holds the unloading pair's load until the
     # landing feet touch, and ramps the load in; "clearance" ends the swing 2 mm above the surface
     # and lowers the foot at the load ramp's rate (it lands at 0.1-0.15 m/s: with the bristle
     # contact env_d's wet floor then leaves the pyramid; docs/simulation.md, "Static friction")
-    touchdown: Literal["clearance", "soft"] = "soft"
+    touchdown: Literal["clearance", "soft"] = "clearance"
     touchdown_speed_mps: float = Field(0.02, gt=0)  # m/s, "soft": the foot's descent rate at contact (before the body's motion)
     touchdown_lead_s: float = Field(0.02, ge=0)  # s, "soft": the swing's motion ends this early (the landing descent takes it)
     touchdown_clearance_m: float = Field(0.001, ge=0)  # m, "soft": the swing ends this far above the surface
@@ -146,10 +147,12 @@ class SimulationConfig(ConfigModel):
     energy_band_frac: float = Field(0.15, gt=0)
     # m/s, replaces model.ground.sign_velocity_mps (the tanh regularisation of sgn in eq. 3 at the
     # skids, and at the feet with model.ground.foot_contact: regularised) for the tracking run;
-    # None keeps the model's (1e-4 m/s = v_s/10).  1e-3 m/s (= v_s) caps that friction at mu_c, so
-    # mu_s never acts there: with the feet's bristle contact (the default) that is the skids only;
-    # with foot_contact: regularised at 1e-4 m/s the trot's four-foot handovers load the unloading
-    # feet beyond the mu_c pyramid (docs/simulation.md, "Static friction in the tracking run").
+    # None keeps the model's (1e-4 m/s = v_s/10).  1e-3 m/s (= v_s) caps the friction at mu_c, so
+    # mu_s never acts; it stays the default because at 1e-4 m/s the trot's four-foot handovers
+    # load the unloading feet beyond the mu_c pyramid.  The feet's bristle contact holds static
+    # friction without that (foot_contact: bristle, with walk.touchdown: soft: env A and env_d hold
+    # their pyramids), opt-in until the cost table is refitted to its ~6% cheaper walk
+    # (docs/simulation.md, "Static friction in the tracking run").
     friction_sign_velocity_mps: Optional[float] = Field(1e-3, gt=0)
     output_dir: Path = Path("out/sim")  # trajectory, summary and figures go here (one sub-folder per experiment)
     rg: ReferenceGovernorConfig = ReferenceGovernorConfig()

@@ -2,8 +2,8 @@
 
 Two foot contacts hold static friction (``model.ground.foot_contact``): eq. 3 regularised
 well below v_s (``sign_velocity_mps`` 1e-4 m/s = v_s / 10, the model's own; the tracking
-run's 1e-3 m/s does not hold, see ``simulation.friction_sign_velocity_mps``), and the
-elasto-plastic bristle (the default, ``sim.rom_model._foot_force``), a spring of sigma_0 f_z below
+run's default 1e-3 m/s does not hold, see ``simulation.friction_sign_velocity_mps``), and the
+elasto-plastic bristle (``sim.rom_model._foot_force``), a spring of sigma_0 f_z below
 breakaway that holds with no sliding at all (the feet move by the bristles' deflection, tens
 of micrometres, and stop).  A push between mu_c N and mu_s N is held with under 1 mm/s of
 creep, one above mu_s N slides at the kinetic coefficient.  Each result is also run at half
@@ -103,14 +103,10 @@ def test_halving_the_step_changes_neither_the_hold_nor_the_slide(contact):
     assert a_c == pytest.approx(a_f, rel=0.01)
 
 
-def test_the_tracking_default_holds_static_friction_and_its_regularised_feet_would_not():
-    """The tracking run's defaults (bristle feet) hold the 0.57 m g push; with the feet regularised at
-    simulation.friction_sign_velocity_mps = 1e-3 m/s (= v_s) the friction never exceeds mu_c and the
-    same push slides (docs/simulation.md)."""
+def test_the_tracking_default_does_not_hold_static_friction():
+    """simulation.friction_sign_velocity_mps = 1e-3 m/s (= v_s): the friction never exceeds mu_c,
+    so the same 0.57 m g push that the contacts above hold slides (docs/simulation.md)."""
     rom = build_rom(ModelConfig(), SimulationConfig(), GROUND)
-    assert rom.cfg.ground.foot_contact == "bristle"
-    assert _push(rom, 0.57 * rom.mass_kg * rom.gravity_mps2)[0] <= CREEP_MPS
-    rom = build_rom(_model("regularised"), SimulationConfig(), GROUND)
     creep, _, _ = _push(rom, 0.57 * rom.mass_kg * rom.gravity_mps2)
     assert creep > 100 * CREEP_MPS
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mmplan.config_model import ModelConfig
+from mmplan.config_model import GroundConfig, ModelConfig
 from mmplan.config_sim import SimulationConfig
 from mmplan.sim.control_walk import WalkController, cycloid, unicycle_command
 from mmplan.sim.rg import friction_cone_margin_N
@@ -100,8 +100,7 @@ def test_rg_keeps_the_feet_inside_the_pyramid_on_a_velocity_step(rom):
     assert v_on == 0 and worst_on > 0.0  # inside, with margin (tolerance cone_tolerance_N = 1e-3 N)
     assert slip_on < cfg.slip_speed_mps
     assert v_off > 0 and worst_off < -cfg.cone_tolerance_N
-    # 0.021 m/s on the bristle feet (held up to mu_s; 0.07 m/s when they were regularised at mu_c)
-    assert slip_off > cfg.slip_speed_mps
+    assert slip_off > 3 * cfg.slip_speed_mps
     assert abs(x_on[0] - x_off[0]) < 0.005  # the RG delays the motion, it does not cancel it
 
 
@@ -136,14 +135,16 @@ def test_both_normal_steps_of_the_rg_govern_a_yaw_rate_step(rom, normal_step):
 LOWEST_WALKABLE_MU = 0.2  # mu_c of env_d's lowest walkable surface (a trot holds its pyramid down to it; 0.15 does not)
 
 
+@pytest.mark.parametrize("contact", ["regularised", "bristle"])
 @pytest.mark.parametrize("mu", [0.54, LOWEST_WALKABLE_MU])
-def test_rg_holds_the_pyramid_on_a_grid_of_combined_speed_and_yaw_rate_steps(mu):
+def test_rg_holds_the_pyramid_on_a_grid_of_combined_speed_and_yaw_rate_steps(mu, contact):
     """From standing, the nominal forward speed and yaw rate step together (0.1 s, then back to 0), up
     to the controller's limits (model.gait.speed_mps, simulation.walk.yaw_rate_max_radps), on a
     surface of kinetic coefficient mu: the RG keeps every loaded foot inside its pyramid (1 mN) and
-    no stance foot slips faster than 0.02 m/s."""
+    no stance foot slips faster than 0.02 m/s, on either foot contact (on the bristles with the sweep
+    slew of sim.control_walk.SWEEP_ACCEL_FRAC: at the regularised feet's it slid a foot at 0.03 m/s)."""
     cfg = SimulationConfig()
-    rom = build_rom(ModelConfig(), cfg, GROUND, friction=((mu / 0.9, mu),))
+    rom = build_rom(ModelConfig(ground=GroundConfig(foot_contact=contact)), cfg, GROUND, friction=((mu / 0.9, mu),))
     v_max, w_max = ModelConfig().gait.speed_mps, cfg.walk.yaw_rate_max_radps
     failures = []
     for v in (v_max / 3, 2 * v_max / 3, v_max):

@@ -14,7 +14,7 @@ from mmplan.sim.rom_codegen import symbolic_functions
 from mmplan.sim.rom_model import BRISTLE_ELASTIC_FRAC
 from mmplan.sim.rom_params import LEG_NAMES, LEG_SIDE, NX, X
 
-CFG = ModelConfig(ground=GroundConfig(foot_contact="regularised"))  # eq. 3 at the feet too (the default is the bristle, BRISTLE_CFG)
+CFG = ModelConfig()
 
 
 @pytest.fixture(scope="module")
