@@ -78,26 +78,106 @@ def profile_edges(points_m, speed_mps: float, accel_mps2: float, corner_min_frac
 
 def _profile_edges(raw: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> tuple[list, list]:
     """``profile_edges`` of a polyline given as lists of floats."""
+    profile = _Profile.of(_distinct(raw), speed_mps, accel_mps2, corner_min_frac)
+    return ([], []) if profile is None else (profile.seg, profile.times)
+
+
+def _distinct(raw: list) -> list:
+    """The polyline without the points within 1e-6 m of the one kept before them."""
     pts = [raw[0]] if raw else []
     for q in raw[1:]:
         if math.dist(q, pts[-1]) > 1e-6:
             pts.append(q)
-    n = len(pts)
-    if n < 2:
-        return [], []
-    seg = [(b[0] - a[0], b[1] - a[1], b[2] - a[2]) for a, b in zip(pts[:-1], pts[1:])]
-    lengths = [math.sqrt(x * x + y * y + z * z) for x, y, z in seg]
-    u = [speed_mps] * n
-    u[0] = u[-1] = 0.0
-    for k in range(1, n - 1):
-        a, b = seg[k - 1], seg[k]
-        cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (lengths[k - 1] * lengths[k])
-        u[k] = speed_mps * max(corner_min_frac, 1.0 - math.acos(min(1.0, max(-1.0, cos))) / math.pi)
-    for k in range(1, n):  # forward: what acceleration can reach
-        u[k] = min(u[k], math.sqrt(u[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1]))
-    for k in range(n - 2, -1, -1):  # backward: what deceleration allows
-        u[k] = min(u[k], math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k]))
-    return seg, [_segment_time_s(lengths[k], u[k], u[k + 1], speed_mps, accel_mps2) for k in range(n - 1)]
+    return pts
+
+
+def _edge(a: list, b: list) -> tuple[tuple, float]:
+    x, y, z = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    return (x, y, z), math.sqrt(x * x + y * y + z * z)
+
+
+def _corner_mps(a: tuple, b: tuple, length_a: float, length_b: float, speed_mps: float, corner_min_frac: float) -> float:
+    cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (length_a * length_b)
+    return speed_mps * max(corner_min_frac, 1.0 - math.acos(min(1.0, max(-1.0, cos))) / math.pi)
+
+
+class _Profile:
+    """The trapezoidal profile of a polyline of distinct points, kept edge by edge and pass by pass,
+    so that a polyline differing in a few points is profiled from it (``moved``) with the same
+    operations on the same values as from scratch: the same floats."""
+
+    __slots__ = ("poly", "seg", "lengths", "caps", "fwd", "u", "times")
+
+    def __init__(self, poly, seg, lengths, caps, fwd, u, times):
+        self.poly, self.seg, self.lengths, self.caps, self.fwd, self.u, self.times = poly, seg, lengths, caps, fwd, u, times
+
+    @staticmethod
+    def of(pts: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> Optional["_Profile"]:
+        """The profile of ``pts`` (no two consecutive within 1e-6 m); None for fewer than two points."""
+        n = len(pts)
+        if n < 2:
+            return None
+        edges = [_edge(a, b) for a, b in zip(pts[:-1], pts[1:])]
+        seg = [e[0] for e in edges]
+        lengths = [e[1] for e in edges]
+        caps = [speed_mps] * n
+        caps[0] = caps[-1] = 0.0
+        for k in range(1, n - 1):
+            caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac)
+        fwd = caps[:]
+        for k in range(1, n):  # forward: what acceleration can reach
+            fwd[k] = min(fwd[k], math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1]))
+        u = fwd[:]
+        for k in range(n - 2, -1, -1):  # backward: what deceleration allows
+            u[k] = min(u[k], math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k]))
+        times = [_segment_time_s(lengths[k], u[k], u[k + 1], speed_mps, accel_mps2) for k in range(n - 1)]
+        return _Profile(pts, seg, lengths, caps, fwd, u, times)
+
+    def moved(self, poly: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> Optional[tuple["_Profile", set]]:
+        """(The profile of ``poly``, the edges whose direction or time differ) for a polyline of as many
+        points as this one's; None when a changed edge is within 1e-6 m (``_distinct`` would drop a
+        point: profile it from scratch).  Only the changed edges, their corners and the speeds the
+        two passes carry on from them are recomputed: each pass stops where its value is this
+        profile's again with the inputs beyond unchanged."""
+        old = self.poly
+        n = len(poly)
+        if n != len(old):
+            return None
+        changed = [i for i in range(n) if poly[i] is not old[i] and poly[i] != old[i]]
+        if not changed:
+            return self, set()
+        edges = sorted({e for i in changed for e in (i - 1, i) if 0 <= e < n - 1})
+        seg, lengths, caps = self.seg[:], self.lengths[:], self.caps[:]
+        for e in edges:
+            if math.dist(poly[e + 1], poly[e]) <= 1e-6:
+                return None
+            seg[e], lengths[e] = _edge(poly[e], poly[e + 1])
+        for k in {k for e in edges for k in (e, e + 1) if 0 < k < n - 1}:
+            caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac)
+        last_input = edges[-1] + 1  # beyond it a forward speed's corner and edge are unchanged
+        fwd = self.fwd[:]
+        k = max(1, edges[0])
+        while k < n:
+            v = min(caps[k], math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1]))
+            if k > last_input and v == fwd[k]:
+                break
+            fwd[k] = v
+            k += 1
+        top = min(max(k - 1, edges[-1]), n - 2)  # the highest backward speed whose inputs changed
+        u = self.u[:]
+        u[-1] = fwd[-1]
+        k = top
+        while k >= 0:
+            v = min(fwd[k], math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k]))
+            if k < edges[0] and v == u[k]:
+                break
+            u[k] = v
+            k -= 1
+        retimed = set(edges).union(range(max(k, 0), top + 1))  # edges with a changed speed at either end
+        times = self.times[:]
+        for e in retimed:
+            times[e] = _segment_time_s(lengths[e], u[e], u[e + 1], speed_mps, accel_mps2)
+        return _Profile(poly, seg, lengths, caps, fwd, u, times), retimed
 
 
 def profile_time_s(points_m, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> float:
@@ -337,34 +417,77 @@ def _walk_piece(model: EnergyModel, a: list, b: list) -> _WalkPiece:
     return _WalkPiece(length, priced, _heading(a, b))
 
 
+class _FlightParts:
+    """The per-edge numbers a flight's price sums: a flight of the same modes and number of points
+    that differs in a few of them is priced from these, recomputing only what those points change."""
+
+    __slots__ = ("pts", "dists", "rises", "headings", "ups", "downs", "profile", "yaw_steps")
+
+    def __init__(self, pts, dists, rises, headings, ups, downs, profile, yaw_steps):
+        self.pts, self.dists, self.rises, self.headings = pts, dists, rises, headings
+        self.ups, self.downs, self.profile, self.yaw_steps = ups, downs, profile, yaw_steps
+
+
+def _yaw_step(d: tuple, t: float) -> Optional[tuple]:
+    """(heading, seconds) of a controller edge it yaws toward, None for a steep one."""
+    dx, dy, dz = d
+    return (math.atan2(dy, dx), t) if math.hypot(dx, dy) > FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz) else None
+
+
 def _flight(model: EnergyModel, pts: list, ms: list) -> _Flight:
+    return _priced_flight(model, pts, ms, None)[0]
+
+
+def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_FlightParts]) -> tuple[_Flight, _FlightParts]:
+    """A flight's price and its parts; ``base``: the parts of a flight of the same modes and number of
+    points, from which only the edges next to the points that differ are priced again (the sums
+    are taken over all edges in the same order either way: the same floats)."""
     c = model.config
-    length = climb_m = ups = downs = 0  # running sums, as sum() adds them up
-    first = None
-    for k in range(len(pts) - 1):
-        a, b = pts[k], pts[k + 1]
-        length += math.dist(a, b)
-        climb_m += max(b[2] - a[2], 0.0)
-        ups += ms[k] == WALK and ms[k + 1] != WALK
-        downs += ms[k] != WALK and ms[k + 1] == WALK
-        if first is None:
-            first = _heading(a, b)
+    n = len(pts)
+    if base is None:
+        pairs = list(zip(pts[:-1], pts[1:]))
+        dists = [math.dist(a, b) for a, b in pairs]
+        rises = [max(b[2] - a[2], 0.0) for a, b in pairs]
+        headings = [_heading(a, b) for a, b in pairs]
+        ups = sum(1 for k in range(n - 1) if ms[k] == WALK and ms[k + 1] != WALK)
+        downs = sum(1 for k in range(n - 1) if ms[k] != WALK and ms[k + 1] == WALK)
+    else:
+        old = base.pts
+        dists, rises, headings, ups, downs = base.dists[:], base.rises[:], base.headings[:], base.ups, base.downs
+        for e in {e for i in range(n) if pts[i] is not old[i] and pts[i] != old[i] for e in (i - 1, i) if 0 <= e < n - 1}:
+            a, b = pts[e], pts[e + 1]
+            dists[e], rises[e], headings[e] = math.dist(a, b), max(b[2] - a[2], 0.0), _heading(a, b)
+    length = climb_m = 0  # running sums, as sum() adds them up
+    for d in dists:
+        length += d
+    for r in rises:
+        climb_m += r
+    first = next((h for h in headings if h is not None), None)
     prof = c.flight_profile
-    steps: list = []
-    last = None
+    profile, yaw_steps, steps, last = None, [], (), None
     if prof is not None:
-        edges, times = _profile_edges(_flight_polyline(pts, ms[0] == WALK, ms[-1] == WALK, prof), c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+        args = (c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+        poly = _flight_polyline(pts, ms[0] == WALK, ms[-1] == WALK, prof)
+        moved = None if base is None or base.profile is None else base.profile.moved(poly, *args)
+        if moved is None:
+            profile = _Profile.of(_distinct(poly), *args)
+            yaw_steps = [] if profile is None else [_yaw_step(d, t) for d, t in zip(profile.seg, profile.times)]
+        else:
+            profile, retimed = moved
+            yaw_steps = base.yaw_steps[:]
+            for e in retimed:
+                yaw_steps[e] = _yaw_step(profile.seg[e], profile.times[e])
         fly_s = 0
-        for (dx, dy, dz), t in zip(edges, times):
+        for t in [] if profile is None else profile.times:
             fly_s += t
-            if math.hypot(dx, dy) > FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz):
-                steps.append((math.atan2(dy, dx), t))
+        steps = tuple(s for s in yaw_steps if s is not None)
     else:
         fly_s = length / c.flight_speed_mps
-        last = next((h for h in (_heading(a, b) for a, b in zip(pts[-2::-1], pts[::-1])) if h is not None), None)
+        last = next((h for h in reversed(headings) if h is not None), None)
     fixed = model.transition_J * (ups + downs) + c.takeoff_J * ups + c.landing_J * downs
     b = EnergyBreakdown(0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, ups + downs, 0.0, length, 0.0, 0.0, fly_s)
-    return _Flight(b, (0.0, b.fly_J, b.climb_J, fixed, 0.0, 0.0), first, last, tuple(steps))
+    flight = _Flight(b, (0.0, b.fly_J, b.climb_J, fixed, 0.0, 0.0), first, last, steps)
+    return flight, _FlightParts(pts, dists, rises, headings, ups, downs, profile, yaw_steps)
 
 
 class PathPricer:
@@ -377,6 +500,7 @@ class PathPricer:
         self.model = model
         self._pieces: dict[tuple, _WalkPiece] = {}
         self._flights: dict[tuple, _Flight] = {}
+        self._parts: dict[tuple, _FlightParts] = {}  # (number of points, modes) -> the last such flight priced
         self._runs: dict[tuple, list] = {}
 
     def walk_piece(self, a: list, b: list) -> _WalkPiece:
@@ -390,7 +514,11 @@ class PathPricer:
         key = (tuple(map(tuple, pts)), tuple(ms))
         f = self._flights.get(key)
         if f is None:
-            f = self._flights[key] = _flight(self.model, pts, ms)
+            # priced from the last flight of the same shape: a trial move differs from it in a point or two
+            # (the points as the key's tuples: a caller's lists may change after the call)
+            shape = (len(pts), key[1])
+            f, self._parts[shape] = _priced_flight(self.model, key[0], ms, self._parts.get(shape))
+            self._flights[key] = f
         return f
 
     def runs(self, m: list) -> list:
