@@ -43,6 +43,8 @@ from mmplan.modes import Mode
 
 WALK = Mode.WALK.index
 FLY_HEADING_MIN_FRAC = 0.3  # the flight controller yaws toward an edge only when this much of it is horizontal (sim.control_fly.HEADING_MIN_FRAC)
+FLIGHTS_KEPT = 3  # flights of one shape a pricer remembers: a window of refinement holds a few
+MOVED_MAX = 2  # waypoints a trial move of refinement changes (a joint move: a take-off or landing point and its fly neighbour)
 LONG_FLIGHT_M = 100.0  # m, the straight flight on which the take-off and landing overheads are taken
 
 
@@ -60,9 +62,14 @@ def _segment_time_s(length_m: float, u0: float, u1: float, v_max: float, accel: 
     """Trapezoidal time over one polyline edge from speed u0 to u1 (both reachable), at most v_max."""
     if length_m <= 0.0:
         return 0.0
-    v_peak = min(v_max, math.sqrt(max(accel * length_m + 0.5 * (u0 * u0 + u1 * u1), 0.0)))
+    # min(a, b) written as `b if b < a else a`, max(a, b) as `b if b > a else a` (what the builtins
+    # return, ties included) in the profile's hot loops: the same floats without the calls
+    square = accel * length_m + 0.5 * (u0 * u0 + u1 * u1)
+    peak = math.sqrt(square if square > 0.0 else 0.0)
+    v_peak = peak if peak < v_max else v_max
     ramps_m = (2.0 * v_peak * v_peak - u0 * u0 - u1 * u1) / (2.0 * accel)
-    cruise_m = max(length_m - ramps_m, 0.0)
+    cruise_m = length_m - ramps_m
+    cruise_m = cruise_m if cruise_m > 0.0 else 0.0
     return (v_peak - u0) / accel + (v_peak - u1) / accel + cruise_m / v_peak
 
 
@@ -98,7 +105,9 @@ def _edge(a: list, b: list) -> tuple[tuple, float]:
 
 def _corner_mps(a: tuple, b: tuple, length_a: float, length_b: float, speed_mps: float, corner_min_frac: float) -> float:
     cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (length_a * length_b)
-    return speed_mps * max(corner_min_frac, 1.0 - math.acos(min(1.0, max(-1.0, cos))) / math.pi)
+    cos = cos if cos > -1.0 else -1.0
+    frac = 1.0 - math.acos(cos if cos < 1.0 else 1.0) / math.pi
+    return speed_mps * (frac if frac > corner_min_frac else corner_min_frac)
 
 
 class _Profile:
@@ -117,48 +126,60 @@ class _Profile:
         n = len(pts)
         if n < 2:
             return None
-        edges = [_edge(a, b) for a, b in zip(pts[:-1], pts[1:])]
-        seg = [e[0] for e in edges]
-        lengths = [e[1] for e in edges]
+        seg, lengths = [], []
+        for k in range(n - 1):
+            d, length = _edge(pts[k], pts[k + 1])
+            seg.append(d)
+            lengths.append(length)
         caps = [speed_mps] * n
         caps[0] = caps[-1] = 0.0
         for k in range(1, n - 1):
             caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac)
         fwd = caps[:]
         for k in range(1, n):  # forward: what acceleration can reach
-            fwd[k] = min(fwd[k], math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1]))
+            v = math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1])
+            if v < fwd[k]:
+                fwd[k] = v
         u = fwd[:]
         for k in range(n - 2, -1, -1):  # backward: what deceleration allows
-            u[k] = min(u[k], math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k]))
+            v = math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k])
+            if v < u[k]:
+                u[k] = v
         times = [_segment_time_s(lengths[k], u[k], u[k + 1], speed_mps, accel_mps2) for k in range(n - 1)]
         return _Profile(pts, seg, lengths, caps, fwd, u, times)
 
-    def moved(self, poly: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> Optional[tuple["_Profile", set]]:
+    def moved(self, poly: list, changed: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> Optional[tuple["_Profile", list]]:
         """(The profile of ``poly``, the edges whose direction or time differ) for a polyline of as many
-        points as this one's; None when a changed edge is within 1e-6 m (``_distinct`` would drop a
-        point: profile it from scratch).  Only the changed edges, their corners and the speeds the
-        two passes carry on from them are recomputed: each pass stops where its value is this
-        profile's again with the inputs beyond unchanged."""
-        old = self.poly
+        points as this one's that differs from it in the points ``changed`` (ascending); None when a
+        changed edge is within 1e-6 m (``_distinct`` would drop a point: profile it from scratch).
+        Only the changed edges, their corners and the speeds the two passes carry on from them are
+        recomputed: each pass stops where its value is this profile's again with the inputs beyond
+        unchanged."""
         n = len(poly)
-        if n != len(old):
+        if n != len(self.poly):
             return None
-        changed = [i for i in range(n) if poly[i] is not old[i] and poly[i] != old[i]]
-        if not changed:
-            return self, set()
-        edges = sorted({e for i in changed for e in (i - 1, i) if 0 <= e < n - 1})
+        edges = []
+        for i in changed:
+            for e in (i - 1, i):
+                if 0 <= e < n - 1 and (not edges or e > edges[-1]):
+                    edges.append(e)
         seg, lengths, caps = self.seg[:], self.lengths[:], self.caps[:]
         for e in edges:
             if math.dist(poly[e + 1], poly[e]) <= 1e-6:
                 return None
             seg[e], lengths[e] = _edge(poly[e], poly[e + 1])
-        for k in {k for e in edges for k in (e, e + 1) if 0 < k < n - 1}:
-            caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac)
+        corner = 0
+        for e in edges:
+            for k in (e, e + 1):
+                if corner < k < n - 1:
+                    caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac)
+                    corner = k
         last_input = edges[-1] + 1  # beyond it a forward speed's corner and edge are unchanged
         fwd = self.fwd[:]
         k = max(1, edges[0])
         while k < n:
-            v = min(caps[k], math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1]))
+            v = math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1])
+            v = v if v < caps[k] else caps[k]
             if k > last_input and v == fwd[k]:
                 break
             fwd[k] = v
@@ -168,12 +189,14 @@ class _Profile:
         u[-1] = fwd[-1]
         k = top
         while k >= 0:
-            v = min(fwd[k], math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k]))
+            v = math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k])
+            v = v if v < fwd[k] else fwd[k]
             if k < edges[0] and v == u[k]:
                 break
             u[k] = v
             k -= 1
-        retimed = set(edges).union(range(max(k, 0), top + 1))  # edges with a changed speed at either end
+        # edges with a changed speed at either end, then the changed edges not among them
+        retimed = list(range(max(k, 0), top + 1)) + [e for e in edges if e < k or e > top]
         times = self.times[:]
         for e in retimed:
             times[e] = _segment_time_s(lengths[e], u[e], u[e + 1], speed_mps, accel_mps2)
@@ -421,11 +444,11 @@ class _FlightParts:
     """The per-edge numbers a flight's price sums: a flight of the same modes and number of points
     that differs in a few of them is priced from these, recomputing only what those points change."""
 
-    __slots__ = ("pts", "dists", "rises", "headings", "ups", "downs", "profile", "yaw_steps")
+    __slots__ = ("pts", "dists", "rises", "headings", "ups", "downs", "profile", "yaw_steps", "flight")
 
-    def __init__(self, pts, dists, rises, headings, ups, downs, profile, yaw_steps):
+    def __init__(self, pts, dists, rises, headings, ups, downs, profile, yaw_steps, flight):
         self.pts, self.dists, self.rises, self.headings = pts, dists, rises, headings
-        self.ups, self.downs, self.profile, self.yaw_steps = ups, downs, profile, yaw_steps
+        self.ups, self.downs, self.profile, self.yaw_steps, self.flight = ups, downs, profile, yaw_steps, flight
 
 
 def _yaw_step(d: tuple, t: float) -> Optional[tuple]:
@@ -445,30 +468,49 @@ def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_Flig
     c = model.config
     n = len(pts)
     if base is None:
-        pairs = list(zip(pts[:-1], pts[1:]))
-        dists = [math.dist(a, b) for a, b in pairs]
-        rises = [max(b[2] - a[2], 0.0) for a, b in pairs]
-        headings = [_heading(a, b) for a, b in pairs]
-        ups = sum(1 for k in range(n - 1) if ms[k] == WALK and ms[k + 1] != WALK)
-        downs = sum(1 for k in range(n - 1) if ms[k] != WALK and ms[k + 1] == WALK)
+        dists, rises, headings = [], [], []
+        ups = downs = 0
+        for k in range(n - 1):
+            a, b = pts[k], pts[k + 1]
+            dists.append(math.dist(a, b))
+            rises.append(max(b[2] - a[2], 0.0))
+            headings.append(_heading(a, b))
+            ups += ms[k] == WALK and ms[k + 1] != WALK
+            downs += ms[k] != WALK and ms[k + 1] == WALK
+        changed = None
     else:
         old = base.pts
+        changed = [i for i in range(n) if pts[i] != old[i]]
         dists, rises, headings, ups, downs = base.dists[:], base.rises[:], base.headings[:], base.ups, base.downs
-        for e in {e for i in range(n) if pts[i] is not old[i] and pts[i] != old[i] for e in (i - 1, i) if 0 <= e < n - 1}:
-            a, b = pts[e], pts[e + 1]
-            dists[e], rises[e], headings[e] = math.dist(a, b), max(b[2] - a[2], 0.0), _heading(a, b)
+        done = -1
+        for i in changed:
+            for e in (i - 1, i):
+                if done < e < n - 1:
+                    a, b = pts[e], pts[e + 1]
+                    dists[e], rises[e], headings[e] = math.dist(a, b), max(b[2] - a[2], 0.0), _heading(a, b)
+                    done = e
     length = climb_m = 0  # running sums, as sum() adds them up
     for d in dists:
         length += d
     for r in rises:
         climb_m += r
-    first = next((h for h in headings if h is not None), None)
+    first = None
+    for h in headings:
+        if h is not None:
+            first = h
+            break
     prof = c.flight_profile
     profile, yaw_steps, steps, last = None, [], (), None
     if prof is not None:
         args = (c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
-        poly = _flight_polyline(pts, ms[0] == WALK, ms[-1] == WALK, prof)
-        moved = None if base is None or base.profile is None else base.profile.moved(poly, *args)
+        takes_off = ms[0] == WALK
+        poly = _flight_polyline(pts, takes_off, ms[-1] == WALK, prof)
+        moved = None
+        if base is not None and base.profile is not None:
+            # the polyline's points of the changed ones: a take-off point above the first one comes after it
+            at = ([0, 1] if takes_off else [0]) if changed and changed[0] == 0 else []
+            at += [i + takes_off for i in changed if i > 0]
+            moved = base.profile.moved(poly, at, *args) if at else None
         if moved is None:
             profile = _Profile.of(_distinct(poly), *args)
             yaw_steps = [] if profile is None else [_yaw_step(d, t) for d, t in zip(profile.seg, profile.times)]
@@ -480,14 +522,28 @@ def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_Flig
         fly_s = 0
         for t in [] if profile is None else profile.times:
             fly_s += t
-        steps = tuple(s for s in yaw_steps if s is not None)
+        steps = tuple([s for s in yaw_steps if s is not None])
     else:
         fly_s = length / c.flight_speed_mps
-        last = next((h for h in reversed(headings) if h is not None), None)
+        for h in reversed(headings):
+            if h is not None:
+                last = h
+                break
     fixed = model.transition_J * (ups + downs) + c.takeoff_J * ups + c.landing_J * downs
     b = EnergyBreakdown(0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, ups + downs, 0.0, length, 0.0, 0.0, fly_s)
     flight = _Flight(b, (0.0, b.fly_J, b.climb_J, fixed, 0.0, 0.0), first, last, steps)
-    return flight, _FlightParts(pts, dists, rises, headings, ups, downs, profile, yaw_steps)
+    return flight, _FlightParts(pts, dists, rises, headings, ups, downs, profile, yaw_steps, flight)
+
+
+class _Window:
+    """A path priced from scratch, segment by segment: its six running sums before each segment and
+    the heading each is entered with."""
+
+    __slots__ = ("points", "modes", "heading_in", "runs", "terms", "arrivals", "sums", "total_J")
+
+    def __init__(self, points, modes, heading_in, runs, terms, arrivals, sums, total_J):
+        self.points, self.modes, self.heading_in, self.runs = points, modes, heading_in, runs
+        self.terms, self.arrivals, self.sums, self.total_J = terms, arrivals, sums, total_J
 
 
 class PathPricer:
@@ -499,9 +555,9 @@ class PathPricer:
     def __init__(self, model: EnergyModel):
         self.model = model
         self._pieces: dict[tuple, _WalkPiece] = {}
-        self._flights: dict[tuple, _Flight] = {}
-        self._parts: dict[tuple, _FlightParts] = {}  # (number of points, modes) -> the last such flight priced
+        self._flights: dict[tuple, list] = {}  # (number of points, modes) -> the last such flights priced, newest first
         self._runs: dict[tuple, list] = {}
+        self._window: Optional[_Window] = None  # the last path priced from scratch
 
     def walk_piece(self, a: list, b: list) -> _WalkPiece:
         key = (*a, *b)
@@ -511,14 +567,16 @@ class PathPricer:
         return piece
 
     def flight(self, pts: list, ms: list) -> _Flight:
-        key = (tuple(map(tuple, pts)), tuple(ms))
-        f = self._flights.get(key)
-        if f is None:
-            # priced from the last flight of the same shape: a trial move differs from it in a point or two
-            # (the points as the key's tuples: a caller's lists may change after the call)
-            shape = (len(pts), key[1])
-            f, self._parts[shape] = _priced_flight(self.model, key[0], ms, self._parts.get(shape))
-            self._flights[key] = f
+        """One of the last FLIGHTS_KEPT flights of its shape again, or priced from the newest of them:
+        a trial move differs from it in a point or two."""
+        key = tuple(map(tuple, pts))  # a caller's lists may change after the call
+        recent = self._flights.setdefault((len(pts), tuple(ms)), [])
+        for parts in recent:
+            if parts.pts == key:
+                return parts.flight
+        f, parts = _priced_flight(self.model, key, ms, recent[0] if recent else None)
+        recent.insert(0, parts)
+        del recent[FLIGHTS_KEPT:]
         return f
 
     def runs(self, m: list) -> list:
@@ -530,9 +588,37 @@ class PathPricer:
 
     def total_J(self, points_m: list, modes: list, heading_in: Optional[float] = None) -> float:
         """``path_energy(...).total_J`` of waypoints given as lists of floats and modes as a list of
-        ints: the same six sums in the same order, without the rest."""
-        walk = fly = climb = transition = turn = run = 0  # each starts as sum() does
-        for _, (walk_J, fly_J, climb_J, transition_J, turn_J, run_J), _, _ in _terms(self.model, points_m, modes, heading_in, self):
+        ints: the same six sums in the same order, without the rest.  A path that differs from the
+        last one priced from scratch in at most MOVED_MAX waypoints (a trial move) starts from that
+        one's sums before the first segment they touch, and takes its segments over once past them
+        and entered with the same heading."""
+        base = self._window
+        if base is None or len(points_m) != len(base.points) or modes != base.modes or heading_in != base.heading_in or len(points_m) < 2:
+            return self._priced_window(points_m, modes, heading_in)
+        old = base.points
+        changed = [k for k in range(len(points_m)) if points_m[k] != old[k]]
+        if not changed:
+            return base.total_J
+        if len(changed) > MOVED_MAX:  # not a trial of the path remembered: price it whole and remember it instead
+            return self._priced_window(points_m, modes, heading_in)
+        runs = base.runs
+        s = 0
+        while runs[s][2] < changed[0]:
+            s += 1
+        last_touched = s  # the last segment holding a changed waypoint
+        while last_touched + 1 < len(runs) and runs[last_touched + 1][1] <= changed[-1]:
+            last_touched += 1
+        walk, fly, climb, transition, turn, run = base.sums[s]
+        arrival = base.arrivals[s]
+        priced = []
+        for s in range(s, len(runs)):
+            if s > last_touched and arrival == base.arrivals[s]:  # the rest as before
+                priced.extend(base.terms[s:])
+                break
+            walks, i, j = runs[s]
+            terms, _, arrival = _segment(self.model, points_m, modes, walks, i, j, arrival, self, s < len(runs) - 1)
+            priced.append(terms)
+        for walk_J, fly_J, climb_J, transition_J, turn_J, run_J in priced:
             walk += walk_J
             fly += fly_J
             climb += climb_J
@@ -540,6 +626,28 @@ class PathPricer:
             turn += turn_J
             run += run_J
         return float(walk + fly + climb + transition + turn + run)
+
+    def _priced_window(self, points_m: list, modes: list, heading_in: Optional[float]) -> float:
+        """``total_J`` from scratch, remembered segment by segment for the trial moves that follow."""
+        runs = self.runs(modes) if len(points_m) >= 2 else []
+        walk = fly = climb = transition = turn = run = 0  # each starts as sum() does
+        sums, terms_of, arrivals = [(0, 0, 0, 0, 0, 0)], [], []
+        arrival = heading_in
+        for s, (walks, i, j) in enumerate(runs):
+            arrivals.append(arrival)
+            terms, _, arrival = _segment(self.model, points_m, modes, walks, i, j, arrival, self, s < len(runs) - 1)
+            walk_J, fly_J, climb_J, transition_J, turn_J, run_J = terms
+            walk += walk_J
+            fly += fly_J
+            climb += climb_J
+            transition += transition_J
+            turn += turn_J
+            run += run_J
+            terms_of.append(terms)
+            sums.append((walk, fly, climb, transition, turn, run))
+        total = float(walk + fly + climb + transition + turn + run)
+        self._window = _Window([q[:] for q in points_m], list(modes), heading_in, runs, terms_of, arrivals, sums, total)
+        return total
 
     def segment_headings(self, positions_m, modes) -> list[Optional[float]]:
         return [t[3] for t in _terms(self.model, *_as_lists(positions_m, modes), None, self)]
@@ -559,35 +667,44 @@ def _terms(model: EnergyModel, p: list, m: list, heading_in: Optional[float], me
     for a walk, its length, the heading it is entered with)."""
     if len(p) < 2:
         return
-    c = model.config
     arrival: Optional[float] = heading_in  # heading at the end of the previous segment
-    for walks, i, j in _runs_of_modes(m) if memo is None else memo.runs(m):
-        arrived = arrival
-        pts = p[i : j + 1]
-        if walks:
-            pairs = zip(pts[:-1], pts[1:])
-            pieces = [_walk_piece(model, a, b) for a, b in pairs] if memo is None else [memo.walk_piece(a, b) for a, b in pairs]
-            heading, turn_J = arrival, 0.0
-            length = priced_m = 0  # running sums, as sum() adds them up
-            for piece in pieces:
-                if piece.heading_rad is not None:
-                    turn_J += _turn_J(c, heading, piece.heading_rad)
-                    heading = piece.heading_rad
-                length += piece.length_m
-                # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
-                priced_m += piece.priced_m
-            arrival = heading
-            run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
-            yield True, (model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, turn_J, run_J), length, arrived
-            continue
-        flight = _flight(model, pts, m[i : j + 1]) if memo is None else memo.flight(pts, m[i : j + 1])
-        if arrival is None:  # the path starts with this flight: the start faces its first edge
-            arrival = flight.first_heading_rad
-        if c.flight_profile is not None:
-            arrival = _landed_heading(flight.steps, arrival, c.flight_profile.yaw_rate_radps)
-        elif flight.last_heading_rad is not None:
-            arrival = flight.last_heading_rad
-        yield False, flight.terms, flight, arrived
+    runs = _runs_of_modes(m) if memo is None else memo.runs(m)
+    for s, (walks, i, j) in enumerate(runs):
+        terms, extra, out = _segment(model, p, m, walks, i, j, arrival, memo, s < len(runs) - 1)
+        yield walks, terms, extra, arrival
+        arrival = out
+
+
+def _segment(model: EnergyModel, p: list, m: list, walks: bool, i: int, j: int, arrival: Optional[float], memo: Optional[PathPricer], onward: bool) -> tuple:
+    """The segment of waypoints i..j entered with heading ``arrival``: (its six energy terms, its
+    _Flight or, for a walk, its length, the heading it ends with; for a flight only when ``onward``,
+    a segment following it)."""
+    c = model.config
+    pts = p[i : j + 1]
+    if walks:
+        pairs = zip(pts[:-1], pts[1:])
+        pieces = [_walk_piece(model, a, b) for a, b in pairs] if memo is None else [memo.walk_piece(a, b) for a, b in pairs]
+        heading, turn_J = arrival, 0.0
+        length = priced_m = 0  # running sums, as sum() adds them up
+        for piece in pieces:
+            if piece.heading_rad is not None:
+                turn_J += _turn_J(c, heading, piece.heading_rad)
+                heading = piece.heading_rad
+            length += piece.length_m
+            # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
+            priced_m += piece.priced_m
+        run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
+        return (model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, turn_J, run_J), length, heading
+    flight = _flight(model, pts, m[i : j + 1]) if memo is None else memo.flight(pts, m[i : j + 1])
+    if not onward:
+        return flight.terms, flight, None
+    if arrival is None:  # the path starts with this flight: the start faces its first edge
+        arrival = flight.first_heading_rad
+    if c.flight_profile is not None:
+        arrival = _landed_heading(flight.steps, arrival, c.flight_profile.yaw_rate_radps)
+    elif flight.last_heading_rad is not None:
+        arrival = flight.last_heading_rad
+    return flight.terms, flight, arrival
 
 
 def _breakdown(t: tuple) -> EnergyBreakdown:
