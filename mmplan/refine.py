@@ -21,14 +21,17 @@ construction, not here) and the path's energy strictly falls:
 The energy is the path's (``costs.energy.path_energy``): turning at walk
 waypoints and the flight controller's slow-downs at corners depend on the
 neighbouring edges, so a move is priced on the segments it can change.  Prices
-come from ``costs.energy.PathPricer``, which remembers each walk edge's and
-flight's share (a trial move pays only for what it changes; the same numbers
-bit for bit), edge and state checks are remembered within a call, and a
+come from ``costs.energy.PathPricer``, which remembers each walk edge's share,
+the last flights of each shape and the last path priced whole (a trial move
+pays for the segments it touches and, within a flight, for the edges and
+profile speeds it reaches; the same numbers bit for bit), edge and state
+checks are remembered within a call, and a
 waypoint whose stretch and step are as at its last fruitless attempt is not
 tried again (it would fail the same way).
 
 Both are deterministic.  A budget bounds the work: ``max_checks`` distinct edge
-checks per path (deterministic), and optionally a wall-clock cap ``time_s``.
+checks and ``max_trials`` priced trial moves per path (deterministic), and optionally a wall-clock
+cap ``time_s``.
 """
 
 from __future__ import annotations
@@ -65,6 +68,9 @@ class RefineSettings:
     max_sweeps: int = 200
     corner_rounds: int = 3  # passes of cut_corners, each followed by local moves
     max_checks: int = _PLANNER["refine_max_checks"].default  # distinct edge checks per path: the deterministic budget
+    # trial moves priced per path, the other deterministic budget: a long flight prices its whole profile
+    # stretch for each (about 40 µs); the shipped worlds and the site benchmarks price at most 22,000
+    max_trials: int = 50_000
     time_s: Optional[float] = _PLANNER["refine_time_s"].default  # wall-clock cap on top (a seed then no longer fixes the result)
 
     @staticmethod
@@ -75,11 +81,12 @@ class RefineSettings:
 class _Budget:
     def __init__(self, settings: RefineSettings):
         self.checks_left = settings.max_checks
+        self.trials_left = settings.max_trials
         self.deadline = None if settings.time_s is None else time.perf_counter() + settings.time_s
 
     @property
     def spent(self) -> bool:
-        return self.checks_left <= 0 or (self.deadline is not None and time.perf_counter() > self.deadline)
+        return self.checks_left <= 0 or self.trials_left <= 0 or (self.deadline is not None and time.perf_counter() > self.deadline)
 
 
 class PathRefiner:
@@ -199,8 +206,9 @@ class PathRefiner:
         heading = self._headings[run]
         # the same step from the same stretch prices and checks the same trials: it fails again
         attempt = (ks[0] - lo, len(ks), step, p[lo : hi + 1].tobytes(), m[lo : hi + 1].tobytes(), heading)
-        if attempt in self._failed:
+        if attempt in self._failed or self._budget.spent:
             return False
+        self._budget.trials_left -= len(directions)
         window = p[lo : hi + 1].tolist()
         mw = m[lo : hi + 1].tolist()
         current = self._energy_J(window, mw, heading)
@@ -235,7 +243,8 @@ class PathRefiner:
     def refine(self, positions_m: np.ndarray, modes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A valid path of no more energy, with the same start, goal and mode sequence (runs may merge).
 
-        Stops early, with the best path so far, once ``max_checks`` edge checks (or ``time_s``) are spent."""
+        Stops early, with the best path so far, once ``max_checks`` edge checks, ``max_trials`` trial
+        moves (or ``time_s``) are spent."""
         self._budget = _Budget(self._settings)
         self._edges.clear()  # answers free of the budget would make a call depend on the ones before it
         self._failed.clear()
