@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import numpy as np
 
@@ -423,15 +423,22 @@ class _WalkPiece:
     heading_rad: Optional[float]
 
 
-@dataclass(frozen=True)
-class _Flight:
-    """A flight's energy and what its landed heading needs: all fixed by its points and modes."""
+class _Flight(NamedTuple):
+    """A flight's energy and what its landed heading needs: all fixed by its points and modes (a
+    named tuple: refinement makes thousands, and reads the breakdown of few)."""
 
-    breakdown: EnergyBreakdown
-    terms: tuple  # the breakdown's six energy terms in EnergyBreakdown.total_J's order
+    terms: tuple  # its six energy terms in EnergyBreakdown.total_J's order
+    transitions: int
+    length_m: float
+    fly_s: float
     first_heading_rad: Optional[float]  # of its first horizontal edge (a path that starts flying faces it)
     last_heading_rad: Optional[float]  # of its last horizontal edge (the landed heading without a flight profile)
     steps: tuple  # (heading, seconds) of the controller's edges it yaws toward (with a flight profile)
+
+    @property
+    def breakdown(self) -> EnergyBreakdown:
+        _, fly_J, climb_J, fixed_J, _, _ = self.terms
+        return EnergyBreakdown(0.0, fly_J, climb_J, fixed_J, self.transitions, 0.0, self.length_m, 0.0, 0.0, self.fly_s)
 
 
 def _walk_piece(model: EnergyModel, a: list, b: list) -> _WalkPiece:
@@ -530,8 +537,8 @@ def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_Flig
                 last = h
                 break
     fixed = model.transition_J * (ups + downs) + c.takeoff_J * ups + c.landing_J * downs
-    b = EnergyBreakdown(0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, ups + downs, 0.0, length, 0.0, 0.0, fly_s)
-    flight = _Flight(b, (0.0, b.fly_J, b.climb_J, fixed, 0.0, 0.0), first, last, steps)
+    terms = (0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, 0.0, 0.0)
+    flight = _Flight(terms, ups + downs, length, fly_s, first, last, steps)
     return flight, _FlightParts(pts, dists, rises, headings, ups, downs, profile, yaw_steps, flight)
 
 
