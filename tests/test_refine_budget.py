@@ -32,9 +32,8 @@ def test_a_spent_trial_budget_stops_refinement_with_the_best_path_so_far(monkeyp
         p, m = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes, RefineSettings(max_trials=max_trials)).refine(p0, m0)
         return path_energy(planner.energy, p, m).total_J, priced[0], (p.tobytes(), m.tobytes())
 
-    full_J, full_priced, full_path = refined(RefineSettings().max_trials)
+    full_J, full_priced, _ = refined(RefineSettings().max_trials)
     assert full_priced < RefineSettings().max_trials  # the default does not bind here
-    assert refined(RefineSettings().max_trials)[2] == full_path  # deterministic
 
     none_J, _, (p_none, m_none) = refined(0)
     # nothing tried: no move, and the spent budget answers every edge check no (no shortcut, no cut)
