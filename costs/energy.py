@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import numpy as np
 
@@ -43,6 +43,8 @@ from mmplan.modes import Mode
 
 WALK = Mode.WALK.index
 FLY_HEADING_MIN_FRAC = 0.3  # the flight controller yaws toward an edge only when this much of it is horizontal (sim.control_fly.HEADING_MIN_FRAC)
+FLIGHTS_KEPT = 3  # flights of one shape a pricer remembers: a window of refinement holds a few
+MOVED_MAX = 2  # waypoints a trial move of refinement changes (a joint move: a take-off or landing point and its fly neighbour)
 LONG_FLIGHT_M = 100.0  # m, the straight flight on which the take-off and landing overheads are taken
 
 
@@ -60,9 +62,14 @@ def _segment_time_s(length_m: float, u0: float, u1: float, v_max: float, accel: 
     """Trapezoidal time over one polyline edge from speed u0 to u1 (both reachable), at most v_max."""
     if length_m <= 0.0:
         return 0.0
-    v_peak = min(v_max, math.sqrt(max(accel * length_m + 0.5 * (u0 * u0 + u1 * u1), 0.0)))
+    # min(a, b) written as `b if b < a else a`, max(a, b) as `b if b > a else a` (what the builtins
+    # return, ties included) in the profile's hot loops: the same floats without the calls
+    square = accel * length_m + 0.5 * (u0 * u0 + u1 * u1)
+    peak = math.sqrt(square if square > 0.0 else 0.0)
+    v_peak = peak if peak < v_max else v_max
     ramps_m = (2.0 * v_peak * v_peak - u0 * u0 - u1 * u1) / (2.0 * accel)
-    cruise_m = max(length_m - ramps_m, 0.0)
+    cruise_m = length_m - ramps_m
+    cruise_m = cruise_m if cruise_m > 0.0 else 0.0
     return (v_peak - u0) / accel + (v_peak - u1) / accel + cruise_m / v_peak
 
 
@@ -78,26 +85,122 @@ def profile_edges(points_m, speed_mps: float, accel_mps2: float, corner_min_frac
 
 def _profile_edges(raw: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> tuple[list, list]:
     """``profile_edges`` of a polyline given as lists of floats."""
+    profile = _Profile.of(_distinct(raw), speed_mps, accel_mps2, corner_min_frac)
+    return ([], []) if profile is None else (profile.seg, profile.times)
+
+
+def _distinct(raw: list) -> list:
+    """The polyline without the points within 1e-6 m of the one kept before them."""
     pts = [raw[0]] if raw else []
     for q in raw[1:]:
         if math.dist(q, pts[-1]) > 1e-6:
             pts.append(q)
-    n = len(pts)
-    if n < 2:
-        return [], []
-    seg = [(b[0] - a[0], b[1] - a[1], b[2] - a[2]) for a, b in zip(pts[:-1], pts[1:])]
-    lengths = [math.sqrt(x * x + y * y + z * z) for x, y, z in seg]
-    u = [speed_mps] * n
-    u[0] = u[-1] = 0.0
-    for k in range(1, n - 1):
-        a, b = seg[k - 1], seg[k]
-        cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (lengths[k - 1] * lengths[k])
-        u[k] = speed_mps * max(corner_min_frac, 1.0 - math.acos(min(1.0, max(-1.0, cos))) / math.pi)
-    for k in range(1, n):  # forward: what acceleration can reach
-        u[k] = min(u[k], math.sqrt(u[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1]))
-    for k in range(n - 2, -1, -1):  # backward: what deceleration allows
-        u[k] = min(u[k], math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k]))
-    return seg, [_segment_time_s(lengths[k], u[k], u[k + 1], speed_mps, accel_mps2) for k in range(n - 1)]
+    return pts
+
+
+def _edge(a: list, b: list) -> tuple[tuple, float]:
+    x, y, z = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    return (x, y, z), math.sqrt(x * x + y * y + z * z)
+
+
+def _corner_mps(a: tuple, b: tuple, length_a: float, length_b: float, speed_mps: float, corner_min_frac: float) -> float:
+    cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (length_a * length_b)
+    cos = cos if cos > -1.0 else -1.0
+    frac = 1.0 - math.acos(cos if cos < 1.0 else 1.0) / math.pi
+    return speed_mps * (frac if frac > corner_min_frac else corner_min_frac)
+
+
+class _Profile:
+    """The trapezoidal profile of a polyline of distinct points, kept edge by edge and pass by pass,
+    so that a polyline differing in a few points is profiled from it (``moved``) with the same
+    operations on the same values as from scratch: the same floats."""
+
+    __slots__ = ("poly", "seg", "lengths", "caps", "fwd", "u", "times")
+
+    def __init__(self, poly, seg, lengths, caps, fwd, u, times):
+        self.poly, self.seg, self.lengths, self.caps, self.fwd, self.u, self.times = poly, seg, lengths, caps, fwd, u, times
+
+    @staticmethod
+    def of(pts: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> Optional["_Profile"]:
+        """The profile of ``pts`` (no two consecutive within 1e-6 m); None for fewer than two points."""
+        n = len(pts)
+        if n < 2:
+            return None
+        seg, lengths = [], []
+        for k in range(n - 1):
+            d, length = _edge(pts[k], pts[k + 1])
+            seg.append(d)
+            lengths.append(length)
+        caps = [speed_mps] * n
+        caps[0] = caps[-1] = 0.0
+        for k in range(1, n - 1):
+            caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac)
+        fwd = caps[:]
+        for k in range(1, n):  # forward: what acceleration can reach
+            v = math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1])
+            if v < fwd[k]:
+                fwd[k] = v
+        u = fwd[:]
+        for k in range(n - 2, -1, -1):  # backward: what deceleration allows
+            v = math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k])
+            if v < u[k]:
+                u[k] = v
+        times = [_segment_time_s(lengths[k], u[k], u[k + 1], speed_mps, accel_mps2) for k in range(n - 1)]
+        return _Profile(pts, seg, lengths, caps, fwd, u, times)
+
+    def moved(self, poly: list, changed: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> Optional[tuple["_Profile", list]]:
+        """(The profile of ``poly``, the edges whose direction or time differ) for a polyline of as many
+        points as this one's that differs from it in the points ``changed`` (ascending); None when a
+        changed edge is within 1e-6 m (``_distinct`` would drop a point: profile it from scratch).
+        Only the changed edges, their corners and the speeds the two passes carry on from them are
+        recomputed: each pass stops where its value is this profile's again with the inputs beyond
+        unchanged."""
+        n = len(poly)
+        if n != len(self.poly):
+            return None
+        edges = []
+        for i in changed:
+            for e in (i - 1, i):
+                if 0 <= e < n - 1 and (not edges or e > edges[-1]):
+                    edges.append(e)
+        seg, lengths, caps = self.seg[:], self.lengths[:], self.caps[:]
+        for e in edges:
+            if math.dist(poly[e + 1], poly[e]) <= 1e-6:
+                return None
+            seg[e], lengths[e] = _edge(poly[e], poly[e + 1])
+        corner = 0
+        for e in edges:
+            for k in (e, e + 1):
+                if corner < k < n - 1:
+                    caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac)
+                    corner = k
+        last_input = edges[-1] + 1  # beyond it a forward speed's corner and edge are unchanged
+        fwd = self.fwd[:]
+        k = max(1, edges[0])
+        while k < n:
+            v = math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1])
+            v = v if v < caps[k] else caps[k]
+            if k > last_input and v == fwd[k]:
+                break
+            fwd[k] = v
+            k += 1
+        top = min(max(k - 1, edges[-1]), n - 2)  # the highest backward speed whose inputs changed
+        u = self.u[:]
+        u[-1] = fwd[-1]
+        k = top
+        while k >= 0:
+            v = math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k])
+            v = v if v < fwd[k] else fwd[k]
+            if k < edges[0] and v == u[k]:
+                break
+            u[k] = v
+            k -= 1
+        # edges with a changed speed at either end, then the changed edges not among them
+        retimed = list(range(max(k, 0), top + 1)) + [e for e in edges if e < k or e > top]
+        times = self.times[:]
+        for e in retimed:
+            times[e] = _segment_time_s(lengths[e], u[e], u[e + 1], speed_mps, accel_mps2)
+        return _Profile(poly, seg, lengths, caps, fwd, u, times), retimed
 
 
 def profile_time_s(points_m, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> float:
@@ -320,15 +423,22 @@ class _WalkPiece:
     heading_rad: Optional[float]
 
 
-@dataclass(frozen=True)
-class _Flight:
-    """A flight's energy and what its landed heading needs: all fixed by its points and modes."""
+class _Flight(NamedTuple):
+    """A flight's energy and what its landed heading needs: all fixed by its points and modes (a
+    named tuple: refinement makes thousands, and reads the breakdown of few)."""
 
-    breakdown: EnergyBreakdown
-    terms: tuple  # the breakdown's six energy terms in EnergyBreakdown.total_J's order
+    terms: tuple  # its six energy terms in EnergyBreakdown.total_J's order
+    transitions: int
+    length_m: float
+    fly_s: float
     first_heading_rad: Optional[float]  # of its first horizontal edge (a path that starts flying faces it)
     last_heading_rad: Optional[float]  # of its last horizontal edge (the landed heading without a flight profile)
     steps: tuple  # (heading, seconds) of the controller's edges it yaws toward (with a flight profile)
+
+    @property
+    def breakdown(self) -> EnergyBreakdown:
+        _, fly_J, climb_J, fixed_J, _, _ = self.terms
+        return EnergyBreakdown(0.0, fly_J, climb_J, fixed_J, self.transitions, 0.0, self.length_m, 0.0, 0.0, self.fly_s)
 
 
 def _walk_piece(model: EnergyModel, a: list, b: list) -> _WalkPiece:
@@ -337,34 +447,110 @@ def _walk_piece(model: EnergyModel, a: list, b: list) -> _WalkPiece:
     return _WalkPiece(length, priced, _heading(a, b))
 
 
+class _FlightParts:
+    """The per-edge numbers a flight's price sums: a flight of the same modes and number of points
+    that differs in a few of them is priced from these, recomputing only what those points change."""
+
+    __slots__ = ("pts", "dists", "rises", "headings", "ups", "downs", "profile", "yaw_steps", "flight")
+
+    def __init__(self, pts, dists, rises, headings, ups, downs, profile, yaw_steps, flight):
+        self.pts, self.dists, self.rises, self.headings = pts, dists, rises, headings
+        self.ups, self.downs, self.profile, self.yaw_steps, self.flight = ups, downs, profile, yaw_steps, flight
+
+
+def _yaw_step(d: tuple, t: float) -> Optional[tuple]:
+    """(heading, seconds) of a controller edge it yaws toward, None for a steep one."""
+    dx, dy, dz = d
+    return (math.atan2(dy, dx), t) if math.hypot(dx, dy) > FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz) else None
+
+
 def _flight(model: EnergyModel, pts: list, ms: list) -> _Flight:
+    return _priced_flight(model, pts, ms, None)[0]
+
+
+def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_FlightParts]) -> tuple[_Flight, _FlightParts]:
+    """A flight's price and its parts; ``base``: the parts of a flight of the same modes and number of
+    points, from which only the edges next to the points that differ are priced again (the sums
+    are taken over all edges in the same order either way: the same floats)."""
     c = model.config
-    length = climb_m = ups = downs = 0  # running sums, as sum() adds them up
+    n = len(pts)
+    if base is None:
+        dists, rises, headings = [], [], []
+        ups = downs = 0
+        for k in range(n - 1):
+            a, b = pts[k], pts[k + 1]
+            dists.append(math.dist(a, b))
+            rises.append(max(b[2] - a[2], 0.0))
+            headings.append(_heading(a, b))
+            ups += ms[k] == WALK and ms[k + 1] != WALK
+            downs += ms[k] != WALK and ms[k + 1] == WALK
+        changed = None
+    else:
+        old = base.pts
+        changed = [i for i in range(n) if pts[i] != old[i]]
+        dists, rises, headings, ups, downs = base.dists[:], base.rises[:], base.headings[:], base.ups, base.downs
+        done = -1
+        for i in changed:
+            for e in (i - 1, i):
+                if done < e < n - 1:
+                    a, b = pts[e], pts[e + 1]
+                    dists[e], rises[e], headings[e] = math.dist(a, b), max(b[2] - a[2], 0.0), _heading(a, b)
+                    done = e
+    length = climb_m = 0  # running sums, as sum() adds them up
+    for d in dists:
+        length += d
+    for r in rises:
+        climb_m += r
     first = None
-    for k in range(len(pts) - 1):
-        a, b = pts[k], pts[k + 1]
-        length += math.dist(a, b)
-        climb_m += max(b[2] - a[2], 0.0)
-        ups += ms[k] == WALK and ms[k + 1] != WALK
-        downs += ms[k] != WALK and ms[k + 1] == WALK
-        if first is None:
-            first = _heading(a, b)
+    for h in headings:
+        if h is not None:
+            first = h
+            break
     prof = c.flight_profile
-    steps: list = []
-    last = None
+    profile, yaw_steps, steps, last = None, [], (), None
     if prof is not None:
-        edges, times = _profile_edges(_flight_polyline(pts, ms[0] == WALK, ms[-1] == WALK, prof), c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+        args = (c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+        takes_off = ms[0] == WALK
+        poly = _flight_polyline(pts, takes_off, ms[-1] == WALK, prof)
+        moved = None
+        if base is not None and base.profile is not None:
+            # the polyline's points of the changed ones: a take-off point above the first one comes after it
+            at = ([0, 1] if takes_off else [0]) if changed and changed[0] == 0 else []
+            at += [i + takes_off for i in changed if i > 0]
+            moved = base.profile.moved(poly, at, *args) if at else None
+        if moved is None:
+            profile = _Profile.of(_distinct(poly), *args)
+            yaw_steps = [] if profile is None else [_yaw_step(d, t) for d, t in zip(profile.seg, profile.times)]
+        else:
+            profile, retimed = moved
+            yaw_steps = base.yaw_steps[:]
+            for e in retimed:
+                yaw_steps[e] = _yaw_step(profile.seg[e], profile.times[e])
         fly_s = 0
-        for (dx, dy, dz), t in zip(edges, times):
+        for t in [] if profile is None else profile.times:
             fly_s += t
-            if math.hypot(dx, dy) > FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz):
-                steps.append((math.atan2(dy, dx), t))
+        steps = tuple([s for s in yaw_steps if s is not None])
     else:
         fly_s = length / c.flight_speed_mps
-        last = next((h for h in (_heading(a, b) for a, b in zip(pts[-2::-1], pts[::-1])) if h is not None), None)
+        for h in reversed(headings):
+            if h is not None:
+                last = h
+                break
     fixed = model.transition_J * (ups + downs) + c.takeoff_J * ups + c.landing_J * downs
-    b = EnergyBreakdown(0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, ups + downs, 0.0, length, 0.0, 0.0, fly_s)
-    return _Flight(b, (0.0, b.fly_J, b.climb_J, fixed, 0.0, 0.0), first, last, tuple(steps))
+    terms = (0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, fixed, 0.0, 0.0)
+    flight = _Flight(terms, ups + downs, length, fly_s, first, last, steps)
+    return flight, _FlightParts(pts, dists, rises, headings, ups, downs, profile, yaw_steps, flight)
+
+
+class _Window:
+    """A path priced from scratch, segment by segment: its six running sums before each segment and
+    the heading each is entered with."""
+
+    __slots__ = ("points", "modes", "heading_in", "runs", "terms", "arrivals", "sums", "total_J")
+
+    def __init__(self, points, modes, heading_in, runs, terms, arrivals, sums, total_J):
+        self.points, self.modes, self.heading_in, self.runs = points, modes, heading_in, runs
+        self.terms, self.arrivals, self.sums, self.total_J = terms, arrivals, sums, total_J
 
 
 class PathPricer:
@@ -376,8 +562,9 @@ class PathPricer:
     def __init__(self, model: EnergyModel):
         self.model = model
         self._pieces: dict[tuple, _WalkPiece] = {}
-        self._flights: dict[tuple, _Flight] = {}
+        self._flights: dict[tuple, list] = {}  # (number of points, modes) -> the last such flights priced, newest first
         self._runs: dict[tuple, list] = {}
+        self._window: Optional[_Window] = None  # the last path priced from scratch
 
     def walk_piece(self, a: list, b: list) -> _WalkPiece:
         key = (*a, *b)
@@ -387,10 +574,16 @@ class PathPricer:
         return piece
 
     def flight(self, pts: list, ms: list) -> _Flight:
-        key = (tuple(map(tuple, pts)), tuple(ms))
-        f = self._flights.get(key)
-        if f is None:
-            f = self._flights[key] = _flight(self.model, pts, ms)
+        """One of the last FLIGHTS_KEPT flights of its shape again, or priced from the newest of them:
+        a trial move differs from it in a point or two."""
+        key = tuple(map(tuple, pts))  # a caller's lists may change after the call
+        recent = self._flights.setdefault((len(pts), tuple(ms)), [])
+        for parts in recent:
+            if parts.pts == key:
+                return parts.flight
+        f, parts = _priced_flight(self.model, key, ms, recent[0] if recent else None)
+        recent.insert(0, parts)
+        del recent[FLIGHTS_KEPT:]
         return f
 
     def runs(self, m: list) -> list:
@@ -402,9 +595,37 @@ class PathPricer:
 
     def total_J(self, points_m: list, modes: list, heading_in: Optional[float] = None) -> float:
         """``path_energy(...).total_J`` of waypoints given as lists of floats and modes as a list of
-        ints: the same six sums in the same order, without the rest."""
-        walk = fly = climb = transition = turn = run = 0  # each starts as sum() does
-        for _, (walk_J, fly_J, climb_J, transition_J, turn_J, run_J), _, _ in _terms(self.model, points_m, modes, heading_in, self):
+        ints: the same six sums in the same order, without the rest.  A path that differs from the
+        last one priced from scratch in at most MOVED_MAX waypoints (a trial move) starts from that
+        one's sums before the first segment they touch, and takes its segments over once past them
+        and entered with the same heading."""
+        base = self._window
+        if base is None or len(points_m) != len(base.points) or modes != base.modes or heading_in != base.heading_in or len(points_m) < 2:
+            return self._priced_window(points_m, modes, heading_in)
+        old = base.points
+        changed = [k for k in range(len(points_m)) if points_m[k] != old[k]]
+        if not changed:
+            return base.total_J
+        if len(changed) > MOVED_MAX:  # not a trial of the path remembered: price it whole and remember it instead
+            return self._priced_window(points_m, modes, heading_in)
+        runs = base.runs
+        s = 0
+        while runs[s][2] < changed[0]:
+            s += 1
+        last_touched = s  # the last segment holding a changed waypoint
+        while last_touched + 1 < len(runs) and runs[last_touched + 1][1] <= changed[-1]:
+            last_touched += 1
+        walk, fly, climb, transition, turn, run = base.sums[s]
+        arrival = base.arrivals[s]
+        priced = []
+        for s in range(s, len(runs)):
+            if s > last_touched and arrival == base.arrivals[s]:  # the rest as before
+                priced.extend(base.terms[s:])
+                break
+            walks, i, j = runs[s]
+            terms, _, arrival = _segment(self.model, points_m, modes, walks, i, j, arrival, self, s < len(runs) - 1)
+            priced.append(terms)
+        for walk_J, fly_J, climb_J, transition_J, turn_J, run_J in priced:
             walk += walk_J
             fly += fly_J
             climb += climb_J
@@ -412,6 +633,28 @@ class PathPricer:
             turn += turn_J
             run += run_J
         return float(walk + fly + climb + transition + turn + run)
+
+    def _priced_window(self, points_m: list, modes: list, heading_in: Optional[float]) -> float:
+        """``total_J`` from scratch, remembered segment by segment for the trial moves that follow."""
+        runs = self.runs(modes) if len(points_m) >= 2 else []
+        walk = fly = climb = transition = turn = run = 0  # each starts as sum() does
+        sums, terms_of, arrivals = [(0, 0, 0, 0, 0, 0)], [], []
+        arrival = heading_in
+        for s, (walks, i, j) in enumerate(runs):
+            arrivals.append(arrival)
+            terms, _, arrival = _segment(self.model, points_m, modes, walks, i, j, arrival, self, s < len(runs) - 1)
+            walk_J, fly_J, climb_J, transition_J, turn_J, run_J = terms
+            walk += walk_J
+            fly += fly_J
+            climb += climb_J
+            transition += transition_J
+            turn += turn_J
+            run += run_J
+            terms_of.append(terms)
+            sums.append((walk, fly, climb, transition, turn, run))
+        total = float(walk + fly + climb + transition + turn + run)
+        self._window = _Window([q[:] for q in points_m], list(modes), heading_in, runs, terms_of, arrivals, sums, total)
+        return total
 
     def segment_headings(self, positions_m, modes) -> list[Optional[float]]:
         return [t[3] for t in _terms(self.model, *_as_lists(positions_m, modes), None, self)]
@@ -431,35 +674,44 @@ def _terms(model: EnergyModel, p: list, m: list, heading_in: Optional[float], me
     for a walk, its length, the heading it is entered with)."""
     if len(p) < 2:
         return
-    c = model.config
     arrival: Optional[float] = heading_in  # heading at the end of the previous segment
-    for walks, i, j in _runs_of_modes(m) if memo is None else memo.runs(m):
-        arrived = arrival
-        pts = p[i : j + 1]
-        if walks:
-            pairs = zip(pts[:-1], pts[1:])
-            pieces = [_walk_piece(model, a, b) for a, b in pairs] if memo is None else [memo.walk_piece(a, b) for a, b in pairs]
-            heading, turn_J = arrival, 0.0
-            length = priced_m = 0  # running sums, as sum() adds them up
-            for piece in pieces:
-                if piece.heading_rad is not None:
-                    turn_J += _turn_J(c, heading, piece.heading_rad)
-                    heading = piece.heading_rad
-                length += piece.length_m
-                # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
-                priced_m += piece.priced_m
-            arrival = heading
-            run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
-            yield True, (model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, turn_J, run_J), length, arrived
-            continue
-        flight = _flight(model, pts, m[i : j + 1]) if memo is None else memo.flight(pts, m[i : j + 1])
-        if arrival is None:  # the path starts with this flight: the start faces its first edge
-            arrival = flight.first_heading_rad
-        if c.flight_profile is not None:
-            arrival = _landed_heading(flight.steps, arrival, c.flight_profile.yaw_rate_radps)
-        elif flight.last_heading_rad is not None:
-            arrival = flight.last_heading_rad
-        yield False, flight.terms, flight, arrived
+    runs = _runs_of_modes(m) if memo is None else memo.runs(m)
+    for s, (walks, i, j) in enumerate(runs):
+        terms, extra, out = _segment(model, p, m, walks, i, j, arrival, memo, s < len(runs) - 1)
+        yield walks, terms, extra, arrival
+        arrival = out
+
+
+def _segment(model: EnergyModel, p: list, m: list, walks: bool, i: int, j: int, arrival: Optional[float], memo: Optional[PathPricer], onward: bool) -> tuple:
+    """The segment of waypoints i..j entered with heading ``arrival``: (its six energy terms, its
+    _Flight or, for a walk, its length, the heading it ends with; for a flight only when ``onward``,
+    a segment following it)."""
+    c = model.config
+    pts = p[i : j + 1]
+    if walks:
+        pairs = zip(pts[:-1], pts[1:])
+        pieces = [_walk_piece(model, a, b) for a, b in pairs] if memo is None else [memo.walk_piece(a, b) for a, b in pairs]
+        heading, turn_J = arrival, 0.0
+        length = priced_m = 0  # running sums, as sum() adds them up
+        for piece in pieces:
+            if piece.heading_rad is not None:
+                turn_J += _turn_J(c, heading, piece.heading_rad)
+                heading = piece.heading_rad
+            length += piece.length_m
+            # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
+            priced_m += piece.priced_m
+        run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
+        return (model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, turn_J, run_J), length, heading
+    flight = _flight(model, pts, m[i : j + 1]) if memo is None else memo.flight(pts, m[i : j + 1])
+    if not onward:
+        return flight.terms, flight, None
+    if arrival is None:  # the path starts with this flight: the start faces its first edge
+        arrival = flight.first_heading_rad
+    if c.flight_profile is not None:
+        arrival = _landed_heading(flight.steps, arrival, c.flight_profile.yaw_rate_radps)
+    elif flight.last_heading_rad is not None:
+        arrival = flight.last_heading_rad
+    return flight.terms, flight, arrival
 
 
 def _breakdown(t: tuple) -> EnergyBreakdown:
