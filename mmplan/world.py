@@ -238,65 +238,54 @@ def swept_boxes_collide(
 
 # Bounds are padded by this much so that rounding never drops a pair the exact test would call a hit.
 _BOUND_PAD_M = 1e-6
-# Below this many (item, box) combinations every combination is tested; the grid costs more than it saves.
-_DENSE_PAIRS = 4096
+# Items are paired with boxes this many at a time (bounds the (items x box words) masks in memory).
+_ITEMS_PER_CHUNK = 65536
 
 
 def overlapping_pairs(lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(item, box) index pairs whose axis-aligned bounds overlap with positive volume, each pair once.
+    """(item, box) index pairs whose axis-aligned bounds overlap with positive volume, each pair once,
+    ordered by item, then box.
 
-    A uniform grid over x-y: every item and every box is listed in the cells
-    its bounds cover, and a pair is reported in the cell holding the lower
-    corner of the two bounds' intersection, so it is found exactly once.
-    Cells are as wide as the items' median x-y extent, so an item covers a
-    few cells whatever the world's size.
+    Per axis the boxes an item overlaps are those whose lower bound lies below the item's upper
+    bound (a prefix of the boxes sorted by lower bound) and whose upper bound lies above the
+    item's lower bound (a suffix of the boxes sorted by upper bound).  With a bit per box, each
+    prefix and suffix is one precomputed mask, so an item's boxes are the AND of six masks it
+    picks with a binary search: exact, with no grid to tune, and a few word operations per item
+    and 64 boxes.
     """
+    lo, hi = np.asarray(lo, float).reshape(-1, 3), np.asarray(hi, float).reshape(-1, 3)
+    box_lo, box_hi = np.asarray(box_lo, float).reshape(-1, 3), np.asarray(box_hi, float).reshape(-1, 3)
     m, k = len(lo), len(box_lo)
     if m == 0 or k == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    if m * k <= _DENSE_PAIRS:
-        item, box = np.repeat(np.arange(m), k), np.tile(np.arange(k), m)
-        keep = np.all((lo[item] < box_hi[box]) & (hi[item] > box_lo[box]), axis=1)
-        return item[keep], box[keep]
-    cell = max(float(np.median(np.max(hi[:, :2] - lo[:, :2], axis=1))), 1e-3)
-    origin = np.minimum(lo[:, :2].min(axis=0), box_lo[:, :2].min(axis=0))
-
-    def cells(l, h):
-        c0 = np.floor((l[:, :2] - origin) / cell).astype(np.int64)
-        c1 = np.floor((h[:, :2] - origin) / cell).astype(np.int64)
-        return c0, c1
-
-    i0, i1 = cells(lo, hi)
-    b0, b1 = cells(box_lo, box_hi)
-    ny = int(max(i1[:, 1].max(), b1[:, 1].max())) + 1
-
-    def expand(c0, c1):
-        nx, nyy = c1[:, 0] - c0[:, 0] + 1, c1[:, 1] - c0[:, 1] + 1
-        count = nx * nyy
-        owner = np.repeat(np.arange(len(c0)), count)
-        offset = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
-        cx = c0[owner, 0] + offset % nx[owner]
-        cy = c0[owner, 1] + offset // nx[owner]
-        return owner, cx * ny + cy
-
-    box_owner, box_key = expand(b0, b1)
-    order = np.argsort(box_key, kind="stable")
-    box_owner, box_key = box_owner[order], box_key[order]
-    item_owner, item_key = expand(i0, i1)
-    first = np.searchsorted(box_key, item_key, side="left")
-    count = np.searchsorted(box_key, item_key, side="right") - first
-    item = np.repeat(item_owner, count)
-    slot = np.repeat(first - np.cumsum(count) + count, count) + np.arange(int(count.sum()))
-    box = box_owner[slot]
-    key = np.repeat(item_key, count)
-    # axis by axis, so that each test runs on what the previous one kept
-    for axis in (2, 0, 1):
-        keep = (lo[item, axis] < box_hi[box, axis]) & (hi[item, axis] > box_lo[box, axis])
-        item, box, key = item[keep], box[keep], key[keep]
-    corner_x = np.floor((np.maximum(lo[item, 0], box_lo[box, 0]) - origin[0]) / cell).astype(np.int64)
-    corner_y = np.floor((np.maximum(lo[item, 1], box_lo[box, 1]) - origin[1]) / cell).astype(np.int64)
-    once = corner_x * ny + corner_y == key
-    return item[once], box[once]
+    words = (k + 63) // 64
+    one_hot = np.zeros((k, words), np.uint64)
+    one_hot[np.arange(k), np.arange(k) // 64] = np.left_shift(np.uint64(1), (np.arange(k) % 64).astype(np.uint64))
+    zero = np.zeros((1, words), np.uint64)
+    below, above, lo_sorted, hi_sorted = [], [], [], []
+    for axis in range(3):
+        by_lo = np.argsort(box_lo[:, axis], kind="stable")
+        by_hi = np.argsort(box_hi[:, axis], kind="stable")
+        lo_sorted.append(box_lo[by_lo, axis])
+        hi_sorted.append(box_hi[by_hi, axis])
+        # below[c]: the c boxes of smallest lower bound; above[c]: all but the c of smallest upper bound
+        below.append(np.concatenate([zero, np.bitwise_or.accumulate(one_hot[by_lo], axis=0)]))
+        above.append(np.concatenate([np.bitwise_or.accumulate(one_hot[by_hi][::-1], axis=0)[::-1], zero]))
+    items, boxes = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for start in range(0, m, _ITEMS_PER_CHUNK):
+        l, h = lo[start : start + _ITEMS_PER_CHUNK], hi[start : start + _ITEMS_PER_CHUNK]
+        mask = None
+        for axis in range(3):
+            # boxes with lower bound < the item's upper bound, and upper bound > the item's lower bound
+            part = below[axis][np.searchsorted(lo_sorted[axis], h[:, axis], side="left")]
+            part &= above[axis][np.searchsorted(hi_sorted[axis], l[:, axis], side="right")]
+            mask = part if mask is None else mask & part
+        row, word = np.nonzero(mask)
+        bits = np.unpackbits(mask[row, word].astype("<u8").view(np.uint8).reshape(-1, 8), axis=1, bitorder="little")
+        hit, bit = np.nonzero(bits)
+        items.append(start + row[hit])
+        boxes.append(64 * word[hit] + bit)
+    return np.concatenate(items).astype(np.int64), np.concatenate(boxes).astype(np.int64)
 
 
 def _swept_one(a, b, o, oh, half_l, half_w, z_bottom, height) -> bool:
