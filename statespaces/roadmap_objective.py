@@ -14,6 +14,8 @@ from mmplan.costs.energy import EnergyModel, heuristic_J
 from mmplan.costs.objective import EnergyObjective
 from mmplan.statespaces.validity import EdgeTable
 
+_Cost = ob.Cost  # looked up once: motionCost runs once per roadmap edge
+
 
 class RoadmapObjective(EnergyObjective):
     def __init__(self, si: ob.SpaceInformation, model: EnergyModel, table: EdgeTable):
@@ -25,7 +27,7 @@ class RoadmapObjective(EnergyObjective):
 
     def motionCost(self, s1, s2) -> ob.Cost:
         w = self._weight(s1, s2)
-        return super().motionCost(s1, s2) if w is None else ob.Cost(w)
+        return super().motionCost(s1, s2) if w is None else _Cost(w)
 
     def motionCostHeuristic(self, s1, s2) -> ob.Cost:
         t = self._table

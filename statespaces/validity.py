@@ -240,14 +240,19 @@ class MultiModalMotionValidator(ob.MotionValidator):
         self._shape = shape
         self._radius_m = radius_m
         self._allowed = tuple(allowed_modes)
+        self._table = table
         self._lookup = table.lookup  # bound once: PRM calls checkMotion for every candidate edge
-        self.table_checks = 0
+        self._lookups_before = table.lookups
         self.direct_checks = 0
+
+    @property
+    def table_checks(self) -> int:
+        """checkMotion calls the table answered."""
+        return self._table.lookups - self._lookups_before
 
     def checkMotion(self, s1, s2) -> bool:
         known = self._lookup(s1, s2)
         if known is not None:
-            self.table_checks += 1
             return known
         self.direct_checks += 1
         return edge_rejection(self._world, self._shape, self._radius_m, self._allowed, read_position(s1), read_mode(s1), read_position(s2), read_mode(s2)) is None
@@ -283,6 +288,7 @@ class EdgeTable:
         self._by_object: dict = {}  # OMPL state object -> id (keeps the object, so it stays the one OMPL hands out)
         self._canon = np.zeros(0, np.int64)  # per id: the id its edges are stored under
         self._valid: dict[int, float] = {}
+        self.lookups = 0  # edges ``lookup`` answered (counted here: an attribute of the OMPL validator costs more per call)
         # the last valid edge ``lookup`` answered for bound states: PRM asks its weight right after
         self._last: tuple = (None, None, 0.0)
 
@@ -344,13 +350,12 @@ class EdgeTable:
             return None
         ids = self._by_object
         i = ids.get(s1)
-        if i is None:
-            i = self.state_id(s1)
         j = ids.get(s2)
-        if j is None:
-            j = self.state_id(s2)
         if i is None or j is None:
-            return None
+            i, j = self.state_id(s1), self.state_id(s2)
+            if i is None or j is None:
+                return None
+        self.lookups += 1
         w = self._valid.get((i << _PAIR_SHIFT) | j if i < j else (j << _PAIR_SHIFT) | i)
         if w is None:
             return False
