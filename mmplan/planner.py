@@ -577,6 +577,10 @@ class MultiModalPlanner:
         return i is not None and self.table.is_hidden(i)
 
 
+_PAIR_KEY_SHIFT = 32  # state indices stay below 2**31
+_PAIR_KEY_MASK = (1 << _PAIR_KEY_SHIFT) - 1
+
+
 def _pairs_with_new(p: np.ndarray, n0: int, reach_m: float, earlier: np.ndarray) -> np.ndarray:
     """(m, 2) pairs (i, j), i < j, j >= n0, of points ``p`` within ``reach_m``: the new points
     p[n0:] against the earlier ones with indices ``earlier`` (a ball query per new point) and
@@ -594,10 +598,10 @@ def _pairs_with_new(p: np.ndarray, n0: int, reach_m: float, earlier: np.ndarray)
             out.append(np.stack([found, np.repeat(np.arange(n0, len(p), dtype=np.int64), counts)], axis=1))
     pairs = np.concatenate(out)
     # PRM adds states in index order: sort by the later end, then the earlier one (a fixed order),
-    # as one int64 key per pair (pairs are distinct): a plain sort, several times faster than lexsort
-    n = np.int64(len(p))
-    key = np.sort(pairs[:, 1] * n + pairs[:, 0])
-    return np.stack([key % n, key // n], axis=1)
+    # as one int64 key per pair (pairs are distinct): a plain sort, several times faster than lexsort;
+    # shifts and masks take the key apart (an int64 division per pair cost more than the sort)
+    key = np.sort((pairs[:, 1] << _PAIR_KEY_SHIFT) | pairs[:, 0])
+    return np.stack([key & _PAIR_KEY_MASK, key >> _PAIR_KEY_SHIFT], axis=1)
 
 
 def _neighbours_to_try(p: np.ndarray, pairs: np.ndarray, valid_rows: np.ndarray, n0: int, n_new: int) -> np.ndarray:
