@@ -204,10 +204,11 @@ class MultiModalPlanner:
     def _add_states(self, positions: np.ndarray, yaws: np.ndarray, modes: np.ndarray, surface_ids: np.ndarray, is_node: bool) -> np.ndarray:
         """Screen the candidate edges of new graph states against every visible state PRM holds.
 
-        Returns, per new state, the k that PRM's k-nearest strategy needs for it: with the vectorised
-        screen, enough of the nearest earlier states (hidden ones too) to reach its farthest valid
-        edge (``_neighbours_to_try``); without it (fcl decides in the callbacks), its whole R-ball
-        plus the distance's non-positional part."""
+        Returns, per new state, how many earlier states in PRM's graph (hidden ones too) lie within
+        R (plus the distance's non-positional part): the k that PRM's k-nearest strategy
+        needs for that state, so each milestone tries exactly its R-ball.  (Trying only up to a
+        state's farthest valid edge asked 2% fewer checkMotion calls at 20,000 nodes, which saved
+        less CPU than working out those k cost.)"""
         g = self._graph
         n0 = len(g)
         t = time.perf_counter()
@@ -221,13 +222,12 @@ class MultiModalPlanner:
 
         t = time.perf_counter()
         p = g.positions_m
-        reach_pairs = _pairs_with_new(p, n0, self.config.radius + NON_POSITION_DISTANCE_MAX, np.flatnonzero(g.in_graph[:n0]))
-        if not self.batch_edges:
-            self.timing_s["neighbours"] += time.perf_counter() - t
-            return np.bincount(reach_pairs[:, 1] - n0, minlength=len(positions))
-        visible = ~self.table.hidden[reach_pairs[:, 0]]
-        pairs = reach_pairs[visible]
+        pairs = _pairs_with_new(p, n0, self.config.radius + NON_POSITION_DISTANCE_MAX, np.flatnonzero(g.in_graph[:n0]))
+        k_next = np.bincount(pairs[:, 1] - n0, minlength=len(positions))
+        pairs = pairs[~self.table.hidden[pairs[:, 0]]]
         self.timing_s["neighbours"] += time.perf_counter() - t
+        if not self.batch_edges:
+            return k_next
 
         t = time.perf_counter()
         if is_node and n0 == 0 and self._given_edges is not None:
@@ -245,13 +245,10 @@ class MultiModalPlanner:
         both_nodes = g.is_node[ok[:, 0]] & g.is_node[ok[:, 1]]
         self._node_edges.append(g.node_index[ok[both_nodes]])
         self.timing_s["costs"] += time.perf_counter() - t
-        t = time.perf_counter()
-        k_next = _neighbours_to_try(p, reach_pairs, np.flatnonzero(visible)[valid], n0, len(positions))
-        self.timing_s["neighbours"] += time.perf_counter() - t
         return k_next
 
     def _grow(self, k_next: np.ndarray, progress: bool = False) -> None:
-        """Let PRM add the feed's next ``len(k_next)`` milestones, each trying its ``k_next`` nearest earlier states."""
+        """Let PRM add the feed's next ``len(k_next)`` milestones, each trying its own R-ball."""
         prm = self._prm
         base = prm.milestoneCount()
         n = len(k_next)
@@ -602,24 +599,6 @@ def _pairs_with_new(p: np.ndarray, n0: int, reach_m: float, earlier: np.ndarray)
     # shifts and masks take the key apart (an int64 division per pair cost more than the sort)
     key = np.sort((pairs[:, 1] << _PAIR_KEY_SHIFT) | pairs[:, 0])
     return np.stack([key & _PAIR_KEY_MASK, key >> _PAIR_KEY_SHIFT], axis=1)
-
-
-def _neighbours_to_try(p: np.ndarray, pairs: np.ndarray, valid_rows: np.ndarray, n0: int, n_new: int) -> np.ndarray:
-    """Per new state j = n0 + r: how many of its nearest earlier states PRM must try so that it
-    tries every valid edge of j (``pairs``: j's candidates, every earlier state of PRM's graph
-    within reach; ``valid_rows``: the valid ones among them).
-
-    OMPL's distance is the position distance plus a non-positional part in
-    [0, NON_POSITION_DISTANCE_MAX], so the states OMPL ranks no farther than j's farthest valid
-    neighbour all lie within that neighbour's position distance plus NON_POSITION_DISTANCE_MAX:
-    that many suffice, and the candidates beyond (longer than R, or blocked) are never asked
-    about.  0 for a state without valid edges."""
-    diff = p[pairs[:, 1]] - p[pairs[:, 0]]
-    d = np.sqrt(np.einsum("ij,ij->i", diff, diff))
-    j = pairs[:, 1] - n0
-    farthest = np.full(n_new, -np.inf)
-    np.maximum.at(farthest, j[valid_rows], d[valid_rows])
-    return np.bincount(j[d <= farthest[j] + NON_POSITION_DISTANCE_MAX], minlength=n_new)
 
 
 class _GraphStates:

@@ -26,14 +26,14 @@ def small():
     return _with(e, walk_nodes=70, fly_nodes=70, improve=0)
 
 
-def test_prms_graph_holds_exactly_the_tables_edges_and_fewer_checks_than_r_balls(small):
+def test_prms_graph_holds_exactly_the_tables_edges_and_the_table_answers_every_r_ball_pair(small):
     fast = MultiModalPlanner.from_experiment(small).build()
     slow = MultiModalPlanner.from_experiment(small, batch_edges=False).build()  # fcl decides every candidate of every R-ball
     assert len(fast.edges) > 300
     assert _as_set(fast._edges_from_ompl()) == _as_set(fast.edges) == _as_set(slow.edges)
     assert fast.ompl_edges == len(fast.edges) == slow.ompl_edges  # no edge twice, none outside the table
-    tried, whole_balls = fast.motion_checks["table"], slow.motion_checks["fcl"]
-    assert len(fast.edges) <= tried < whole_balls  # candidates beyond a milestone's farthest valid edge are not asked
+    assert fast.motion_checks == {"table": slow.motion_checks["fcl"], "fcl": 0}  # each R-ball pair, from the table
+    assert slow.motion_checks["fcl"] > len(slow.edges)  # some candidates are blocked or longer than R
     a, b = fast.query(small.start, small.goal), slow.query(small.start, small.goal)
     assert a.solved and b.solved
     assert [w.position.tolist() for w in a.waypoints] == [w.position.tolist() for w in b.waypoints]
