@@ -42,7 +42,7 @@ def one(n: int, seed: int) -> dict:
     return {
         "nodes": n,
         "edges": int(r.roadmap.n_edges),
-        "candidate_edges": int(planner.motion_checks["table"]),  # checkMotion calls: each milestone's nearest states up to its farthest valid edge
+        "candidate_edges": int(planner.motion_checks["table"]),  # checkMotion calls: each milestone's R-ball
         "status": r.status,
         "energy_J": r.energy_J if r.solved else None,
         "timing_s": r.timing_s,
