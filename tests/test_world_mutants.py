@@ -106,7 +106,7 @@ def test_worlds_with_no_box_and_with_one_box():
 @pytest.mark.parametrize("margin_m", [0.0, 0.25])
 def test_the_vectorised_sweeps_agree_with_fcl_on_candidate_edges(margin_m):
     """A smaller twin of the batch-vs-fcl test (60 + 60 nodes): every candidate edge, both modes,
-    the batch (through the grid broad phase) and the one-edge sweep against fcl on the swept hull."""
+    the batch (through the broad phase) and the one-edge sweep against fcl on the swept hull."""
     from scipy.spatial import cKDTree
 
     from mmplan.config import RobotConfig
@@ -123,7 +123,6 @@ def test_the_vectorised_sweeps_agree_with_fcl_on_candidate_edges(margin_m):
     walk = nodes.modes == Mode.WALK.index
     can = np.ones(len(nodes), bool)
     can[walk] = transform_clearance(world, shape, nodes.positions_m[walk])
-    assert len(pairs) * world.n_boxes > 4096  # the grid broad phase, not the dense one
     batch = batch_edge_validity(world, shape, 4.0, both, nodes.positions_m, nodes.modes, nodes.surface_ids, can, pairs)
     assert 0.05 < batch.mean() < 0.95
     ends = [(nodes.positions_m[i], Mode.from_index(nodes.modes[i]), nodes.positions_m[j], Mode.from_index(nodes.modes[j])) for i, j in pairs]
@@ -200,7 +199,7 @@ def test_the_broad_phase_with_one_item():
     assert item.size == 0 and box.size == 0
 
 
-@pytest.mark.parametrize("n_items", [30, 400])  # 30 x 20 pairs: every pair tested; 400 x 20: the grid
+@pytest.mark.parametrize("n_items", [30, 400])  # 30 x 20 and 400 x 20 item-box pairs
 def test_the_broad_phase_reports_positive_overlaps_once_and_nothing_else(n_items):
     from mmplan.world import overlapping_pairs
 
