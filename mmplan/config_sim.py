@@ -77,6 +77,10 @@ class WalkConfig(ConfigModel):
     touchdown_speed_mps: float = Field(0.02, gt=0)  # m/s, "soft": the foot's descent rate at contact (before the body's motion)
     touchdown_lead_s: float = Field(0.02, ge=0)  # s, "soft": the swing's motion ends this early (the landing descent takes it)
     touchdown_clearance_m: float = Field(0.001, ge=0)  # m, "soft": the swing ends this far above the surface
+    # 1/s, "soft": the nominal sweep gains this x the COM's offset over the feet that the body's roll
+    # and pitch make (sim.control_walk, "Balance"); 0 switches it off.  Trials on mu_c 0.2 from
+    # standing (0.1-0.3 m/s, 0-0.3 rad/s): 3 and 5 /s left the pyramid in some, 8-12 in none
+    balance_gain_per_s: float = Field(10.0, ge=0)
     # the RG-limited gait per friction, ascending in mu_kinetic: a surface has the row of the largest
     # mu_kinetic not above its mu_c; below the first row's mu_kinetic it is not walkable
     friction_gait: tuple[FrictionGaitRow, ...] = Field(DEFAULT_FRICTION_GAIT, min_length=1, max_length=8)  # 8: the compiled walking block's rows

@@ -143,7 +143,8 @@ class _WalkParamSlices:
     lead_s: int = 25 + 2 * MAX_GAIT_ROWS  # s, the swing's motion ends this early (0 for "clearance")
     clearance: int = 26 + 2 * MAX_GAIT_ROWS  # m, the swing ends this far above the surface
     td_speed: int = 27 + 2 * MAX_GAIT_ROWS  # m/s, simulation.walk.touchdown_speed_mps
-    size: int = 28 + 2 * MAX_GAIT_ROWS
+    balance: int = 28 + 2 * MAX_GAIT_ROWS  # 1/s, simulation.walk.balance_gain_per_s (0 for "clearance")
+    size: int = 29 + 2 * MAX_GAIT_ROWS
 
 
 WALK = _WalkStateSlices
@@ -368,7 +369,13 @@ def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
         p_sw = ca.vertcat(p_sw[0], p_sw[1], p_sw[2] + g(WP.step_h) * 0.5 * (1.0 - ca.cos(2 * math.pi * sc)))
         targets.append(ca.if_else(swing, p_sw, anchor[i] - ca.vertcat(0, 0, pen[i])))
     # the RG passes the nominal sweep when it is predicted feasible (else: flag, Python runs the RG)
-    x_r = ca.vertcat(v_des, w_cmd)
+    # balance (WalkController, sim.control_walk.lean_offset_m): the COM's offset over the feet that
+    # the body's roll and pitch make, turned to the world
+    h_com = x[2] - (p_z - g(WP.h_stand))
+    lean_x, lean_y = h_com * x[4], -h_com * x[3]
+    cy, sy = ca.cos(x[5]), ca.sin(x[5])
+    lean = ca.vertcat(cy * lean_x - sy * lean_y, sy * lean_x + cy * lean_y)
+    x_r = ca.vertcat(v_des + g(WP.balance) * lean, w_cmd)
     loaded = [ca.logic_and(stance[i] > 0.5, fz_prev[i] >= g(WP.contact_N)) for i in range(4)]
     any_loaded = ca.logic_or(ca.logic_or(loaded[0], loaded[1]), ca.logic_or(loaded[2], loaded[3]))
     rg_on = g(WP.rg_on) > 0.5

@@ -51,7 +51,17 @@ does not decide the contact speed); once it touches, its load rate rises at
 its load when the other pair begins to land, but holds it until every landing
 foot touches (the body then does not sink onto the landing feet) and then
 sheds it at a rate rising as the landing legs' does
-(``sim.control_compiled.walk_period_sx`` mirrors all of it).
+(``sim.control_compiled.walk_period_sx`` mirrors all of it).  A stop lets every landing finish
+under these rules before the gait ends.
+
+Balance ("soft" touchdown, ``balance_gain_per_s``).  In a two-foot stance no leg force acts about
+the line through the stance feet: the body is an inverted pendulum about it (time constant
+sqrt(I / (m g H)), about 0.2 s), tipped by the sweep's accelerations, and on the bristle feet it
+rocked 2-7 mrad from step to step; a landing foot on the raised side then touched 30-40 ms after
+its partner and the handover left the mu_c 0.2 pyramid.  The nominal sweep gains
+``balance_gain_per_s`` times the COM's horizontal offset over the feet that the body's roll and
+pitch make (H (pitch, -roll), turned to the world): sweeping the body toward where it leans
+puts a ground force under it that rights it.
 
 Readings and limits found in development (kept in the code as choices):
 governing each stance joint separately made the feet fight each other
@@ -162,6 +172,15 @@ def unicycle_command(
     return WalkCommand(v, w, False)
 
 
+def lean_offset_m(x: np.ndarray, surface_z_m: float) -> np.ndarray:
+    """The horizontal offset (world xy, m) of the body's COM over its feet that the body's roll and
+    pitch make: H (pitch, -roll) turned by the yaw, H the COM's height above the surface (small
+    angles; module doc, "Balance")."""
+    h_m = float(x[2]) - surface_z_m
+    lean_B = h_m * np.array([x[4], -x[3]])
+    return rot_z(float(x[5]))[:2, :2] @ lean_B
+
+
 def cycloid(s: float) -> tuple[float, float]:
     """Position fraction and its derivative (per unit s) of a cycloid, zero slope at both ends."""
     s = min(max(s, 0.0), 1.0)
@@ -211,6 +230,7 @@ class WalkController:
                 f"((1 - {DUTY}) x gait_period_s / 2)"
             )
         self.clearance_m = float(self.wc.touchdown_clearance_m) if self.soft else TOUCHDOWN_CLEARANCE_M
+        self.balance_gain = float(self.wc.balance_gain_per_s) if self.soft else 0.0
         # P = diag(1, 1, r²): a yaw rate counts as the foot speed it causes at the hips' radius r
         r_hip_m = float(np.max(np.linalg.norm(rom.hips_body[:, :2], axis=1)))
         self.rg_scale = np.array([1.0, 1.0, r_hip_m])
@@ -353,6 +373,7 @@ class WalkController:
         W[WP.gait_speed.start : WP.gait_speed.start + len(rows)] = [r.speed_mps for r in rows]
         W[WP.gait_rows] = len(rows)
         W[WP.soft], W[WP.lead_s], W[WP.clearance], W[WP.td_speed] = float(self.soft), self.lead_s, self.clearance_m, self.wc.touchdown_speed_mps
+        W[WP.balance] = self.balance_gain
         return W
 
     # ------------------------------------------------------------------ gait clock
@@ -383,9 +404,9 @@ class WalkController:
         target = np.where(loaded, self._pen_nominal(n_loaded), 0.0)
         rate = self._ramp_rate_mps() * self.dt
         down = np.full(N_LEGS, rate)
-        if self.soft and walking:
+        if self.soft and self.gait_on:
             # no leg sheds load while a landing foot is in the air (the body would sink onto it); then
-            # the shedding rate rises as the landing legs' load rate does
+            # the shedding rate rises as the landing legs' load rate does (stopping too: the last landing)
             if np.any(self.landing & ~touching):
                 self.unload_rate_mps[:] = 0.0
             else:
@@ -466,7 +487,8 @@ class WalkController:
                 # the foot from there, so it meets the ground slowly (see _update_load)
                 self.pen_leg[i] = -self.clearance_m
                 self.landing[i] = self.soft
-        if self.stop_requested and all(leg.stance for leg in self.legs):
+        # ("soft": once every landing has finished, so the last one lands as every other does)
+        if self.stop_requested and all(leg.stance for leg in self.legs) and not np.any(self.landing):
             self.gait_on = False
         stance = np.array([leg.stance for leg in self.legs])
         n_st = int(stance.sum())
@@ -501,6 +523,8 @@ class WalkController:
         # in the world: the applied pose advances by dt·x_w, the joint references q_k follow by
         # inverse kinematics.  x_r is the unicycle's (velocity, yaw rate).
         x_r = np.array([self.v_des_W[0], self.v_des_W[1], w_cmd])
+        if self.gait_on and not self.stop_requested:
+            x_r[:2] += self.balance_gain * lean_offset_m(x, z_des - self.h_stand)
         info = WalkStepInfo(stance=stance.copy())
         base = self.pose_w.copy()
 

@@ -74,6 +74,20 @@ def test_with_bristles_the_soft_touchdown_holds_the_wet_floor_pyramid(speed_mps)
     assert hard.violations > 0
 
 
+@pytest.mark.parametrize("speed_mps, yaw_rate_radps", [(0.15, 0.15), (0.3, 0.3)])
+def test_a_trot_from_standing_on_the_wet_floor_holds_its_pyramid_from_the_first_step(speed_mps, yaw_rate_radps):
+    """Issue 14 item 1 on the start from standing: an arc trotted from standing on mu_c = 0.2 (RG on,
+    bristles, soft touchdown) stays inside the mu_c pyramid (1 mN) through the first handover and
+    after, with no stance foot over 0.02 m/s.  Without the balance term the body leans about the
+    supporting diagonal in the first two-foot stance and the first landing leaves the pyramid."""
+    model, sim = _configs("soft")
+    trial = trot_trial(model, sim, WET_MU[1], speed_mps, yaw_rate_radps)
+    assert trial.violations == 0 and trial.min_margin_N > 0.0 and trial.max_slip_mps <= sim.slip_speed_mps
+    assert trial.speed_mps >= 0.9 * speed_mps and trial.yaw_rate_radps >= 0.9 * yaw_rate_radps
+    unbalanced = sim.model_copy(update={"walk": sim.walk.model_copy(update={"balance_gain_per_s": 0.0})})
+    assert trot_trial(model, unbalanced, WET_MU[1], speed_mps, yaw_rate_radps).violations > 0
+
+
 def test_the_touchdown_lead_must_leave_most_of_the_swing():
     model, sim = _configs("soft")
     sim = sim.model_copy(update={"walk": sim.walk.model_copy(update={"touchdown_lead_s": 0.08})})

@@ -246,16 +246,17 @@ def test_compiled_and_reference_loops_agree_walking_onto_a_wet_patch(contact, to
     assert c.stats.walk_slip_samples == r.stats.walk_slip_samples
     # the paths differ by far under a millimetre, which moves a foot's load across contact_force_N
     # a period earlier or later in 2 of 8,776 samples; with the soft touchdown, whose landing waits
-    # for contact, it also moves one sample across the 1 mN tolerance (the wet patch holds its
-    # pyramid only just there, worst -0.03 N: 4 violations compiled, 5 in the reference loop) and
-    # the goal one control period (the compiled block and the compiled controller run period by
-    # period agree to 1e-6 m and in every count)
+    # for contact, it also moves the goal one control period (the compiled block and the compiled
+    # controller run period by period agree to 1e-6 m and in every count)
     slack = 0 if touchdown == "clearance" else 1
-    assert abs(c.stats.gait_violations - r.stats.gait_violations) <= slack
+    assert c.stats.gait_violations == r.stats.gait_violations
     assert abs(c.stats.control_steps - r.stats.control_steps) <= slack
     assert abs(c.stats.gait_stance_samples - r.stats.gait_stance_samples) <= 5
-    # the worst margin: -0.0288 N compiled, -0.0340 N in the reference loop with the soft touchdown
     assert c.stats.gait_min_margin_N == pytest.approx(r.stats.gait_min_margin_N, abs=2e-3 if touchdown == "clearance" else 1e-2)
+    if touchdown == "soft":
+        # with the bristles the walk holds the pyramid (1 mN) from standing, onto the wet floor and
+        # through the stop (issue 14 item 1)
+        assert c.stats.gait_violations == 0 and c.stats.walk_max_slip_mps <= cfg.slip_speed_mps
 
 
 def test_the_compiled_walking_block_runs_the_soft_touchdown_as_the_controller_does(monkeypatch):
