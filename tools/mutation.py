@@ -6,6 +6,7 @@
     python tools/mutation.py M --state F.json         # record every verdict in F; a re-run carries on from it
     python tools/mutation.py M --jobs 2               # two sandboxes, two mutants at a time
     python tools/mutation.py M --ids 12,40            # (re)test only these mutants (numbers as printed)
+    python tools/mutation.py M --changed-since REV    # only the mutants on lines added or changed since git REV
 
 Each module is mutated in throw-away copies of the work tree (never in
 place, so the tree stays importable and other runs are unaffected) and
@@ -39,6 +40,7 @@ import hashlib
 import json
 import os
 import queue
+import re
 import shutil
 import signal
 import subprocess
@@ -72,19 +74,32 @@ _WALKABLE_RULE_TESTS = (
     "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes2-False]",
     "tests/test_body_geometry.py",
 )
+_PRICER_TESTS = (  # incremental prices against from-scratch ones, then refinement with them against plain pricing
+    "tests/costs/test_path_pricer_incremental.py",
+    "tests/costs/test_energy_mutants.py::test_one_path_pricer_prices_many_related_paths_as_path_energy_does",
+    "tests/test_refine.py::test_cached_pricing_refines_exactly_as_the_plain_path_energy",
+)
+# the profile and the flight price, from scratch (against the README's formula) and from the last flight of a shape
+_FLIGHT_TESTS = (
+    "tests/costs/test_path_pricer_incremental.py",
+    "tests/costs/test_energy_mutants.py",
+    "tests/costs/test_energy.py",
+    "tests/test_refine.py::test_cached_pricing_refines_exactly_as_the_plain_path_energy",
+)
 MODULES: dict[str, tuple[str, ...]] = {
     "costs/energy.py": (
+        "tests/costs/test_path_pricer_incremental.py",
         "tests/costs/test_energy.py",
         "tests/costs/test_energy_mutants.py",
         "tests/costs/test_energy_terms.py",
         "tests/costs/test_surfaces_mutants.py",
         "tests/costs/test_surfaces.py",
-    ),
-    # refinement's price memo: the same prices and headings as path_energy / segment_headings, path after path
-    "costs/energy.py::PathPricer": (
-        "tests/costs/test_energy_mutants.py::test_one_path_pricer_prices_many_related_paths_as_path_energy_does",
         "tests/test_refine.py::test_cached_pricing_refines_exactly_as_the_plain_path_energy",
     ),
+    # refinement's price memo: the same prices and headings as path_energy / segment_headings, path after path
+    "costs/energy.py::PathPricer": _PRICER_TESTS,
+    "costs/energy.py::_Profile": _FLIGHT_TESTS,  # the trapezoidal profile, and one profiled from another (moved)
+    "costs/energy.py::_priced_flight": _FLIGHT_TESTS,  # a flight's price, from scratch or from a flight of its shape
     "costs/surfaces.py": ("tests/costs/test_surfaces_mutants.py", "tests/costs/test_surfaces.py"),
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
     "statespaces/roadmap_objective.py": ("tests/statespaces/test_edge_table.py", "tests/costs/test_objective_mutants.py"),
@@ -120,7 +135,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "statespaces/validity.py::_state_problem": _WALKABLE_RULE_TESTS,
     "statespaces/validity.py::edge_rejection": _WALKABLE_RULE_TESTS,
     "statespaces/validity.py::batch_edge_validity": _WALKABLE_RULE_TESTS,
-    "mmplan/refine.py": ("tests/test_refine_mutants.py", "tests/test_refine.py"),
+    "mmplan/refine.py": ("tests/test_refine_budget.py", "tests/test_refine_mutants.py", "tests/test_refine.py"),
     "sim/rg.py": ("tests/sim/test_rg_mutants.py", "tests/sim/test_rg.py"),
     "sim/rg.py::ReferenceGovernor": ("tests/sim/test_rg_mutants.py", "tests/sim/test_rg.py"),  # the step and its bounded restore
     # the walking controller's friction constraint: the one pyramid the controller, the RG and the checks share
@@ -170,6 +185,18 @@ def mutants_of(path: str, source: str, function: str = "") -> list[Mutant]:
         node = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and n.name == function)
         ids = [m for m in ids if node.lineno - 1 <= m.line_number <= node.end_lineno - 1]
     return [Mutant(number, mid) for number, mid in enumerate(ids, 1)]
+
+
+def changed_lines(path: str, since: str) -> set[int]:
+    """The 1-based lines of the work tree's ``path`` added or changed since the git revision ``since``."""
+    diff = subprocess.run(["git", "diff", "-U0", since, "--", path], cwd=ROOT, capture_output=True, text=True)
+    if diff.returncode != 0:
+        raise SystemExit(f"--changed-since {since}: {diff.stderr.strip() or 'git diff failed'}")
+    lines: set[int] = set()
+    for hunk in re.finditer(r"^@@ -\S+ \+(\d+)(?:,(\d+))? @@", diff.stdout, re.M):
+        start, count = int(hunk[1]), int(hunk[2] if hunk[2] is not None else 1)
+        lines.update(range(start, start + count))
+    return lines
 
 
 def mutated_source(path: str, source: str, m: Mutant) -> str:
@@ -249,21 +276,28 @@ def _drop_bytecode(file: Path) -> None:
         pyc.unlink(missing_ok=True)
 
 
-def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: bool = False, ids: set[int] | None = None) -> dict:
+def run_module(
+    spec: str, state_path: Path | None = None, jobs: int = 1, keep: bool = False, ids: set[int] | None = None, since: str | None = None
+) -> dict:
     """Mutate ``spec`` in ``jobs`` fresh sandboxes, skipping the mutants whose verdict ``state_path`` holds
-    (``ids``: test exactly these mutants, whatever their verdict)."""
+    (``ids``: test exactly these mutants, whatever their verdict; ``since``: only the mutants on lines
+    changed since that git revision, numbered as among all of ``spec``'s)."""
     path, _, function = spec.partition("::")
     tests = [t for t in MODULES[spec] if (ROOT / t.partition("::")[0]).is_file()]
     if not tests:
         raise SystemExit(f"{spec}: none of its tests exist: {' '.join(MODULES[spec])}")
     source = (ROOT / path).read_text()
     mutants = mutants_of(path, source, function)
+    if since:
+        lines = changed_lines(path, since)
+        mutants = [m for m in mutants if m.mid.line_number + 1 in lines]
     state = _State(state_path, spec, _tests_hash(tests))
     if ids and not ids <= {m.number for m in mutants}:
-        raise SystemExit(f"{spec}: no mutant {min(ids - {m.number for m in mutants})} (there are {len(mutants)})")
+        raise SystemExit(f"{spec}: no mutant {min(ids - {m.number for m in mutants})} (there are {len(mutants)}{' on the changed lines' if since else ''})")
     todo = [m for m in mutants if m.number in ids] if ids else [m for m in mutants if state.pending(m)]
     boxes = [_sandbox() for _ in range(max(1, min(jobs, len(todo))))]
-    print(f"{spec}: {len(mutants)} mutants, {len(todo)} to test, in {' '.join(map(str, boxes))}", flush=True)
+    scope = f" on lines changed since {since}" if since else ""
+    print(f"{spec}: {len(mutants)} mutants{scope}, {len(todo)} to test, in {' '.join(map(str, boxes))}", flush=True)
     t0 = time.perf_counter()
     try:
         status, base_s = _run_tests(boxes[0], tests, None)
@@ -328,7 +362,7 @@ def run_module(spec: str, state_path: Path | None = None, jobs: int = 1, keep: b
         counts[status] += 1
         if status in (SURVIVED, TIMEOUT):
             survivors.append({"id": m.number, "line": m.mid.line_number + 1, "status": status, "source": m.mid.line.strip(), "diff": diff_of(path, source, m)})
-    return {"module": spec, "tests": tests, "mutants": len(mutants), "counts": counts, "survivors": survivors, "wall_s": round(wall_s, 1), "jobs": len(boxes)}
+    return {"module": spec, "since": since, "tests": tests, "mutants": len(mutants), "counts": counts, "survivors": survivors, "wall_s": round(wall_s, 1), "jobs": len(boxes)}
 
 
 def main(argv=None) -> int:
@@ -341,6 +375,7 @@ def main(argv=None) -> int:
     parser.add_argument("--state", metavar="FILE", help="verdicts of one module, kept across runs (carry on after an interruption)")
     parser.add_argument("--jobs", type=int, default=1, help="mutants tested at a time, each in its own sandbox (default 1)")
     parser.add_argument("--keep", action="store_true", help="keep the sandboxes")
+    parser.add_argument("--changed-since", metavar="REV", help="only the mutants on lines added or changed since this git revision")
     parser.add_argument("--ids", help="comma-separated mutant numbers to (re)test, e.g. the survivors of a run (one module)")
     args = parser.parse_args(argv)
     if args.list:
@@ -362,11 +397,11 @@ def main(argv=None) -> int:
         parser.error(f"--jobs must be at least 1, got {args.jobs}")
     reports = []
     for spec in args.modules or list(MODULES):
-        r = run_module(spec, Path(args.state) if args.state else None, jobs=args.jobs, keep=args.keep, ids=ids)
+        r = run_module(spec, Path(args.state) if args.state else None, jobs=args.jobs, keep=args.keep, ids=ids, since=args.changed_since)
         reports.append(r)
         c = r["counts"]
         print(
-            f"{spec}: {r['mutants']} mutants: {c[KILLED]} killed, {c[SURVIVED]} survived, {c[TIMEOUT]} timed out,"
+            f"{spec}: {r['mutants']} mutants{' changed since ' + r['since'] if r['since'] else ''}: {c[KILLED]} killed, {c[SURVIVED]} survived, {c[TIMEOUT]} timed out,"
             f" {c['untested']} untested ({r['wall_s']:.0f} s, {r['jobs']} jobs; tests: {' '.join(r['tests'])})",
             flush=True,
         )
