@@ -13,7 +13,7 @@ place, so the tree stays importable and other runs are unaffected) and
 judged by a fast, targeted subset of the tests; the copy is imported
 through PYTHONPATH ahead of the editable install.  A function name after
 ``::`` restricts mutation to that function or class (the controller's constraint,
-the edge table).
+the edge table), names joined by ``+`` to several.
 
 mutmut 2.5.1 generates the mutants; this script runs them.  mutmut's own
 runner deadlocked on this machine (no test process, 0% CPU, after 50-150
@@ -76,19 +76,22 @@ _WALKABLE_RULE_TESTS = (
 )
 _PRICER_TESTS = (  # incremental prices against from-scratch ones, then refinement with them against plain pricing
     "tests/costs/test_path_pricer_incremental.py",
+    "tests/costs/test_path_pricer_mutants.py",
     "tests/costs/test_energy_mutants.py::test_one_path_pricer_prices_many_related_paths_as_path_energy_does",
     "tests/test_refine.py::test_cached_pricing_refines_exactly_as_the_plain_path_energy",
 )
-# the profile and the flight price, from scratch (against the README's formula) and from the last flight of a shape
+# a flight's price and its profile, from the last flight of its shape (against the one from scratch) and
+# from scratch (against the README's formula and the speed envelope's integral)
 _FLIGHT_TESTS = (
     "tests/costs/test_path_pricer_incremental.py",
+    "tests/costs/test_path_pricer_mutants.py",
     "tests/costs/test_energy_mutants.py",
     "tests/costs/test_energy.py",
-    "tests/test_refine.py::test_cached_pricing_refines_exactly_as_the_plain_path_energy",
 )
 MODULES: dict[str, tuple[str, ...]] = {
     "costs/energy.py": (
         "tests/costs/test_path_pricer_incremental.py",
+        "tests/costs/test_path_pricer_mutants.py",
         "tests/costs/test_energy.py",
         "tests/costs/test_energy_mutants.py",
         "tests/costs/test_energy_terms.py",
@@ -98,8 +101,10 @@ MODULES: dict[str, tuple[str, ...]] = {
     ),
     # refinement's price memo: the same prices and headings as path_energy / segment_headings, path after path
     "costs/energy.py::PathPricer": _PRICER_TESTS,
-    "costs/energy.py::_Profile": _FLIGHT_TESTS,  # the trapezoidal profile, and one profiled from another (moved)
-    "costs/energy.py::_priced_flight": _FLIGHT_TESTS,  # a flight's price, from scratch or from a flight of its shape
+    # the incremental pricing (70690f7, f36cdf6, 2d5bfef): the profile, the flight, the path's segments, the pricer
+    "costs/energy.py::_segment_time_s+_edge+_corner_mps+_Profile+_Flight+_FlightParts+_yaw_step+_priced_flight+_Window+PathPricer+_terms+_segment": (
+        _FLIGHT_TESTS
+    ),
     "costs/surfaces.py": ("tests/costs/test_surfaces_mutants.py", "tests/costs/test_surfaces.py"),
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
     "statespaces/roadmap_objective.py": ("tests/statespaces/test_edge_table.py", "tests/costs/test_objective_mutants.py"),
@@ -179,11 +184,12 @@ def _sandbox() -> Path:
 
 
 def mutants_of(path: str, source: str, function: str = "") -> list[Mutant]:
-    """Every mutant mutmut makes of ``source`` (only those inside ``function`` if given)."""
+    """Every mutant mutmut makes of ``source`` (only those inside ``function`` if given: names joined by ``+``)."""
     ids = list_mutations(Context(source=source, filename=path))
     if function:
-        node = next(n for n in ast.walk(ast.parse(source)) if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and n.name == function)
-        ids = [m for m in ids if node.lineno - 1 <= m.line_number <= node.end_lineno - 1]
+        tree = ast.parse(source)
+        nodes = [next(n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and n.name == name) for name in function.split("+")]
+        ids = [m for m in ids if any(node.lineno - 1 <= m.line_number <= node.end_lineno - 1 for node in nodes)]
     return [Mutant(number, mid) for number, mid in enumerate(ids, 1)]
 
 
