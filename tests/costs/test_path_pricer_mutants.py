@@ -111,3 +111,18 @@ def test_one_pricer_prices_windows_of_one_length_with_different_modes_each_by_it
             for m in patterns:
                 for points in (p, q):
                     assert pricer.total_J(points.tolist(), m) == path_energy(model, points, np.array(m)).total_J
+
+
+def test_a_waypoint_shared_by_two_runs_moved_along_its_walk_edge_reprices_the_run_it_starts():
+    """A take-off point moved along the walk edge before it (a lattice direction along an axis-aligned
+    edge: the heading into the flight is unchanged), and a landing point moved along the walk edge
+    after it, change the flight too: priced as path_energy prices them."""
+    p = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [4.0, 0.0, 0.0], [5.0, 1.0, 2.0], [7.0, 1.0, 2.5], [9.0, 0.0, 0.0], [11.0, 0.0, 0.0], [13.0, 0.0, 0.0]])
+    m = [W, W, W, F, F, W, W, W]
+    for model in MODELS.values():
+        for k, shift in ((2, [0.5, 0.0, 0.0]), (2, [-0.5, 0.0, 0.0]), (5, [0.5, 0.0, 0.0]), (5, [-0.5, 0.0, 0.0])):
+            pricer = PathPricer(model)
+            assert pricer.total_J(p.tolist(), m) == path_energy(model, p, np.array(m)).total_J
+            q = p.copy()
+            q[k] += shift
+            assert pricer.total_J(q.tolist(), m) == path_energy(model, q, np.array(m)).total_J, (k, shift)
