@@ -195,8 +195,9 @@ class _Profile:
                 break
             u[k] = v
             k -= 1
-        # edges with a changed speed at either end, then the changed edges not among them
-        retimed = list(range(max(k, 0), top + 1)) + [e for e in edges if e < k or e > top]
+        # edges with a changed speed at either end; the changed edges are among them, since the
+        # backward pass runs from top >= edges[-1] down past edges[0]
+        retimed = list(range(max(k, 0), top + 1))
         times = self.times[:]
         for e in retimed:
             times[e] = _segment_time_s(lengths[e], u[e], u[e + 1], speed_mps, accel_mps2)
