@@ -197,6 +197,9 @@ def test_the_broad_phase_with_one_item():
     assert item.tolist() == [0, 0] and sorted(box.tolist()) == [0, 1]
     item, box = overlapping_pairs(np.array([[2.0, 2.0, 0.0]]), np.array([[3.0, 3.0, 1.0]]), box_lo, box_hi)
     assert item.size == 0 and box.size == 0
+    # a world of one box: an edge through it must still meet it
+    item, box = overlapping_pairs(np.array([[0.5, 0.5, 0.5], [2.0, 2.0, 0.0]]), np.array([[5.5, 5.5, 0.6], [3.0, 3.0, 1.0]]), box_lo[:1], box_hi[:1])
+    assert item.tolist() == [0] and box.tolist() == [0]
 
 
 @pytest.mark.parametrize("n_items", [30, 400])  # 30 x 20 and 400 x 20 item-box pairs

@@ -131,6 +131,14 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/statespaces/test_validity.py::test_state_rules_name_the_reason",
     ),  # test_world_mutants.py holds a smaller twin of the batch-vs-fcl test (a seventh of its time)
     # the friction of the surfaces: the regions, the one under a point (the ROM's rule), what walking there costs
+    # the broad phase of the batch edge check (a missed pair is an edge through a box), against brute force
+    "mmplan/world.py::overlapping_pairs": (
+        "tests/test_roadmap_build.py::test_the_broad_phase_across_several_mask_words_and_item_chunks",
+        "tests/test_world_mutants.py::test_the_broad_phase_with_one_item",
+        "tests/test_world_mutants.py::test_the_broad_phase_reports_positive_overlaps_once_and_nothing_else",
+        "tests/test_world_mutants.py::test_the_broad_phase_with_nothing_to_pair",
+        "tests/test_world_mutants.py::test_the_vectorised_sweeps_agree_with_fcl_on_candidate_edges",
+    ),
     "mmplan/world.py::friction_regions": _FRICTION_TESTS,
     "mmplan/world.py::region_under": _FRICTION_TESTS,
     "mmplan/world.py::walk_regions": _FRICTION_TESTS,
