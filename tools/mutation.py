@@ -69,6 +69,7 @@ _WALKABLE_RULE_TESTS = (
     "tests/test_validity_mutants.py",
     "tests/statespaces/test_validity.py::test_edge_rules",
     "tests/statespaces/test_validity.py::test_state_rules_name_the_reason",
+    # the batch against fcl: both modes with the margin's rims, each mode alone without
     "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes0-True]",
     "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes1-False]",
     "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes2-False]",
@@ -108,18 +109,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "costs/surfaces.py": ("tests/costs/test_surfaces_mutants.py", "tests/costs/test_surfaces.py"),
     "costs/objective.py": ("tests/costs/test_objective_mutants.py",),
     "statespaces/roadmap_objective.py": ("tests/statespaces/test_edge_table.py", "tests/costs/test_objective_mutants.py"),
-    "statespaces/validity.py": (
-        "tests/statespaces/test_slippery.py",
-        "tests/test_validity_mutants.py",
-        "tests/statespaces/test_edge_table.py",
-        "tests/statespaces/test_validity.py::test_edge_rules",
-        "tests/statespaces/test_validity.py::test_state_rules_name_the_reason",
-        # the batch against fcl: both modes with the margin's rims, each mode alone without
-        "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes0-True]",
-        "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes1-False]",
-        "tests/statespaces/test_validity.py::test_batch_agrees_with_fcl_on_every_candidate_edge[modes2-False]",
-        "tests/test_body_geometry.py",
-    ),
+    "statespaces/validity.py": (*_WALKABLE_RULE_TESTS, "tests/statespaces/test_edge_table.py"),
     # the edge table PRM's callbacks read (states by (position, mode), bound by identity) and the motion validator asking it first
     "statespaces/validity.py::EdgeTable": ("tests/statespaces/test_edge_table.py", "tests/test_validity_mutants.py"),
     "statespaces/validity.py::MultiModalMotionValidator": ("tests/statespaces/test_edge_table.py", "tests/test_validity_mutants.py"),
