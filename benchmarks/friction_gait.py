@@ -4,7 +4,7 @@ reference governor holds inside the pyramid, and its energy per metre, for a ran
     python benchmarks/friction_gait.py [EXP.yaml] [--mu 0.54,0.4,0.3,0.25,0.2,0.17,0.15] [--trials]
 
 Prints one row per mu_c (``sim.friction_gait``: trials of 4 s from standing on a flat surface of
-that friction, RG on) and the YAML of ``simulation.walk.friction_gait`` for the walkable rows.
+that friction, and a stop from each speed, RG on) and the YAML of ``simulation.walk.friction_gait`` for the walkable rows.
 ``--trials`` also prints every trial (violations, min margin, max slip, achieved speed and yaw rate).
 """
 
@@ -41,7 +41,8 @@ def main() -> int:
         print(f"{mu:6.3f} {str(lim.walkable):>8} {lim.speed_mps:11.2f} {lim.yaw_rate_radps:12.2f} {lim.energy_per_m_J:6.2f} {len(trials):6d} {time.process_time() - t0:8.1f}", flush=True)
         if args.trials:
             for t in trials:
-                print(f"       v {t.speed_cmd_mps:.2f} w {t.yaw_rate_cmd_radps:.2f}: {t.violations} violations, min margin {t.min_margin_N:.4f} N, "
+                kind = "stop" if t.stop else f"w {t.yaw_rate_cmd_radps:.2f}"
+                print(f"       v {t.speed_cmd_mps:.2f} {kind}: {t.violations} violations, min margin {t.min_margin_N:.4f} N, "
                       f"max slip {t.max_slip_mps:.3f} m/s, achieved {t.speed_mps:.3f} m/s {t.yaw_rate_radps:.3f} rad/s, {t.energy_per_m_J:.2f} J/m, "
                       f"{'holds' if t.holds(exp.simulation) else 'fails'}")
         if lim.walkable:

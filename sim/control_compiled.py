@@ -120,7 +120,7 @@ class _WalkParamSlices:
     ramp_s: int = 4  # load ramp duration
     mg_over_kp: int = 5  # m, compression of one foot carrying the whole weight
     dt: int = 6
-    accel: int = 7  # m/s^2, speed ramp (and the deceleration to a final target)
+    accel: int = 7  # m/s^2, speed ramp
     h_stand: int = 8
     step_h: int = 9
     raibert: int = 10
@@ -135,7 +135,7 @@ class _WalkParamSlices:
     heading_kp: int = 20
     turn_in_place: int = 21
     mu_safety: int = 22  # simulation.rg.mu_safety: with mu_rg = 0, the RG keeps |f_t| <= mu_safety mu_c(surface) f_z
-    # simulation.walk.friction_gait (WalkController.nominal_speed): rows' mu_kinetic and speed_mps, their count
+    # simulation.walk.friction_gait (WalkController.nominal_gait): rows' mu_kinetic and speed_mps, their count
     gait_mu: slice = slice(23, 23 + MAX_GAIT_ROWS)
     gait_speed: slice = slice(23 + MAX_GAIT_ROWS, 23 + 2 * MAX_GAIT_ROWS)
     gait_rows: int = 23 + 2 * MAX_GAIT_ROWS
@@ -144,7 +144,9 @@ class _WalkParamSlices:
     clearance: int = 26 + 2 * MAX_GAIT_ROWS  # m, the swing ends this far above the surface
     td_speed: int = 27 + 2 * MAX_GAIT_ROWS  # m/s, simulation.walk.touchdown_speed_mps
     balance: int = 28 + 2 * MAX_GAIT_ROWS  # 1/s, simulation.walk.balance_gain_per_s (0 for "clearance")
-    size: int = 29 + 2 * MAX_GAIT_ROWS
+    brake: int = 29 + 2 * MAX_GAIT_ROWS  # m/s^2, simulation.walk.brake_mps2: the deceleration to a final target
+    gait_yaw: slice = slice(30 + 2 * MAX_GAIT_ROWS, 30 + 3 * MAX_GAIT_ROWS)  # the rows' yaw_rate_radps
+    size: int = 30 + 3 * MAX_GAIT_ROWS
 
 
 WALK = _WalkStateSlices
@@ -251,22 +253,26 @@ def walk_period_sx(ca, t, Z, Wp, Pv, n_surf, period):
     dist = ca.sqrt(d[0] ** 2 + d[1] ** 2)
     reached = dist <= g(WP.tol)
     err = _wrap_sx(ca, ca.atan2(d[1], d[0]) - x[5])
-    w_cmd = ca.fmin(ca.fmax(g(WP.heading_kp) * err, -g(WP.w_max)), g(WP.w_max))
-    # the trot's speed: model.gait.speed_mps or the friction_gait row of the slowest surface under the
-    # stance feet (WalkController.nominal_speed, from the state at the period's start)
+    # the trot's speed and turn rate while walking: model.gait.speed_mps and simulation.walk.yaw_rate_max_radps
+    # or the friction_gait row of the slowest surface under the stance feet (WalkController.nominal_gait,
+    # from the state at the period's start)
     mu = 1e9
     for i in range(4):
         mu_i = surface_mu_c_sx(ca, Pv, n_surf, S[WALK.anchor][3 * i : 3 * i + 3])
         mu = ca.if_else(S[WALK.stance][i] > 0.5, ca.fmin(mu, mu_i), mu)
     body = ca.vertcat(x[0], x[1], S[WALK.p_des][2] - g(WP.h_stand))
     mu = ca.if_else(mu > 1e8, surface_mu_c_sx(ca, Pv, n_surf, body), mu)
-    speed = Wp[WP.gait_speed][0]
+    speed, w_walk = Wp[WP.gait_speed][0], Wp[WP.gait_yaw][0]
     for k in range(1, MAX_GAIT_ROWS):
         use = ca.logic_and(k < g(WP.gait_rows), mu >= Wp[WP.gait_mu][k] - 1e-12)
         speed = ca.if_else(use, Wp[WP.gait_speed][k], speed)
+        w_walk = ca.if_else(use, Wp[WP.gait_yaw][k], w_walk)
+    in_place = ca.fabs(err) > g(WP.turn_in_place)
+    w_lim = ca.if_else(in_place, g(WP.w_max), ca.fmin(g(WP.w_max), w_walk))
+    w_cmd = ca.fmin(ca.fmax(g(WP.heading_kp) * err, -w_lim), w_lim)
     v = ca.fmin(g(WP.speed), speed) * ca.fmax(0, ca.cos(err))
-    v = ca.if_else(g(WP.final) > 0.5, ca.fmin(v, ca.sqrt(2.0 * g(WP.accel) * ca.fmax(dist - 0.5 * g(WP.tol), 0))), v)
-    v = ca.if_else(ca.fabs(err) > g(WP.turn_in_place), 0, v)
+    v = ca.if_else(g(WP.final) > 0.5, ca.fmin(v, ca.sqrt(2.0 * g(WP.brake) * ca.fmax(dist - 0.5 * g(WP.tol), 0))), v)
+    v = ca.if_else(in_place, 0, v)
     # speed ramp, desired pose, anti-windup
     dv = g(WP.accel) * dt
     v_cmd = ca.fmin(ca.fmax(v, S[WALK.v_cmd] - dv), S[WALK.v_cmd] + dv)

@@ -73,6 +73,7 @@ capacity by pushing down and launches the body.  Hence the planar sweep rate.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable, Optional, Sequence
 
@@ -156,16 +157,20 @@ def unicycle_command(
     tolerance_m: float,
     stop_at_target: bool,
     decel_mps2: float,
+    walking_yaw_rate_max: float = math.inf,
 ) -> WalkCommand:
-    """Turn to face the target, then walk forward (slowing to stop at a final target)."""
+    """Turn to face the target, then walk forward (slowing to stop at a final target).  The turn
+    rate is capped at ``yaw_rate_max`` in place and also at ``walking_yaw_rate_max`` while walking
+    forward (the friction gait's turn rate for the surface under the feet)."""
     d = np.asarray(target_xy, float) - np.asarray(p_xy, float)
     dist = float(np.hypot(d[0], d[1]))
     if dist <= tolerance_m:
         return WalkCommand(0.0, 0.0, True)
     err = wrap_angle(float(np.arctan2(d[1], d[0])) - yaw)
-    w = float(np.clip(heading_kp * err, -yaw_rate_max, yaw_rate_max))
     if abs(err) > turn_in_place_rad:
-        return WalkCommand(0.0, w, False)
+        return WalkCommand(0.0, float(np.clip(heading_kp * err, -yaw_rate_max, yaw_rate_max)), False)
+    w_max = min(yaw_rate_max, walking_yaw_rate_max)
+    w = float(np.clip(heading_kp * err, -w_max, w_max))
     v = speed_mps * max(0.0, np.cos(err))
     if stop_at_target:
         v = min(v, float(np.sqrt(2.0 * decel_mps2 * max(dist - 0.5 * tolerance_m, 0.0))))
@@ -341,20 +346,21 @@ class WalkController:
         self.landing = S[WALK.landing] > 0.5
         self.load_rate_mps, self.unload_rate_mps = S[WALK.load_rate].copy(), S[WALK.unload_rate].copy()
 
-    def nominal_speed(self, x: np.ndarray) -> float:
-        """The trot's commanded speed: ``model.gait.speed_mps``, or slower where
-        ``simulation.walk.friction_gait`` holds only a slower trot on the slowest surface under the
-        stance feet (a surface below every row: the first row's, the slowest there is)."""
+    def nominal_gait(self, x: np.ndarray) -> tuple[float, float]:
+        """The trot's commanded speed and its turn rate while walking: ``model.gait.speed_mps`` and
+        ``simulation.walk.yaw_rate_max_radps``, or less where ``simulation.walk.friction_gait`` holds
+        only a slower or less turning trot on the slowest surface under the stance feet (a surface
+        below every row: the first row's, the slowest there is)."""
         anchors = np.array([leg.anchor_W for leg in self.legs if leg.stance]).reshape(-1, 3)
         if len(anchors) == 0:
             anchors = np.array([[x[0], x[1], self.p_des[2] - self.h_stand]])
         mu = float(np.min(self.rom.friction_under(anchors)[1]))
         row = self.wc.gait_at(mu) or self.wc.friction_gait[0]
-        return min(float(self.rom.cfg.gait.speed_mps), row.speed_mps)
+        return min(float(self.rom.cfg.gait.speed_mps), row.speed_mps), min(self.wc.yaw_rate_max_radps, row.yaw_rate_radps)
 
     def block_params(self, target_xy: np.ndarray, final: bool, tolerance_m: float) -> np.ndarray:
         """Constants of the compiled walking block for walking to ``target_xy`` (``WP``); the block
-        picks the speed of each period as ``nominal_speed`` does, from ``friction_gait``."""
+        picks the speed and turn rate of each period as ``nominal_gait`` does, from ``friction_gait``."""
         from mmplan.sim.control_compiled import MAX_GAIT_ROWS, WP
 
         wc = self.wc
@@ -371,9 +377,10 @@ class WalkController:
             raise ModelError(f"simulation.walk.friction_gait has {len(rows)} rows, the compiled walking block carries {MAX_GAIT_ROWS}")
         W[WP.gait_mu.start : WP.gait_mu.start + len(rows)] = [r.mu_kinetic for r in rows]
         W[WP.gait_speed.start : WP.gait_speed.start + len(rows)] = [r.speed_mps for r in rows]
+        W[WP.gait_yaw.start : WP.gait_yaw.start + len(rows)] = [r.yaw_rate_radps for r in rows]
         W[WP.gait_rows] = len(rows)
         W[WP.soft], W[WP.lead_s], W[WP.clearance], W[WP.td_speed] = float(self.soft), self.lead_s, self.clearance_m, self.wc.touchdown_speed_mps
-        W[WP.balance] = self.balance_gain
+        W[WP.balance], W[WP.brake] = self.balance_gain, wc.brake_mps2
         return W
 
     # ------------------------------------------------------------------ gait clock

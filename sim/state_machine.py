@@ -401,9 +401,10 @@ class StateMachine:
         final = self.target == len(seg.points) - 1
         tol = (self.cfg.goal_tolerance_m * 0.6 if last_seg else wc.waypoint_tolerance_m) if final else wc.waypoint_tolerance_m
         tgt = seg.points[self.target]
+        speed_mps, walking_yaw_rate = self.walk.nominal_gait(x)
         cmd = unicycle_command(
-            x[0:2], float(x[5]), tgt[0:2], self.walk.nominal_speed(x), wc.yaw_rate_max_radps, wc.heading_kp,
-            wc.turn_in_place_rad, tol, stop_at_target=final, decel_mps2=wc.accel_mps2,
+            x[0:2], float(x[5]), tgt[0:2], speed_mps, wc.yaw_rate_max_radps, wc.heading_kp,
+            wc.turn_in_place_rad, tol, stop_at_target=final, decel_mps2=wc.brake_mps2, walking_yaw_rate_max=walking_yaw_rate,
         )
         if cmd.reached and not final:
             self.target += 1

@@ -32,11 +32,11 @@ def test_the_tracking_trot_slows_to_the_calibrated_speed_of_the_surface_under_it
     wc = WalkController(rom, sim, ground, 1.0 / sim.control_rate_Hz)
     x, u = rom.standing_state()
     wc.reset(0.0, x, u[:12])
-    assert wc.nominal_speed(x) == ModelConfig().gait.speed_mps  # mu_c 0.54: the full trot
+    assert wc.nominal_gait(x)[0] == ModelConfig().gait.speed_mps  # mu_c 0.54: the full trot
     x_wet = x.copy()
     x_wet[0] = 7.0
     wc.reset(0.0, x_wet, u[:12])
-    assert wc.nominal_speed(x_wet) == sim.walk.gait_at(0.2).speed_mps == 0.2
+    assert wc.nominal_gait(x_wet)[0] == sim.walk.gait_at(0.2).speed_mps == 0.2
     assert sim.walk.gait_at(0.19) is None and sim.walk.lowest_walkable_mu == 0.2
     assert sim.walk.gait_at(0.27).mu_kinetic == 0.25  # the row at or below a surface's mu_c
 
