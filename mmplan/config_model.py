@@ -47,11 +47,12 @@ class GroundConfig(ConfigModel):
     # 0 means the exact discontinuous sign (only sensible with tiny dt).  The feet use it too
     # unless foot_contact is "bristle".
     sign_velocity_mps: float = Field(1e-4, ge=0)
-    # the feet's tangential law: "regularised" (eq. 3 with sgn ~ tanh(v / v_reg), as the skids)
-    # or "bristle" (the elasto-plastic bristle below: static friction with no creep; with
-    # simulation.walk.touchdown: soft it holds env A's and env_d's pyramids; opt-in until the cost
-    # table is refitted to its ~6% cheaper walk: docs/simulation.md, "Static friction")
-    foot_contact: Literal["regularised", "bristle"] = "regularised"
+    # the feet's tangential law: "bristle" (the elasto-plastic bristle below: static friction with
+    # no creep; with simulation.walk.touchdown: soft it holds env A's and env_d's pyramids) or
+    # "regularised" (eq. 3 with sgn ~ tanh(v / v_reg), as the skids: at the tracking run's v_reg =
+    # v_s the friction never exceeds mu_c, and at v_s/10 the trot's handovers leave the pyramid;
+    # docs/simulation.md, "Static friction")
+    foot_contact: Literal["regularised", "bristle"] = "bristle"
     # The feet's tangential contact: a bristle deflection z per foot and axis (elasto-plastic,
     # sim.rom_model._foot_force), f_t = -f_z (sigma_0 z + sigma_1 dz/dt) - mu_v v with
     # sigma_0 = mu_s / breakaway and sigma_1 = sigma_0 damping, mu_s the surface's.

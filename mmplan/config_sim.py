@@ -40,15 +40,19 @@ class FrictionGaitRow(ConfigModel):
     energy_per_m_J: float = Field(gt=0)  # J/m, joint work of that trot per metre (mechanical power model)
 
 
-# python benchmarks/friction_gait.py (2026-12-15): trot trials at 0.3/0.2/0.15/0.1/0.05 m/s and
-# 0.15/0.3/0.45/0.6 rad/s, 4 s each, RG on.  mu_c 0.17 and 0.15 hold no trot (at 0.15: 12-27
-# violations and 0.023 m/s slip at every speed), so 0.2 is the lowest walkable friction.
+# python benchmarks/friction_gait.py --mu 0.54,0.4,0.3,0.25,0.2,0.17,0.15,0.12,0.1 (2026-12-23; bristle
+# feet, soft touchdown, braking at 0.15 m/s^2): trot trials at 0.3/0.2/0.15/0.1/0.05 m/s and
+# 0.15/0.3/0.45/0.6 rad/s, 4 s each, and a stop from each speed, RG on.  mu_c 0.15 holds a straight
+# trot at every speed but no stop (1-5 violations), 0.12 and 0.1 not even the trot, so 0.17 is the
+# lowest walkable friction.  The turn rates are as measured (0.25 held 0.6 rad/s at -0.2 mN, inside
+# the 1 mN tolerance, where 0.3 and 0.4 left the pyramid by 8-12 mN).
 DEFAULT_FRICTION_GAIT = (
-    FrictionGaitRow(mu_kinetic=0.2, speed_mps=0.2, yaw_rate_radps=0.15, energy_per_m_J=4.94),
-    FrictionGaitRow(mu_kinetic=0.25, speed_mps=0.3, yaw_rate_radps=0.15, energy_per_m_J=3.68),
-    FrictionGaitRow(mu_kinetic=0.3, speed_mps=0.3, yaw_rate_radps=0.3, energy_per_m_J=3.69),
-    FrictionGaitRow(mu_kinetic=0.4, speed_mps=0.3, yaw_rate_radps=0.45, energy_per_m_J=3.72),
-    FrictionGaitRow(mu_kinetic=0.54, speed_mps=0.3, yaw_rate_radps=0.45, energy_per_m_J=3.75),
+    FrictionGaitRow(mu_kinetic=0.17, speed_mps=0.2, yaw_rate_radps=0.15, energy_per_m_J=3.03),
+    FrictionGaitRow(mu_kinetic=0.2, speed_mps=0.3, yaw_rate_radps=0.3, energy_per_m_J=2.56),
+    FrictionGaitRow(mu_kinetic=0.25, speed_mps=0.3, yaw_rate_radps=0.6, energy_per_m_J=2.55),
+    FrictionGaitRow(mu_kinetic=0.3, speed_mps=0.3, yaw_rate_radps=0.45, energy_per_m_J=2.54),
+    FrictionGaitRow(mu_kinetic=0.4, speed_mps=0.3, yaw_rate_radps=0.45, energy_per_m_J=2.54),
+    FrictionGaitRow(mu_kinetic=0.54, speed_mps=0.3, yaw_rate_radps=0.6, energy_per_m_J=2.57),
 )
 
 
@@ -71,13 +75,13 @@ class WalkConfig(ConfigModel):
     stand_height_m: Optional[float] = Field(None, gt=0)  # m, body COM above the feet; None: the model's standing height
     raibert_k: float = Field(0.03, ge=0)  # s, foot placement gain on the body-velocity error
     # how a swing foot meets the ground (sim.control_walk, "Touchdown"; soft is what the bristle feet
-    # need, opt-in with them until the cost table is refitted: docs/simulation.md): "soft" ends the swing
+    # need: docs/simulation.md, "Static friction"): "soft" ends the swing
     # touchdown_lead_s early, touchdown_clearance_m above the surface, lowers the foot by its
     # measured height to arrive at touchdown_speed_mps, holds the unloading pair's load until the
     # landing feet touch, and ramps the load in; "clearance" ends the swing 2 mm above the surface
     # and lowers the foot at the load ramp's rate (it lands at 0.1-0.15 m/s: with the bristle
     # contact env_d's wet floor then leaves the pyramid; docs/simulation.md, "Static friction")
-    touchdown: Literal["clearance", "soft"] = "clearance"
+    touchdown: Literal["clearance", "soft"] = "soft"
     touchdown_speed_mps: float = Field(0.02, gt=0)  # m/s, "soft": the foot's descent rate at contact (before the body's motion)
     touchdown_lead_s: float = Field(0.02, ge=0)  # s, "soft": the swing's motion ends this early (the landing descent takes it)
     touchdown_clearance_m: float = Field(0.001, ge=0)  # m, "soft": the swing ends this far above the surface
@@ -156,11 +160,10 @@ class SimulationConfig(ConfigModel):
     # m/s, replaces model.ground.sign_velocity_mps (the tanh regularisation of sgn in eq. 3 at the
     # skids, and at the feet with model.ground.foot_contact: regularised) for the tracking run;
     # None keeps the model's (1e-4 m/s = v_s/10).  1e-3 m/s (= v_s) caps the friction at mu_c, so
-    # mu_s never acts; it stays the default because at 1e-4 m/s the trot's four-foot handovers
-    # load the unloading feet beyond the mu_c pyramid.  The feet's bristle contact holds static
-    # friction without that (foot_contact: bristle, with walk.touchdown: soft: env A and env_d hold
-    # their pyramids), opt-in until the cost table is refitted to its ~6% cheaper walk
-    # (docs/simulation.md, "Static friction in the tracking run").
+    # mu_s never acts there: with the default bristle feet (which hold static friction) it only
+    # concerns the skids, and regularised feet; at 1e-4 m/s the trot's four-foot handovers load
+    # regularised unloading feet beyond the mu_c pyramid (docs/simulation.md, "Static friction in
+    # the tracking run").
     friction_sign_velocity_mps: Optional[float] = Field(1e-3, gt=0)
     output_dir: Path = Path("out/sim")  # trajectory, summary and figures go here (one sub-folder per experiment)
     rg: ReferenceGovernorConfig = ReferenceGovernorConfig()

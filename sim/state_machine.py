@@ -279,11 +279,13 @@ class StateMachine:
                      np.array([so.target]), np.array([so.rg_active]), stance[None].copy())
 
     def _walk_target(self, seg: Segment) -> tuple[bool, float]:
-        """(final, tolerance) of the current walk target (as ``_step_walk``)."""
-        last_seg = self.seg == len(self.segments) - 1
+        """(final, tolerance) of the current walk target.  A walk segment's last waypoint -- the goal
+        or a take-off point -- is stopped at within 0.6 of ``goal_tolerance_m``: every metre the walk
+        stops short of a take-off is flown instead, at some ten times the energy (and the cost
+        calibration's walk and take-off terms, fitted on walks to a goal and on take-offs, would
+        each see a different stop)."""
         final = self.target == len(seg.points) - 1
-        wc = self.cfg.walk
-        return final, (self.cfg.goal_tolerance_m * 0.6 if last_seg else wc.waypoint_tolerance_m) if final else wc.waypoint_tolerance_m
+        return final, self.cfg.goal_tolerance_m * 0.6 if final else self.cfg.walk.waypoint_tolerance_m
 
     def _block_walk(self, times_s: list, x: np.ndarray, outputs: dict) -> Optional[Block]:
         """Walking periods in one compiled call, up to the first one that needs Python (a target
@@ -398,8 +400,7 @@ class StateMachine:
         if seg.mode is not Mode.WALK:
             # a fly segment follows the start directly: transform where we stand
             return self._begin_to_air(t_s, x)
-        final = self.target == len(seg.points) - 1
-        tol = (self.cfg.goal_tolerance_m * 0.6 if last_seg else wc.waypoint_tolerance_m) if final else wc.waypoint_tolerance_m
+        final, tol = self._walk_target(seg)
         tgt = seg.points[self.target]
         speed_mps, walking_yaw_rate = self.walk.nominal_gait(x)
         cmd = unicycle_command(
