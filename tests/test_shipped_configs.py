@@ -73,7 +73,7 @@ def test_env_a_tracking_meets_the_acceptance_checks_with_the_rg_ablation(tmp_pat
 
 def test_env_d_friction_changes_the_cheapest_plan(tmp_path):
     """env_d: without its patches the plan walks straight across; with them it walks around the ice
-    (no walk edge within the walking body's turn radius of it) and over the wet floor, slower."""
+    (no walk edge within the walking body's turn radius of it) and over the wet floor, at its own trot."""
     import numpy as np
 
     from mmplan.config import load_experiment
@@ -104,12 +104,13 @@ def test_env_d_friction_changes_the_cheapest_plan(tmp_path):
         assert unwalkable_near(regions, np.array(a["position"]), np.array(b["position"]), 0.0) is None
         on_wet += sum(d for k, d in walk_pieces(regions, a["position"], b["position"]) if k == wet)
     assert on_wet > 1.5  # across the wet floor (2 m wide)
-    # time to goal (JSON): each walked piece at its surface's trot, the wet floor slower than the rest
+    # time to goal (JSON): each walked piece at its surface's trot (simulation.walk.friction_gait: on
+    # the wet floor, mu_c 0.2, the bristle feet trot and stop at the full speed)
     speed = exp.costs.walk_speed_mps
     t_dry, t_wet = without["time_to_goal_s"], with_patches["time_to_goal_s"]
     assert t_dry["walk"] == pytest.approx(without["distance_m"]["walk"] / speed, rel=1e-9)
     wet_speed = speed / regions[wet].speed_factor
-    assert wet_speed < speed
+    assert wet_speed == pytest.approx(min(speed, exp.simulation.walk.gait_at(regions[wet].kinetic).speed_mps))
     expected_s = (with_patches["distance_m"]["walk"] - on_wet) / speed + on_wet / wet_speed
     assert t_wet["walk"] == pytest.approx(expected_s, rel=1e-9)
     for t in (t_dry, t_wet):

@@ -16,7 +16,7 @@ from mmplan.planner import plan
 from mmplan.world import walk_regions
 from tests.conftest import MINIMAL
 
-WET = {"min": [6, 0], "max": [8, 20], "friction": {"static": 0.25, "kinetic": 0.2}, "name": "wet"}  # trot 0.2 m/s
+WET = {"min": [6, 0], "max": [8, 20], "friction": {"static": 0.19, "kinetic": 0.17}, "name": "wet"}  # trot 0.2 m/s (the lowest walkable row)
 ICE = {"min": [10, 0], "max": [11, 20], "friction": {"static": 0.12, "kinetic": 0.1}, "name": "ice"}  # no trot holds
 
 
@@ -28,7 +28,7 @@ def _experiment(patches, boxes=()):
 def test_a_walk_edge_is_split_into_the_pieces_over_each_surface():
     exp = _experiment([WET, ICE])
     regions = walk_regions(exp)
-    f = exp.costs.walk_speed_mps / 0.2  # the planner's walk speed over the trot friction_gait calibrated for mu_c 0.2
+    f = exp.costs.walk_speed_mps / 0.2  # the planner's walk speed over the trot friction_gait calibrated for mu_c 0.17
     pieces = walk_pieces(regions, [2, 5, 0], [9, 5, 0])
     assert [(regions[k].name, round(d, 9)) for k, d in pieces] == [("ground", 4.0), ("patches.0 (wet)", 2.0), ("ground", 1.0)]
     wet = regions[1]

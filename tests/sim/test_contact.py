@@ -103,11 +103,16 @@ def test_halving_the_step_changes_neither_the_hold_nor_the_slide(contact):
     assert a_c == pytest.approx(a_f, rel=0.01)
 
 
-def test_the_tracking_default_does_not_hold_static_friction():
-    """simulation.friction_sign_velocity_mps = 1e-3 m/s (= v_s): the friction never exceeds mu_c,
-    so the same 0.57 m g push that the contacts above hold slides (docs/simulation.md)."""
-    rom = build_rom(ModelConfig(), SimulationConfig(), GROUND)
-    creep, _, _ = _push(rom, 0.57 * rom.mass_kg * rom.gravity_mps2)
+def test_the_tracking_default_holds_static_friction_and_the_regularised_feet_there_do_not():
+    """The tracking run's contact (bristle feet by default) holds the 0.57 m g push; the regularised
+    feet, still available, at the tracking run's simulation.friction_sign_velocity_mps = 1e-3 m/s
+    (= v_s) never exceed mu_c, so the same push slides them (docs/simulation.md)."""
+    default = build_rom(ModelConfig(), SimulationConfig(), GROUND)
+    assert ModelConfig().ground.foot_contact == "bristle"
+    creep, _, _ = _push(default, 0.57 * default.mass_kg * default.gravity_mps2)
+    assert creep < CREEP_MPS
+    regularised = build_rom(_model("regularised"), SimulationConfig(), GROUND)
+    creep, _, _ = _push(regularised, 0.57 * regularised.mass_kg * regularised.gravity_mps2)
     assert creep > 100 * CREEP_MPS
 
 

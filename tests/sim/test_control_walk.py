@@ -24,6 +24,18 @@ def test_unicycle_turns_in_place_before_walking():
     assert done.reached and done.v_mps == 0.0
 
 
+def test_unicycle_caps_the_turn_while_walking_at_the_surfaces_rate_and_not_in_place():
+    """walking_yaw_rate_max (the friction gait's turn rate for the surface under the feet) caps the
+    heading correction while walking forward; turning in place keeps yaw_rate_max."""
+    ahead = np.array([2.0, 0.6])  # 0.29 rad to the left: walked through (turn_in_place 0.35 rad)
+    free = unicycle_command(np.zeros(2), 0.0, ahead, 0.3, 0.6, 1.5, 0.35, 0.1, True, 0.3)
+    assert free.v_mps > 0.0 and free.yaw_rate_radps == pytest.approx(1.5 * np.arctan2(0.6, 2.0))
+    capped = unicycle_command(np.zeros(2), 0.0, ahead, 0.3, 0.6, 1.5, 0.35, 0.1, True, 0.3, walking_yaw_rate_max=0.15)
+    assert capped.v_mps == free.v_mps and capped.yaw_rate_radps == pytest.approx(0.15)
+    in_place = unicycle_command(np.zeros(2), 0.0, np.array([0.0, 2.0]), 0.3, 0.6, 1.5, 0.35, 0.1, True, 0.3, walking_yaw_rate_max=0.15)
+    assert in_place.v_mps == 0.0 and in_place.yaw_rate_radps == pytest.approx(0.6)
+
+
 def test_cycloid_has_zero_slope_at_both_ends():
     assert cycloid(0.0) == (0.0, 0.0)
     f, d = cycloid(1.0)
@@ -93,9 +105,11 @@ def _velocity_step(rom, rg_on: bool, v_step: float = 0.1, w_step: float = 0.0, r
 
 
 def test_rg_keeps_the_feet_inside_the_pyramid_on_a_velocity_step(rom):
-    """Ablation: the same step with the RG switched off slips and leaves the pyramid."""
-    v_on, worst_on, slip_on, x_on = _velocity_step(rom, True)
-    v_off, worst_off, slip_off, x_off = _velocity_step(rom, False)
+    """Ablation: the same step with the RG switched off slips and leaves the pyramid.  A 0.2 m/s
+    step: at 0.1 m/s the bristle feet, ungoverned, leave the pyramid (4 samples) but slide at only
+    0.021 m/s, where the regularised feet slid at over 0.06."""
+    v_on, worst_on, slip_on, x_on = _velocity_step(rom, True, v_step=0.2)
+    v_off, worst_off, slip_off, x_off = _velocity_step(rom, False, v_step=0.2)
     cfg = SimulationConfig()
     assert v_on == 0 and worst_on > 0.0  # inside, with margin (tolerance cone_tolerance_N = 1e-3 N)
     assert slip_on < cfg.slip_speed_mps
@@ -132,7 +146,7 @@ def test_both_normal_steps_of_the_rg_govern_a_yaw_rate_step(rom, normal_step):
     assert x[5] == pytest.approx(0.06, abs=2e-3)
 
 
-LOWEST_WALKABLE_MU = 0.2  # mu_c of env_d's lowest walkable surface (a trot holds its pyramid down to it; 0.15 does not)
+LOWEST_WALKABLE_MU = 0.2  # mu_c of env_d's lowest walkable surface, its wet floor (its ice, 0.1, holds no trot)
 
 
 @pytest.mark.parametrize("contact", ["regularised", "bristle"])

@@ -22,12 +22,18 @@ def rom() -> ReducedOrderModel:
     return ReducedOrderModel(CFG)
 
 
-BRISTLE_CFG = ModelConfig(ground=GroundConfig(foot_contact="bristle"))
+BRISTLE_CFG = ModelConfig(ground=GroundConfig(foot_contact="bristle"))  # the default, named for the tests that need it
+REGULARISED_CFG = ModelConfig(ground=GroundConfig(foot_contact="regularised"))
 
 
 @pytest.fixture(scope="module")
 def bristle_rom() -> ReducedOrderModel:
     return ReducedOrderModel(BRISTLE_CFG)
+
+
+@pytest.fixture(scope="module")
+def regularised_rom() -> ReducedOrderModel:
+    return ReducedOrderModel(REGULARISED_CFG)
 
 
 def _air_state(z: float = 5.0) -> np.ndarray:
@@ -255,9 +261,11 @@ def _foot_velocity_contact_and_normal_force(rom, g, x, u, p_foot_W, i):
     return v, on, fz
 
 
-def test_ground_force_is_paper_eq3(rom):
-    """Normal spring-damper never pulling; Stribeck friction along x and y (eq. 3, sgn ~ tanh(v/v_reg))."""
-    g = CFG.ground
+def test_ground_force_is_paper_eq3(regularised_rom):
+    """The regularised feet (model.ground.foot_contact: regularised, the bristles' alternative): normal
+    spring-damper never pulling; Stribeck friction along x and y (eq. 3, sgn ~ tanh(v/v_reg))."""
+    rom = regularised_rom
+    g = REGULARISED_CFG.ground
     rng = np.random.default_rng(3)
     for x, u in _random_states(rng, 30):
         u[12:24] = 0.0

@@ -219,10 +219,11 @@ def test_compiled_loop_matches_the_reference_python_loop():
 
 @pytest.mark.parametrize("contact, touchdown", [("regularised", "clearance"), ("bristle", "soft")])
 def test_compiled_and_reference_loops_agree_walking_onto_a_wet_patch(contact, touchdown):
-    """The same cross-check on a walk from the ground onto a wet patch (mu_c 0.2, a slower trot by
-    simulation.walk.friction_gait; each foot's pyramid its own surface's): the compiled block picks
-    each period's speed and pyramids as the Python controller does, with either touchdown
-    (simulation.walk.touchdown; the soft one with the feet's bristle contact it is built for)."""
+    """The same cross-check on a walk from the ground onto a wet patch (mu_c 0.17, the lowest
+    walkable row of simulation.walk.friction_gait: a slower trot; each foot's pyramid its own
+    surface's): the compiled block picks each period's speed and pyramids as the Python controller
+    does, with either touchdown (simulation.walk.touchdown: the default soft one with the bristle
+    feet it is built for, and the clearance one with the regularised feet)."""
     from mmplan.config_model import GroundConfig, ModelConfig
     from mmplan.config_sim import SimulationConfig
     from mmplan.sim.tracking import build_rom, track_path
@@ -231,7 +232,7 @@ def test_compiled_and_reference_loops_agree_walking_onto_a_wet_patch(contact, to
     model = ModelConfig(ground=GroundConfig(foot_contact=contact))
     wps = waypoints_from_records([{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [1.6, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}])
     surfaces = ((0.0, (-5.0, -5.0, 5.0, 5.0)), (0.0, (0.6, -5.0, 5.0, 5.0)))
-    friction = ((0.6, 0.54), (0.25, 0.2))
+    friction = ((0.6, 0.54), (0.19, 0.17))
     runs = {}
     for compiled in (True, False):
         rom = build_rom(model, cfg, surfaces, friction=friction)
@@ -241,7 +242,7 @@ def test_compiled_and_reference_loops_agree_walking_onto_a_wet_patch(contact, to
     assert c.t_s.shape == r.t_s.shape and np.max(np.abs(c.x[:, 0:3] - r.x[:, 0:3])) < 1e-3
     speed = np.hypot(c.x[:, 6], c.x[:, 7])
     on_patch = (c.x[:, 0] > 1.0) & (c.x[:, 0] < 1.3)
-    assert speed[on_patch].max() < 0.21  # the wet floor's trot, 0.2 m/s, not the ground's 0.3
+    assert speed[on_patch].max() < 0.21  # the wet floor's trot, 0.2 m/s, not the ground's 0.3 (friction_gait)
     assert speed[(c.x[:, 0] > 0.3) & (c.x[:, 0] < 0.4)].max() > 0.25  # still the full trot on the ground
     assert c.stats.walk_slip_samples == r.stats.walk_slip_samples
     # the paths differ by far under a millimetre, which moves a foot's load across contact_force_N
@@ -257,12 +258,16 @@ def test_compiled_and_reference_loops_agree_walking_onto_a_wet_patch(contact, to
         # with the bristles the walk holds the pyramid (1 mN) from standing, onto the wet floor and
         # through the stop (issue 14 item 1)
         assert c.stats.gait_violations == 0 and c.stats.walk_max_slip_mps <= cfg.slip_speed_mps
+        assert (contact, touchdown) == (ModelConfig().ground.foot_contact, SimulationConfig().walk.touchdown)  # the defaults
 
 
 def test_the_compiled_walking_block_runs_the_soft_touchdown_as_the_controller_does(monkeypatch):
     """The compiled walking block (sim.control_compiled.walk_period_sx) against the same compiled
     controller run period by period from Python (the block switched off): the soft touchdown's
-    landing and load rates are the block's state too, so the two runs agree to rounding."""
+    landing and load rates are the block's state too, so the two runs agree to rounding.  The walk
+    trots onto a mu_c 0.2 patch at the full 0.3 m/s (friction_gait) and brakes there for the goal at
+    simulation.walk.brake_mps2 (the block's final-target deceleration): braking at the speed ramp's
+    0.3 m/s^2 there left the pyramid 8 times (docs/simulation.md)."""
     from mmplan.config_model import GroundConfig, ModelConfig
     from mmplan.config_sim import SimulationConfig
     from mmplan.sim.control_walk import WalkController
@@ -280,6 +285,16 @@ def test_the_compiled_walking_block_runs_the_soft_touchdown_as_the_controller_do
     assert np.max(np.abs(block.x[:, 0:6] - periods.x[:, 0:6])) < 1e-5
     for name in ("gait_violations", "walk_slip_samples", "control_steps", "gait_stance_samples"):
         assert getattr(block.stats, name) == getattr(periods.stats, name), name
+    assert block.stats.gait_violations == 0 and block.stats.walk_max_slip_mps <= cfg.slip_speed_mps
+    # the stop: no faster than braking at brake_mps2 to 0.5 tolerance short of the goal allows (plus the
+    # trot's ripple), and at that rate, not slower: 0.5 m out it still walks near the braking profile
+    speed = np.hypot(block.x[:, 6], block.x[:, 7])
+    to_go = 1.6 - block.x[:, 0]
+    tol = 0.6 * cfg.goal_tolerance_m
+    profile = np.sqrt(2.0 * cfg.walk.brake_mps2 * np.maximum(to_go - 0.5 * tol, 0.0))
+    braking = (to_go > tol) & (profile < 0.25)
+    assert braking.sum() > 50 and np.all(speed[braking] < profile[braking] + 0.03)
+    assert np.mean(speed[braking] / profile[braking]) > 0.7
 
 
 def test_costs_for_another_robot_are_refused_before_anything_is_written(small_run, tmp_path):
