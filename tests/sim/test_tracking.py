@@ -297,6 +297,36 @@ def test_the_compiled_walking_block_runs_the_soft_touchdown_as_the_controller_do
     assert np.mean(speed[braking] / profile[braking]) > 0.7
 
 
+def test_both_walking_controllers_cap_the_turn_at_the_friction_gaits_rate_for_the_surface(monkeypatch):
+    """A walk whose target lies 0.29 rad off the heading (walked through, not turned in place): the
+    heading correction (1.5/s x 0.29 rad) is capped at the friction_gait row's turn rate of the
+    surface under the feet, 0.15 rad/s on mu_c 0.17, by the compiled block as by the Python command
+    (the block switched off); on mu_c 0.54 the same walk turns at over twice that."""
+    from mmplan.config_model import ModelConfig
+    from mmplan.config_sim import SimulationConfig
+    from mmplan.sim.control_walk import WalkController
+    from mmplan.sim.tracking import build_rom, track_path
+
+    cfg, model = SimulationConfig(), ModelConfig()
+    wps = waypoints_from_records([{"position": [0.0, 0.0, 0.0], "yaw": 0.0, "mode": "walk"}, {"position": [1.5, 0.45, 0.0], "yaw": 0.0, "mode": "walk"}])
+    surfaces = ((0.0, (-5.0, -5.0, 5.0, 5.0)),)
+    cycle = int(round(cfg.walk.gait_period_s * cfg.record_rate_Hz))
+
+    def turn_rate(rec):  # over a gait cycle: the trot rocks the heading within one
+        return np.max(np.abs(rec.x[cycle:, 5] - rec.x[:-cycle, 5])) / cfg.walk.gait_period_s
+
+    wet = lambda: build_rom(model, cfg, surfaces, friction=((0.19, 0.17),))  # noqa: E731
+    block, _ = track_path(wet(), cfg, wps, max_time_s=20.0, compiled=True)
+    dry, _ = track_path(build_rom(model, cfg, surfaces), cfg, wps, max_time_s=20.0, compiled=True)
+    monkeypatch.setattr(WalkController, "block_ready", lambda self: False)
+    periods, _ = track_path(wet(), cfg, wps, max_time_s=20.0, compiled=True)
+    assert block.stats.done and periods.stats.done and dry.stats.done
+    assert block.x.shape == periods.x.shape and np.max(np.abs(block.x[:, 0:6] - periods.x[:, 0:6])) < 1e-5
+    cap = cfg.walk.gait_at(0.17).yaw_rate_radps
+    assert cap == 0.15 and turn_rate(block) < cap + 0.02
+    assert turn_rate(dry) > 2 * cap
+
+
 def test_costs_for_another_robot_are_refused_before_anything_is_written(small_run, tmp_path):
     exp, _, _ = small_run
     heavier = exp.model_copy(update={"model": exp.model.model_copy(update={"mass_kg": 5.0})})
