@@ -66,7 +66,8 @@ def test_env_a_tracking_meets_the_acceptance_checks_with_the_rg_ablation(tmp_pat
     assert summary["collision"]["collision_steps"] == 0
     on, off = ablation["rg_on"], ablation["rg_off"]
     assert on["gait_violations"] == 0 and on["walk_violations"] == 0 and on["walk_slip_samples"] == 0
-    assert off["gait_violations"] > 0 and off["walk_max_slip_mps"] > 3 * summary["tolerances"]["slip_mps"]
+    # RG off: the feet leave the pyramid and slide (the bristle feet at about 0.06 m/s, the regularised ones at 0.09)
+    assert off["gait_violations"] > 0 and off["walk_slip_samples"] > 0 and off["walk_max_slip_mps"] > 2 * summary["tolerances"]["slip_mps"]
     assert summary["energy_budget"]["within_band"], summary["energy_explanation"]
     assert (out / "ablation.png").stat().st_size > 10_000
 
@@ -134,7 +135,9 @@ def test_env_d_tracking_holds_the_pyramid_on_the_wet_floor_only_with_the_rg(tmp_
     on, off = ablation["rg_on"], ablation["rg_off"]
     # the RG's constraint: every gait-stance foot inside its surface's pyramid at 1 mN, none slipping
     assert on["gait_violations"] == 0 and on["walk_max_slip_mps"] <= summary["tolerances"]["slip_mps"]
-    # a foot the gait has released but that still touches (lift-off) is not the RG's: on this plan two such
-    # samples reach -1.35 mN at t = 39.7-39.9 s (docs/simulation.md); hold them to a few mN
-    assert summary["friction"]["walk_min_margin_N"] > -0.005
-    assert off["gait_violations"] > 0 and off["walk_max_slip_mps"] > 3 * summary["tolerances"]["slip_mps"]
+    # nor any foot touching while walking, one the gait has released included (lift-off; not the RG's: with
+    # the regularised feet two such samples reached -1.35 mN, docs/simulation.md)
+    assert summary["friction"]["walk_min_margin_N"] > -summary["tolerances"]["cone_N"]
+    # RG off: the feet leave the pyramid and slide (on the bristle feet at 0.06 m/s where it turns onto and
+    # off the wet floor; the regularised feet slid at 0.09)
+    assert off["gait_violations"] > 0 and off["walk_slip_samples"] > 0 and off["walk_max_slip_mps"] > 2 * summary["tolerances"]["slip_mps"]
