@@ -11,8 +11,9 @@ ratio), from standing, through the tracking run's own walking controller (``Walk
   the trial reaching 90% of the commanded speed and yaw rate.  The stop (``brake_trial``) walks to a
   final target as the tracking run does (``unicycle_command`` braking at
   ``simulation.walk.brake_mps2``, the gait ended on arrival) and must come to a stand;
-* the **turn rate** the largest of ``yaw_rates`` an arc at that speed holds (walking; the
-  unicycle also turns in place at it);
+* the **turn rate** the largest of ``yaw_rates`` an arc at that speed holds (the tracking
+  controller caps its turn while walking there at it; in place it turns at
+  ``simulation.walk.yaw_rate_max_radps``);
 * the **energy per metre** that of the straight trot at that speed (joint work of the
   experiment's power model kind, over the second half of the trial, per metre walked).
 
