@@ -66,3 +66,12 @@ def test_friction_gait_rows_are_validated():
     with pytest.raises(ConfigError, match="speed_mps"):
         SimulationConfig(walk={"friction_gait": [{"mu_kinetic": 0.3, "speed_mps": -1, "yaw_rate_radps": 0.3, "energy_per_m_J": 3}]})
     assert np.isclose(SimulationConfig().walk.friction_gait[-1].mu_kinetic, ModelConfig().ground.mu_c)
+
+
+def test_the_braking_rate_is_validated():
+    from mmplan.errors import ConfigError
+
+    for bad in (0, -0.1):
+        with pytest.raises(ConfigError, match="brake_mps2"):
+            SimulationConfig(walk={"brake_mps2": bad})
+    assert SimulationConfig().walk.brake_mps2 < SimulationConfig().walk.accel_mps2  # stops more gently than it starts

@@ -287,14 +287,14 @@ def test_the_compiled_walking_block_runs_the_soft_touchdown_as_the_controller_do
         assert getattr(block.stats, name) == getattr(periods.stats, name), name
     assert block.stats.gait_violations == 0 and block.stats.walk_max_slip_mps <= cfg.slip_speed_mps
     # the stop: no faster than braking at brake_mps2 to 0.5 tolerance short of the goal allows (plus the
-    # trot's ripple), and at that rate, not slower: 0.5 m out it still walks near the braking profile
+    # trot's ripple), and at that rate, not slower
     speed = np.hypot(block.x[:, 6], block.x[:, 7])
     to_go = 1.6 - block.x[:, 0]
     tol = 0.6 * cfg.goal_tolerance_m
     profile = np.sqrt(2.0 * cfg.walk.brake_mps2 * np.maximum(to_go - 0.5 * tol, 0.0))
     braking = (to_go > tol) & (profile < 0.25)
     assert braking.sum() > 50 and np.all(speed[braking] < profile[braking] + 0.03)
-    assert np.mean(speed[braking] / profile[braking]) > 0.7
+    assert np.mean(speed[braking] / profile[braking]) > 0.9  # 1.00 here; braking at 0.1 m/s^2 gives 0.82, at 0.3 the bound above fails by 0.095
 
 
 def test_both_walking_controllers_cap_the_turn_at_the_friction_gaits_rate_for_the_surface(monkeypatch):
