@@ -60,13 +60,14 @@ class WalkConfig(ConfigModel):
     """Trot gait and the unicycle-style waypoint controller."""
 
     # the commanded forward speed is model.gait.speed_mps (the trot whose cost the planner uses), or
-    # slower where friction_gait says the surface under the feet holds only a slower trot
+    # slower where friction_gait says the surface under the feet holds only a slower trot; its turn
+    # while walking is capped at that row's yaw_rate_radps too
     accel_mps2: float = Field(0.3, gt=0)  # m/s^2, ramp of the commanded speed
     # m/s^2, the deceleration to a final target (a walk segment's stop).  Braking at accel_mps2 on
     # mu_c 0.2 left the pyramid at the stop (the body pitches onto the front feet); 0.15 held it
     # (docs/simulation.md, "The defaults: bristle feet, soft touchdown, gentle braking")
     brake_mps2: float = Field(0.15, gt=0)
-    yaw_rate_max_radps: float = Field(0.6, gt=0)  # rad/s, commanded turn rate limit
+    yaw_rate_max_radps: float = Field(0.6, gt=0)  # rad/s, commanded turn rate limit (in place; walking, also friction_gait's)
     heading_kp: float = Field(1.5, ge=0)  # 1/s, yaw-rate command per rad of heading error
     turn_in_place_rad: float = Field(0.35, gt=0)  # rad, walk forward only once facing the waypoint within this
     waypoint_tolerance_m: float = Field(0.12, gt=0)  # m, an intermediate walk waypoint counts as reached
