@@ -41,7 +41,7 @@ from mmplan.errors import ConfigError, ModelError
 from mmplan.fileio import write_text_atomic
 from mmplan.modes import Mode
 from mmplan.sim import power_model as pm
-from mmplan.sim.control_fly import CORNER_MIN_FRAC, YAW_RATE_RADPS
+from mmplan.sim.control_fly import CORNER_MIN_FRAC, YAW_RATE_RADPS, tilt_limited_accel_mps2
 from mmplan.sim.state_machine import Phase, SimWaypoint
 from mmplan.sim.tracking import build_rom, track_path
 
@@ -188,6 +188,7 @@ def calibrate_costs(
         approach_height_m=simulation.fly.takeoff_height_m,
         corner_min_frac=CORNER_MIN_FRAC,
         yaw_rate_radps=YAW_RATE_RADPS,
+        lateral_accel_mps2=tilt_limited_accel_mps2(simulation.fly, model.gravity_mps2),
     )
     shape = CostConfig(flight_speed_mps=model.flight_speed_mps, flight_profile=profile)  # only the profile is used for times
     (e_fs, t_fs), (e_fl, t_fl) = _flight(by["fly_short"], shape), _flight(by["fly_long"], shape)
@@ -259,7 +260,8 @@ def calibrate_costs(
         ),
         "flight_profile": (
             f"simulation.fly: accel {profile.accel_mps2} m/s^2, take-off and approach height {profile.takeoff_height_m} m;"
-            f" corners at >= {profile.corner_min_frac} x v_f, heading turned at {profile.yaw_rate_radps} rad/s (sim.control_fly)."
+            f" corners at >= {profile.corner_min_frac} x v_f (the turning angle's slow-down) and at most sqrt({profile.lateral_accel_mps2:.4g} m/s^2 x the corner's fillet radius)"
+            f" (g tan(max_tilt_rad), the acceleration the position loop is clipped to), heading turned at {profile.yaw_rate_radps} rad/s (sim.control_fly)."
         ),
         "source": "this calibration.",
     }
@@ -277,7 +279,8 @@ def _round(v):
 def write_cost_table(report: CalibrationReport, path: Union[str, Path]) -> Path:
     """Write the CostConfig keys (the power model included) as YAML; returns the path."""
     path = Path(path)
-    values = {k: _round(v) for k, v in report.cost_values().items()}
+    # the flight profile is the controller's settings copied, which the simulation checks to 1e-9: not rounded
+    values = {k: v if k == "flight_profile" else _round(v) for k, v in report.cost_values().items()}
     path.parent.mkdir(parents=True, exist_ok=True)
     header = "# Planner energy costs calibrated on the tracking stack (mmplan costs calibrate).\n"
     return write_text_atomic(path, header + yaml.safe_dump(values, sort_keys=False, width=1000))

@@ -73,19 +73,19 @@ def _segment_time_s(length_m: float, u0: float, u1: float, v_max: float, accel: 
     return (v_peak - u0) / accel + (v_peak - u1) / accel + cruise_m / v_peak
 
 
-def profile_edges(points_m, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> tuple[list, list]:
+def profile_edges(points_m, speed_mps: float, accel_mps2: float, corner_min_frac: float, lateral_accel_mps2: Optional[float] = None) -> tuple[list, list]:
     """Duration of the flight controller's reference along a polyline: rest to rest, at most
-    ``speed_mps``, ramps at ``accel_mps2``, an interior vertex of turning angle θ passed at
-    ``speed_mps · max(corner_min_frac, 1 − θ/π)`` (the time-optimal trapezoidal profile).
+    ``speed_mps``, ramps at ``accel_mps2``, each interior vertex passed at no more than its corner
+    speed (``corner_speed_mps``; the time-optimal trapezoidal profile).
 
     Returns (the polyline's edges as direction vectors, the seconds spent on each)."""
     raw = points_m.tolist() if isinstance(points_m, np.ndarray) else [list(map(float, q)) for q in points_m]
-    return _profile_edges(raw, speed_mps, accel_mps2, corner_min_frac)
+    return _profile_edges(raw, speed_mps, accel_mps2, corner_min_frac, lateral_accel_mps2)
 
 
-def _profile_edges(raw: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> tuple[list, list]:
+def _profile_edges(raw: list, speed_mps: float, accel_mps2: float, corner_min_frac: float, lateral_accel_mps2: Optional[float]) -> tuple[list, list]:
     """``profile_edges`` of a polyline given as lists of floats."""
-    profile = _Profile.of(_distinct(raw), speed_mps, accel_mps2, corner_min_frac)
+    profile = _Profile.of(_distinct(raw), speed_mps, accel_mps2, corner_min_frac, lateral_accel_mps2)
     return ([], []) if profile is None else (profile.seg, profile.times)
 
 
@@ -103,11 +103,36 @@ def _edge(a: list, b: list) -> tuple[tuple, float]:
     return (x, y, z), math.sqrt(x * x + y * y + z * z)
 
 
-def _corner_mps(a: tuple, b: tuple, length_a: float, length_b: float, speed_mps: float, corner_min_frac: float) -> float:
+def corner_speed_mps(a, b, speed_mps: float, corner_min_frac: float, lateral_accel_mps2: Optional[float]) -> float:
+    """The speed at which the flight controller's reference passes a vertex between the edges (direction
+    vectors, their lengths the edges' lengths) ``a`` and ``b`` (sim.control_fly.PolylineReference
+    uses this function):
+
+        v_c = min(v · max(c_min, 1 − θ/π),  √(a_lat · r)),     r = d / tan(θ/2),  d = min(|a|, |b|) / 2
+
+    θ the turning angle.  The first term is the slow-down of a sharp corner.  The second bounds the
+    centripetal acceleration v²/r by ``lateral_accel_mps2``: r is the radius of the largest circular
+    fillet tangent to both edges that leaves each edge's other half to the next corner (its tangent
+    points are d from the vertex), so a corner rounded by many short edges is as slow as the circle
+    it approximates, and a corner between long edges is bounded by a wide fillet (not at all below
+    θ = 0).  None: no lateral bound (the rule before it had one)."""
+    length_a = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    length_b = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+    return _corner_mps(a, b, length_a, length_b, speed_mps, corner_min_frac, lateral_accel_mps2)
+
+
+def _corner_mps(a: tuple, b: tuple, length_a: float, length_b: float, speed_mps: float, corner_min_frac: float, lateral_accel_mps2: Optional[float]) -> float:
+    """``corner_speed_mps`` with the edges' lengths given."""
     cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (length_a * length_b)
     cos = cos if cos > -1.0 else -1.0
-    frac = 1.0 - math.acos(cos if cos < 1.0 else 1.0) / math.pi
-    return speed_mps * (frac if frac > corner_min_frac else corner_min_frac)
+    theta = math.acos(cos if cos < 1.0 else 1.0)
+    frac = 1.0 - theta / math.pi
+    v = speed_mps * (frac if frac > corner_min_frac else corner_min_frac)
+    if lateral_accel_mps2 is None or theta <= 0.0:
+        return v
+    half_m = 0.5 * (length_a if length_a < length_b else length_b)
+    v_lat = math.sqrt(lateral_accel_mps2 * half_m / math.tan(0.5 * theta))
+    return v_lat if v_lat < v else v
 
 
 class _Profile:
@@ -121,7 +146,7 @@ class _Profile:
         self.poly, self.seg, self.lengths, self.caps, self.fwd, self.u, self.times = poly, seg, lengths, caps, fwd, u, times
 
     @staticmethod
-    def of(pts: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> Optional["_Profile"]:
+    def of(pts: list, speed_mps: float, accel_mps2: float, corner_min_frac: float, lateral_accel_mps2: Optional[float]) -> Optional["_Profile"]:
         """The profile of ``pts`` (no two consecutive within 1e-6 m); None for fewer than two points."""
         n = len(pts)
         if n < 2:
@@ -134,7 +159,7 @@ class _Profile:
         caps = [speed_mps] * n
         caps[0] = caps[-1] = 0.0
         for k in range(1, n - 1):
-            caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac)
+            caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac, lateral_accel_mps2)
         fwd = caps[:]
         for k in range(1, n):  # forward: what acceleration can reach
             v = math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1])
@@ -148,7 +173,7 @@ class _Profile:
         times = [_segment_time_s(lengths[k], u[k], u[k + 1], speed_mps, accel_mps2) for k in range(n - 1)]
         return _Profile(pts, seg, lengths, caps, fwd, u, times)
 
-    def moved(self, poly: list, changed: list, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> Optional[tuple["_Profile", list]]:
+    def moved(self, poly: list, changed: list, speed_mps: float, accel_mps2: float, corner_min_frac: float, lateral_accel_mps2: Optional[float]) -> Optional[tuple["_Profile", list]]:
         """(The profile of ``poly``, the edges whose direction or time differ) for a polyline of as many
         points as this one's that differs from it in the points ``changed`` (ascending); None when a
         changed edge is within 1e-6 m (``_distinct`` would drop a point: profile it from scratch).
@@ -172,7 +197,7 @@ class _Profile:
         for e in edges:
             for k in (e, e + 1):
                 if corner < k < n - 1:
-                    caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac)
+                    caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac, lateral_accel_mps2)
                     corner = k
         last_input = edges[-1] + 1  # beyond it a forward speed's corner and edge are unchanged
         fwd = self.fwd[:]
@@ -204,9 +229,9 @@ class _Profile:
         return _Profile(poly, seg, lengths, caps, fwd, u, times), retimed
 
 
-def profile_time_s(points_m, speed_mps: float, accel_mps2: float, corner_min_frac: float) -> float:
+def profile_time_s(points_m, speed_mps: float, accel_mps2: float, corner_min_frac: float, lateral_accel_mps2: Optional[float] = None) -> float:
     """Duration of the flight controller's reference along a polyline (``profile_edges``)."""
-    return sum(profile_edges(points_m, speed_mps, accel_mps2, corner_min_frac)[1])
+    return sum(profile_edges(points_m, speed_mps, accel_mps2, corner_min_frac, lateral_accel_mps2)[1])
 
 
 def flight_polyline(points_m, takes_off: bool, lands: bool, profile: FlightProfileConfig) -> list:
@@ -233,7 +258,7 @@ def flight_time_s(costs: CostConfig, points_m, takes_off: bool, lands: bool) -> 
     if p is None:
         pts = points_m.tolist() if isinstance(points_m, np.ndarray) else list(points_m)
         return sum(math.dist(a, b) for a, b in zip(pts[:-1], pts[1:])) / costs.flight_speed_mps
-    return profile_time_s(flight_polyline(points_m, takes_off, lands, p), costs.flight_speed_mps, p.accel_mps2, p.corner_min_frac)
+    return profile_time_s(flight_polyline(points_m, takes_off, lands, p), costs.flight_speed_mps, p.accel_mps2, p.corner_min_frac, p.lateral_accel_mps2)
 
 
 def _overheads_s(costs: CostConfig) -> tuple[float, float]:
@@ -510,7 +535,7 @@ def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_Flig
     prof = c.flight_profile
     profile, yaw_steps, steps, last = None, [], (), None
     if prof is not None:
-        args = (c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+        args = (c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac, prof.lateral_accel_mps2)
         takes_off = ms[0] == WALK
         poly = _flight_polyline(pts, takes_off, ms[-1] == WALK, prof)
         moved = None

@@ -193,7 +193,9 @@ class FlightProfileConfig(ConfigModel):
     A flight's time is the trapezoidal speed profile along its polyline: vertical take-off by
     ``takeoff_height_m``, the fly waypoints, an approach point ``approach_height_m`` above the
     landing waypoint; at most ``flight_speed_mps``, ramps at ``accel_mps2``, each interior vertex
-    of turning angle θ passed at ``flight_speed_mps · max(corner_min_frac, 1 − θ/π)``.  The heading
+    of turning angle θ passed at ``flight_speed_mps · max(corner_min_frac, 1 − θ/π)``, and at no
+    more than √(``lateral_accel_mps2`` · r), r the radius of the fillet that fits the corner within
+    half its shorter edge (``costs.energy.corner_speed_mps``).  The heading
     turns toward each edge that is mostly horizontal at ``yaw_rate_radps`` while the reference is on
     it: the heading a flight lands with, which the next walk may have to turn from."""
 
@@ -201,6 +203,9 @@ class FlightProfileConfig(ConfigModel):
     takeoff_height_m: float = Field(0.3, ge=0)  # m, simulation.fly.takeoff_height_m
     approach_height_m: float = Field(0.3, ge=0)  # m, the approach point above a landing waypoint (simulation.fly.takeoff_height_m)
     corner_min_frac: float = Field(0.25, gt=0, le=1)  # -, sim.control_fly.CORNER_MIN_FRAC
+    # m/s^2, the centripetal acceleration bound at a corner (sim.control_fly.tilt_limited_accel_mps2 of
+    # simulation.fly and model.gravity_mps2); None: no bound, which the tracking controller does not fly
+    lateral_accel_mps2: Optional[float] = Field(None, gt=0)
     yaw_rate_radps: float = Field(0.5, gt=0)  # rad/s, the heading reference's turn rate in flight (sim.control_fly.YAW_RATE_RADPS)
 
 
@@ -303,11 +308,16 @@ class Experiment(ConfigModel):
                 ("flight_profile.takeoff_height_m", fly.takeoff_height_m, "simulation.fly.takeoff_height_m"),
                 ("flight_profile.approach_height_m", fly.takeoff_height_m, "simulation.fly.takeoff_height_m"),
             ]
+        if profile is not None:
+            from mmplan.sim.control_fly import tilt_limited_accel_mps2
+
+            pairs.append(("flight_profile.lateral_accel_mps2", tilt_limited_accel_mps2(fly, self.model.gravity_mps2),
+                          "sim.control_fly.tilt_limited_accel_mps2(simulation.fly, model.gravity_mps2)"))
         for name, model_value, *owner in pairs:
             cost_value = self.costs
             for part in name.split("."):
                 cost_value = getattr(cost_value, part)
-            if abs(cost_value - model_value) > 1e-9 * max(abs(model_value), 1.0):
+            if cost_value is None or abs(cost_value - model_value) > 1e-9 * max(abs(model_value), 1.0):
                 raise ConfigError(
                     f"costs.{name} = {cost_value} but {owner[0] if owner else 'model.' + name} = {model_value}: the plan would be priced for another robot "
                     "than the one simulated; set both, or recalibrate the costs (mmplan costs calibrate)"

@@ -31,12 +31,13 @@ from typing import Optional, Sequence
 import numpy as np
 
 from mmplan.config_sim import FlightConfig
+from mmplan.costs.energy import corner_speed_mps
 from mmplan.errors import ModelError
 from mmplan.sim.frames import R_WB, wrap_angle
 from mmplan.sim.rom_params import NX, U, X
 
 LEFT_LEGS = (0, 2)  # FL, HL: hip frontal +90° folds them out to +y
-CORNER_MIN_FRAC = 0.25  # a corner of the reference is passed at no less than this fraction of the cruise speed (costs price it too)
+CORNER_MIN_FRAC = 0.25  # a sharp corner's slow-down goes no lower than this fraction of the cruise speed (the lateral bound may go lower; costs price it too)
 YAW_RATE_RADPS = 0.5  # rad/s, the heading reference turns toward a flight edge at most this fast (costs price the landed heading)
 HEADING_MIN_FRAC = 0.3  # the heading reference follows an edge only when this much of its direction is horizontal
 
@@ -76,10 +77,21 @@ class FlightReference:
     yaw: float  # rad
 
 
-class PolylineReference:
-    """Moves a reference point along ``points`` (n, 3) at up to ``speed`` with trapezoidal ramps."""
+def tilt_limited_accel_mps2(fly: FlightConfig, gravity_mps2: float) -> float:
+    """m/s^2, g·tan(``max_tilt_rad``): the horizontal acceleration the position loop is clipped to,
+    and so the centripetal acceleration the reference asks for at most at a corner
+    (``costs.energy.corner_speed_mps``; tracked on the ROM, env A's grid path then stays within the
+    tilt limit at its finely rounded corners, which it exceeds without the bound).  The costs copy it
+    into ``flight_profile.lateral_accel_mps2`` (``mmplan costs calibrate``)."""
+    return gravity_mps2 * math.tan(fly.max_tilt_rad)
 
-    def __init__(self, points: Sequence[np.ndarray], speed_mps: float, accel_mps2: float, corner_min_frac: float = CORNER_MIN_FRAC):
+
+class PolylineReference:
+    """Moves a reference point along ``points`` (n, 3) at up to ``speed`` with trapezoidal ramps,
+    passing each vertex at no more than ``costs.energy.corner_speed_mps`` (``lateral_accel_mps2``:
+    ``tilt_limited_accel_mps2`` of the controller's settings, None for no lateral bound)."""
+
+    def __init__(self, points: Sequence[np.ndarray], speed_mps: float, accel_mps2: float, lateral_accel_mps2: Optional[float], corner_min_frac: float = CORNER_MIN_FRAC):
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         keep = [0]
         for k in range(1, len(pts)):
@@ -92,14 +104,13 @@ class PolylineReference:
         self.total_m = float(self.cum[-1])
         self.speed = float(speed_mps)
         self.accel = float(accel_mps2)
-        # speed limit at each interior vertex from its turning angle
+        # speed limit at each interior vertex: the corner rule the costs price flights with
         self.v_vertex = np.full(len(self.points), self.speed)
         self.v_vertex[0] = 0.0
         self.v_vertex[-1] = 0.0
+        edges = seg.tolist()
         for k in range(1, len(self.points) - 1):
-            a, b = seg[k - 1] / self.lengths[k - 1], seg[k] / self.lengths[k]
-            ang = float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
-            self.v_vertex[k] = self.speed * max(corner_min_frac, 1.0 - ang / np.pi)
+            self.v_vertex[k] = corner_speed_mps(edges[k - 1], edges[k], self.speed, corner_min_frac, lateral_accel_mps2)
         self._cum_list = [float(c) for c in self.cum]
         self._v2_list = [float(v) ** 2 for v in self.v_vertex]
         self.s = 0.0
@@ -153,7 +164,7 @@ class FlightController:
 
         c = self.cfg
         F = np.zeros(FLY.size)
-        F[FLY.kp_pos], F[FLY.kd_pos], F[FLY.a_max] = c.kp_pos, c.kd_pos, self.g * np.tan(c.max_tilt_rad)
+        F[FLY.kp_pos], F[FLY.kd_pos], F[FLY.a_max] = c.kp_pos, c.kd_pos, tilt_limited_accel_mps2(c, self.g)
         F[FLY.kp_att], F[FLY.kd_att], F[FLY.kp_yaw], F[FLY.kd_yaw] = c.kp_att, c.kd_att, c.kp_yaw, c.kd_yaw
         F[FLY.t_max], F[FLY.mass], F[FLY.g] = self.t_max, self.mass, self.g
         F[FLY.inertia] = self.I
@@ -168,7 +179,7 @@ class FlightController:
         x = np.asarray(x, float)
         p, th, v, thd = x[X.pos], x[X.theta], x[X.vel], x[X.theta_dot]
         a = ref.a_W + c.kp_pos * (ref.p_W - p) + c.kd_pos * (ref.v_W - v)
-        a_max = self.g * np.tan(c.max_tilt_rad)
+        a_max = tilt_limited_accel_mps2(c, self.g)
         n = float(np.linalg.norm(a[:2]))
         if n > a_max:
             a[:2] *= a_max / n

@@ -42,7 +42,7 @@ from mmplan.config_sim import SimulationConfig
 from mmplan.costs.energy import EnergyModel, segment_breakdowns
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
-from mmplan.sim.control_fly import PolylineReference, fly_path_points
+from mmplan.sim.control_fly import PolylineReference, fly_path_points, tilt_limited_accel_mps2
 from mmplan.sim.state_machine import Segment
 
 COST_KEYS = ("walk_J_per_m", "hover_power_W", "flight_speed_mps")
@@ -69,13 +69,13 @@ def _costs(cost_model: dict) -> dict:
     return {k: float(cost_model[k]) for k in COST_KEYS}
 
 
-def controller_flight_time_s(segment: Segment, com_offset_m: float, cfg: SimulationConfig, speed_mps: float, settle_s: float, dt_s: float) -> float:
+def controller_flight_time_s(segment: Segment, com_offset_m: float, cfg: SimulationConfig, speed_mps: float, settle_s: float, dt_s: float, gravity_mps2: float) -> float:
     """Seconds a perfectly tracking flight controller cruising at ``speed_mps`` needs for ``segment`` (take-off to thrust off)."""
     lands = segment.end_mode is Mode.WALK
     fc = cfg.fly
     start_com = np.asarray(segment.points[0], float) + np.array([0.0, 0.0, com_offset_m])
     pts = fly_path_points(start_com, segment.points[1:], com_offset_m, fc.takeoff_height_m, fc.takeoff_height_m if lands else None)
-    ref = PolylineReference(pts, speed_mps, fc.accel_mps2)
+    ref = PolylineReference(pts, speed_mps, fc.accel_mps2, tilt_limited_accel_mps2(fc, gravity_mps2))
     steps = 0
     while not ref.done:
         ref.advance(dt_s)
@@ -153,7 +153,7 @@ def energy_budget(
         if costs.flight_profile is not None:  # the plan already prices the controller's reference
             e_prof, t_prof = e_plan, t_plan
         else:
-            t_prof = controller_flight_time_s(seg, com_offset_fly_m, cfg, flight_speed_mps, settle_s, dt_s)
+            t_prof = controller_flight_time_s(seg, com_offset_fly_m, cfg, flight_speed_mps, settle_s, dt_s, costs.gravity_mps2)
             e_prof = e_plan + c["hover_power_W"] * (t_prof - t_plan)
         out.append(SegmentEnergy(seg.mode.value, length, n_tr, e_plan, t_plan, e_prof, t_prof, e_sim, t_sim, t_air))
     return out

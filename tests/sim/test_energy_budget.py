@@ -44,9 +44,9 @@ def test_profile_is_the_planners_time_when_the_controller_can_fly_that_way():
     settle = 0.3
     ideal = SimulationConfig(fly={"accel_mps2": 1e4, "takeoff_height_m": 0.0})
     # no climb-out or approach, (near) instant ramps: only the corner slow-downs and the thrust ramp remain
-    t_ideal = controller_flight_time_s(fly, COM_M, ideal, 1.0, settle, DT)
+    t_ideal = controller_flight_time_s(fly, COM_M, ideal, 1.0, settle, DT, 9.81)
     assert t_ideal == pytest.approx(length / 1.0 + settle, abs=0.02)
-    t_default = controller_flight_time_s(fly, COM_M, SimulationConfig(), FLY_MPS, settle, DT)
+    t_default = controller_flight_time_s(fly, COM_M, SimulationConfig(), FLY_MPS, settle, DT, 9.81)
     cfg = SimulationConfig().fly
     # the default adds at least the climb-out, the approach and the descent at descent speed
     assert t_default > length / FLY_MPS + 2 * cfg.takeoff_height_m / FLY_MPS + cfg.takeoff_height_m / cfg.descent_speed_mps
