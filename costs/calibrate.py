@@ -41,7 +41,7 @@ from mmplan.errors import ConfigError, ModelError
 from mmplan.fileio import write_text_atomic
 from mmplan.modes import Mode
 from mmplan.sim import power_model as pm
-from mmplan.sim.control_fly import CORNER_MIN_FRAC, YAW_RATE_RADPS, tilt_limited_accel_mps2
+from mmplan.sim.control_fly import CORNER_MIN_FRAC, YAW_RATE_RADPS, corner_lateral_accel_mps2
 from mmplan.sim.state_machine import Phase, SimWaypoint
 from mmplan.sim.tracking import build_rom, track_path
 
@@ -188,7 +188,7 @@ def calibrate_costs(
         approach_height_m=simulation.fly.takeoff_height_m,
         corner_min_frac=CORNER_MIN_FRAC,
         yaw_rate_radps=YAW_RATE_RADPS,
-        lateral_accel_mps2=tilt_limited_accel_mps2(simulation.fly, model.gravity_mps2),
+        lateral_accel_mps2=corner_lateral_accel_mps2(simulation.fly, model.gravity_mps2),
     )
     shape = CostConfig(flight_speed_mps=model.flight_speed_mps, flight_profile=profile)  # only the profile is used for times
     (e_fs, t_fs), (e_fl, t_fl) = _flight(by["fly_short"], shape), _flight(by["fly_long"], shape)
@@ -261,7 +261,7 @@ def calibrate_costs(
         "flight_profile": (
             f"simulation.fly: accel {profile.accel_mps2} m/s^2, take-off and approach height {profile.takeoff_height_m} m;"
             f" corners at >= {profile.corner_min_frac} x v_f (the turning angle's slow-down) and at most sqrt({profile.lateral_accel_mps2:.4g} m/s^2 x the corner's fillet radius)"
-            f" (g tan(max_tilt_rad), the acceleration the position loop is clipped to), heading turned at {profile.yaw_rate_radps} rad/s (sim.control_fly)."
+            f" (half of g tan(max_tilt_rad), the acceleration the position loop is clipped to: CORNER_ACCEL_SHARE), heading turned at {profile.yaw_rate_radps} rad/s (sim.control_fly)."
         ),
         "source": "this calibration.",
     }

@@ -203,7 +203,7 @@ class FlightProfileConfig(ConfigModel):
     takeoff_height_m: float = Field(0.3, ge=0)  # m, simulation.fly.takeoff_height_m
     approach_height_m: float = Field(0.3, ge=0)  # m, the approach point above a landing waypoint (simulation.fly.takeoff_height_m)
     corner_min_frac: float = Field(0.25, gt=0, le=1)  # -, sim.control_fly.CORNER_MIN_FRAC
-    # m/s^2, the centripetal acceleration bound at a corner (sim.control_fly.tilt_limited_accel_mps2 of
+    # m/s^2, the centripetal acceleration bound at a corner (sim.control_fly.corner_lateral_accel_mps2 of
     # simulation.fly and model.gravity_mps2); None: no bound, which the tracking controller does not fly
     lateral_accel_mps2: Optional[float] = Field(None, gt=0)
     yaw_rate_radps: float = Field(0.5, gt=0)  # rad/s, the heading reference's turn rate in flight (sim.control_fly.YAW_RATE_RADPS)
@@ -309,10 +309,10 @@ class Experiment(ConfigModel):
                 ("flight_profile.approach_height_m", fly.takeoff_height_m, "simulation.fly.takeoff_height_m"),
             ]
         if profile is not None:
-            from mmplan.sim.control_fly import tilt_limited_accel_mps2
+            from mmplan.sim.control_fly import corner_lateral_accel_mps2
 
-            pairs.append(("flight_profile.lateral_accel_mps2", tilt_limited_accel_mps2(fly, self.model.gravity_mps2),
-                          "sim.control_fly.tilt_limited_accel_mps2(simulation.fly, model.gravity_mps2)"))
+            pairs.append(("flight_profile.lateral_accel_mps2", corner_lateral_accel_mps2(fly, self.model.gravity_mps2),
+                          "sim.control_fly.corner_lateral_accel_mps2(simulation.fly, model.gravity_mps2)"))
         for name, model_value, *owner in pairs:
             cost_value = self.costs
             for part in name.split("."):

@@ -40,6 +40,12 @@ LEFT_LEGS = (0, 2)  # FL, HL: hip frontal +90° folds them out to +y
 CORNER_MIN_FRAC = 0.25  # a sharp corner's slow-down goes no lower than this fraction of the cruise speed (the lateral bound may go lower; costs price it too)
 YAW_RATE_RADPS = 0.5  # rad/s, the heading reference turns toward a flight edge at most this fast (costs price the landed heading)
 HEADING_MIN_FRAC = 0.3  # the heading reference follows an edge only when this much of its direction is horizontal
+# the share of the tilt-limited acceleration a corner's speed may ask for as centripetal acceleration: the
+# polyline's feed-forward at a vertex is a one-period impulse the tilt clip truncates, so the feedback flies
+# the turn.  Tracked on the ROM (default gains, 90 degree turns rounded by 12 chords, radius 5-30 cm), a
+# share of 0.5 keeps the body within 0.03-0.12 m of the polyline, as a sharp 90 degree corner at the turning
+# rule's speed (0.10 m); the whole acceleration leaves 0.05-0.29 m, no bound 0.29-0.37 m
+CORNER_ACCEL_SHARE = 0.5
 
 
 def uav_joints(phi_rad: float, leg_length_m: float, psi_rad: float = 0.0) -> np.ndarray:
@@ -78,18 +84,21 @@ class FlightReference:
 
 
 def tilt_limited_accel_mps2(fly: FlightConfig, gravity_mps2: float) -> float:
-    """m/s^2, g·tan(``max_tilt_rad``): the horizontal acceleration the position loop is clipped to,
-    and so the centripetal acceleration the reference asks for at most at a corner
-    (``costs.energy.corner_speed_mps``; tracked on the ROM, env A's grid path then stays within the
-    tilt limit at its finely rounded corners, which it exceeds without the bound).  The costs copy it
-    into ``flight_profile.lateral_accel_mps2`` (``mmplan costs calibrate``)."""
+    """m/s^2, g·tan(``max_tilt_rad``): the horizontal acceleration the position loop is clipped to."""
     return gravity_mps2 * math.tan(fly.max_tilt_rad)
+
+
+def corner_lateral_accel_mps2(fly: FlightConfig, gravity_mps2: float) -> float:
+    """m/s^2, the centripetal acceleration the reference asks for at most at a corner
+    (``costs.energy.corner_speed_mps``): ``CORNER_ACCEL_SHARE`` of the tilt-limited acceleration.
+    The costs copy it into ``flight_profile.lateral_accel_mps2`` (``mmplan costs calibrate``)."""
+    return CORNER_ACCEL_SHARE * tilt_limited_accel_mps2(fly, gravity_mps2)
 
 
 class PolylineReference:
     """Moves a reference point along ``points`` (n, 3) at up to ``speed`` with trapezoidal ramps,
     passing each vertex at no more than ``costs.energy.corner_speed_mps`` (``lateral_accel_mps2``:
-    ``tilt_limited_accel_mps2`` of the controller's settings, None for no lateral bound)."""
+    ``corner_lateral_accel_mps2`` of the controller's settings, None for no lateral bound)."""
 
     def __init__(self, points: Sequence[np.ndarray], speed_mps: float, accel_mps2: float, lateral_accel_mps2: Optional[float], corner_min_frac: float = CORNER_MIN_FRAC):
         pts = np.asarray(points, dtype=float).reshape(-1, 3)

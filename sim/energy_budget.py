@@ -42,7 +42,7 @@ from mmplan.config_sim import SimulationConfig
 from mmplan.costs.energy import EnergyModel, segment_breakdowns
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
-from mmplan.sim.control_fly import PolylineReference, fly_path_points, tilt_limited_accel_mps2
+from mmplan.sim.control_fly import PolylineReference, corner_lateral_accel_mps2, fly_path_points
 from mmplan.sim.state_machine import Segment
 
 COST_KEYS = ("walk_J_per_m", "hover_power_W", "flight_speed_mps")
@@ -75,7 +75,7 @@ def controller_flight_time_s(segment: Segment, com_offset_m: float, cfg: Simulat
     fc = cfg.fly
     start_com = np.asarray(segment.points[0], float) + np.array([0.0, 0.0, com_offset_m])
     pts = fly_path_points(start_com, segment.points[1:], com_offset_m, fc.takeoff_height_m, fc.takeoff_height_m if lands else None)
-    ref = PolylineReference(pts, speed_mps, fc.accel_mps2, tilt_limited_accel_mps2(fc, gravity_mps2))
+    ref = PolylineReference(pts, speed_mps, fc.accel_mps2, corner_lateral_accel_mps2(fc, gravity_mps2))
     steps = 0
     while not ref.done:
         ref.advance(dt_s)

@@ -27,7 +27,7 @@ from mmplan.costs.energy import edge_walks
 from mmplan.errors import ConfigError
 from mmplan.modes import Mode
 from mmplan.sim.control_fly import (
-    HEADING_MIN_FRAC, YAW_RATE_RADPS, FlightController, FlightReference, PolylineReference, fly_path_points, tilt_limited_accel_mps2, yaw_toward,
+    HEADING_MIN_FRAC, YAW_RATE_RADPS, FlightController, FlightReference, PolylineReference, corner_lateral_accel_mps2, fly_path_points, yaw_toward,
 )
 from mmplan.sim.control_walk import Period, WalkController, unicycle_command
 from mmplan.sim.frames import Surface, wrap_angle
@@ -440,7 +440,7 @@ class StateMachine:
             x[XI.pos], seg.points[1:], self.gear_m, self.cfg.fly.takeoff_height_m,
             self.cfg.fly.takeoff_height_m if lands else None,
         )
-        self.ref = PolylineReference(pts, self.rom.cfg.flight_speed_mps, self.cfg.fly.accel_mps2, tilt_limited_accel_mps2(self.cfg.fly, self.rom.gravity_mps2))
+        self.ref = PolylineReference(pts, self.rom.cfg.flight_speed_mps, self.cfg.fly.accel_mps2, corner_lateral_accel_mps2(self.cfg.fly, self.rom.gravity_mps2))
         self.yaw_ref = float(x[5])
         self.v_prev = np.zeros(3)
         self.land_xy = seg.points[-1][0:2].copy()

@@ -23,13 +23,25 @@ def _turn(costs, before, after):
     return costs.turn_J_per_rad * angle if angle > costs.turn_in_place_rad else 0.0
 
 
-def envelope_time_s(points, v_max, accel, corner_min_frac):
+def envelope_time_s(points, v_max, accel, corner_min_frac, lateral_accel=None):
     """∫ ds / v(s), v(s) = min(v_max, min_k sqrt(v_k² + 2 a |s − s_k|)) along the polyline (README)."""
-    return sum(envelope_edge_times_s(points, v_max, accel, corner_min_frac)[1])
+    return sum(envelope_edge_times_s(points, v_max, accel, corner_min_frac, lateral_accel)[1])
 
 
-def envelope_edge_times_s(points, v_max, accel, corner_min_frac):
-    """(the polyline's edges (start, end), the seconds of ∫ ds / v(s) on each)."""
+def fillet_radius_m(a, b):
+    """Radius of the circle tangent to both edges (vectors) of a corner at half the shorter one's length
+    from the vertex: the tangent length d and the radius r of a turn by θ satisfy d = r·tan(θ/2), and
+    tan(θ/2) = sin θ / (1 + cos θ) = |a × b| / (|a||b| + a·b); inf for a straight vertex."""
+    cross = math.hypot(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    if cross == 0.0 and sum(x * y for x, y in zip(a, b)) > 0:
+        return math.inf
+    d = 0.5 * min(math.hypot(*a), math.hypot(*b))
+    return d * (math.hypot(*a) * math.hypot(*b) + sum(x * y for x, y in zip(a, b))) / cross if cross > 0.0 else 0.0
+
+
+def envelope_edge_times_s(points, v_max, accel, corner_min_frac, lateral_accel=None):
+    """(the polyline's edges (start, end), the seconds of ∫ ds / v(s) on each); ``lateral_accel``:
+    each corner also at most sqrt(lateral_accel · its fillet radius)."""
     pts = [points[0]]
     for p in points[1:]:
         if math.dist(p, pts[-1]) > 1e-6:
@@ -44,7 +56,10 @@ def envelope_edge_times_s(points, v_max, accel, corner_min_frac):
         a = [pts[k][i] - pts[k - 1][i] for i in range(3)]
         b = [pts[k + 1][i] - pts[k][i] for i in range(3)]
         cos = sum(x * y for x, y in zip(a, b)) / (math.hypot(*a) * math.hypot(*b))
-        limits.append(v_max * max(corner_min_frac, 1 - math.acos(max(-1.0, min(1.0, cos))) / math.pi))
+        v = v_max * max(corner_min_frac, 1 - math.acos(max(-1.0, min(1.0, cos))) / math.pi)
+        if lateral_accel is not None:
+            v = min(v, math.sqrt(lateral_accel * fillet_radius_m(a, b)))
+        limits.append(v)
     limits.append(0.0)
 
     def inv_speed(x):
@@ -101,7 +116,7 @@ def readme_energy_J(costs, waypoints) -> dict:
             poly += pts[1:-1]
             last = pts[-1]
             poly.append((last[0], last[1], last[2] + prof.approach_height_m) if modes[-1] == "walk" else last)
-            edges, times = envelope_edge_times_s(poly, costs.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+            edges, times = envelope_edge_times_s(poly, costs.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac, prof.lateral_accel_mps2)
             t = sum(times)
             # the heading turns toward each mostly horizontal edge at the yaw rate, for the time spent on it
             for (p, q), dt in zip(edges, times):

@@ -18,7 +18,7 @@ flight_profile:
   takeoff_height_m: 0.3
   approach_height_m: 0.3
   corner_min_frac: 0.25
-  lateral_accel_mps2: 3.580929534286465
+  lateral_accel_mps2: 1.7904647671432325
   yaw_rate_radps: 0.5
 source: 'calibrated on the tracking stack (electrical power): walk 103.21 J/m at 0.3 m/s + 24.1 J a segment, turn 50.5 J/rad, flight 916.1 W along the controller''s reference at 1.0 m/s, take-off 128.4 J, landing 1045.8 J, climb 7.3 J/m, dt 0.00025 s'
 power_model:

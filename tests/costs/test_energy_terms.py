@@ -26,8 +26,8 @@ COSTS = CostConfig(
 MODEL = EnergyModel.from_config(COSTS)
 
 
-def _reference_time_s(points, speed, accel, dt=1e-3):
-    ref = PolylineReference(np.asarray(points, float), speed, accel)
+def _reference_time_s(points, speed, accel, lateral_accel, dt=1e-3):
+    ref = PolylineReference(np.asarray(points, float), speed, accel, lateral_accel)
     n = 0
     while not ref.done:
         ref.advance(dt)
@@ -39,12 +39,14 @@ def _reference_time_s(points, speed, accel, dt=1e-3):
     [[0, 0, 0], [0, 0, 0.3], [5, 0, 0.3]],
     [[0, 0, 0], [0, 0, 0.3], [2, 0, 0.3], [2, 1.5, 1.0], [0.5, 2, 1.2], [4, 4, 0.3]],
     [[0, 0, 0], [0.2, 0, 0.1]],  # too short to reach cruise speed
+    [[0, 0, 1]] + [[2 + 0.3 * math.sin(a), 0.3 - 0.3 * math.cos(a), 1] for a in np.linspace(0, math.pi / 2, 9)] + [[2.3, 3, 1]],  # a corner rounded by 8 short edges
 ])
-def test_profile_time_is_the_flight_controllers_reference(points):
+@pytest.mark.parametrize("lateral_accel", [None, 3.58, 0.5])
+def test_profile_time_is_the_flight_controllers_reference(points, lateral_accel):
     pts = np.array(points, float)
-    t = profile_time_s(pts, 1.0, 0.8, 0.25)
-    assert t == pytest.approx(_reference_time_s(pts, 1.0, 0.8), abs=0.02)  # the controller's own reference, stepped
-    assert t == pytest.approx(envelope_time_s([tuple(p) for p in points], 1.0, 0.8, 0.25), rel=1e-7)  # the README's integral
+    t = profile_time_s(pts, 1.0, 0.8, 0.25, lateral_accel)
+    assert t == pytest.approx(_reference_time_s(pts, 1.0, 0.8, lateral_accel), abs=0.02)  # the controller's own reference, stepped
+    assert t == pytest.approx(envelope_time_s([tuple(p) for p in points], 1.0, 0.8, 0.25, lateral_accel), rel=1e-7)  # the README's integral
 
 
 def test_a_straight_flight_takes_its_trapezoid_and_a_corner_costs_time():

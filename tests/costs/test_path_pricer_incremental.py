@@ -16,8 +16,10 @@ W, F = Mode.WALK.index, Mode.FLY.index
 DIRECTIONS = [(np.array(d, float) - 1.0) / np.linalg.norm(np.array(d, float) - 1.0) for d in np.ndindex(3, 3, 3) if d != (1, 1, 1)]
 
 
-def _model(profiled: bool, accel_mps2: float = 0.8) -> EnergyModel:
-    prof = FlightProfileConfig(accel_mps2=accel_mps2, takeoff_height_m=0.3, approach_height_m=0.4, corner_min_frac=0.25, yaw_rate_radps=0.15) if profiled else None
+def _model(profiled: bool, accel_mps2: float = 0.8, lateral_accel_mps2: float | None = None) -> EnergyModel:
+    prof = FlightProfileConfig(
+        accel_mps2=accel_mps2, takeoff_height_m=0.3, approach_height_m=0.4, corner_min_frac=0.25, yaw_rate_radps=0.15, lateral_accel_mps2=lateral_accel_mps2,
+    ) if profiled else None
     return EnergyModel.from_config(CostConfig(turn_J_per_rad=40.0, turn_in_place_rad=0.3, walk_run_J=5.0, takeoff_J=20.0, landing_J=70.0, climb_J_per_m=9.0, flight_profile=prof))
 
 
@@ -51,9 +53,11 @@ def _trial(rng, p: np.ndarray) -> np.ndarray:
     return q
 
 
-@pytest.mark.parametrize("profiled", [False, True])
-def test_a_flight_priced_from_the_last_one_of_its_shape_is_the_flight_priced_from_scratch(profiled, monkeypatch):
-    model = _model(profiled)
+@pytest.mark.parametrize(("profiled", "lateral_accel_mps2"), [(False, None), (True, None), (True, 1.5)])
+def test_a_flight_priced_from_the_last_one_of_its_shape_is_the_flight_priced_from_scratch(profiled, lateral_accel_mps2, monkeypatch):
+    """With the lateral bound a corner's speed depends on both its edges' lengths too: a moved point
+    changes the corners at it and at its two neighbours."""
+    model = _model(profiled, lateral_accel_mps2=lateral_accel_mps2)
     from_scratch = [0]
     profile_of = energy._Profile.of
 
@@ -79,9 +83,10 @@ def test_a_flight_priced_from_the_last_one_of_its_shape_is_the_flight_priced_fro
         assert from_scratch[0] - priced < priced / 4
 
 
-def test_moves_that_reach_the_whole_profile_still_price_as_from_scratch():
+@pytest.mark.parametrize("lateral_accel_mps2", [None, 0.5])
+def test_moves_that_reach_the_whole_profile_still_price_as_from_scratch(lateral_accel_mps2):
     """Short edges and a low acceleration: the speed a move changes at one corner carries through both passes to the ends."""
-    model = _model(True, accel_mps2=0.05)
+    model = _model(True, accel_mps2=0.05, lateral_accel_mps2=lateral_accel_mps2)
     rng = np.random.default_rng(8)
     pricer = PathPricer(model)
     p = np.column_stack([np.linspace(0.0, 3.0, 16), 0.1 * rng.uniform(-1, 1, 16), np.full(16, 1.0)])
@@ -92,9 +97,10 @@ def test_moves_that_reach_the_whole_profile_still_price_as_from_scratch():
         p = q if rng.uniform() < 0.5 else p
 
 
-def test_paths_of_several_flights_price_as_path_energy_under_trial_moves():
+@pytest.mark.parametrize("lateral_accel_mps2", [None, 1.5])
+def test_paths_of_several_flights_price_as_path_energy_under_trial_moves(lateral_accel_mps2):
     """Flights with walks between them, priced as refinement prices them: every total and heading as path_energy's."""
-    model = _model(True)
+    model = _model(True, lateral_accel_mps2=lateral_accel_mps2)
     rng = np.random.default_rng(3)
     for _ in range(10):
         pricer = PathPricer(model)
