@@ -5,8 +5,10 @@
 For the experiment's default plan and the same-geometry grid's path (``mmplan.bench.table1.run_grid``,
 the reference of ``benchmarks/optimality_gap.py``) it prints each segment's energy terms and the
 seconds in the air, then, unless ``--no-simulate``, the energy the ROM spends tracking each path
-(``mmplan simulate``'s stack, RG on).  A gap the simulation shares is a better path, not a cost-model
-artefact.  The grid takes minutes per world.
+(``mmplan simulate``'s stack, RG on), the largest tilt in flight against ``simulation.fly.max_tilt_rad``
+and how far the base point strays from the planned flight polylines (take-off climb and approach point
+included).  A gap the simulation shares, flown within the tilt limit and close to the plan, is a better
+path, not a cost-model artefact.  The grid takes minutes per world.
 """
 
 from __future__ import annotations
@@ -18,10 +20,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
+import numpy as np  # noqa: E402
+
 from mmplan import load_experiment  # noqa: E402
 from mmplan.bench.table1 import run_grid  # noqa: E402
-from mmplan.costs.energy import EnergyModel, segment_breakdowns  # noqa: E402
+from mmplan.costs.energy import EnergyModel, edge_walks, flight_polyline, runs_of, segment_breakdowns  # noqa: E402
+from mmplan.modes import Mode  # noqa: E402
 from mmplan.planner import plan  # noqa: E402
+from mmplan.sim.state_machine import PHASES, Phase  # noqa: E402
 
 
 def show(name: str, model: EnergyModel, result) -> None:
@@ -33,6 +39,27 @@ def show(name: str, model: EnergyModel, result) -> None:
             f"({part.fly_s:5.2f} s) climb {part.climb_J:5.1f} transition {part.transition_J:6.1f} turn {part.turn_J:5.1f}  "
             f"{s.last - s.first} edges"
         )
+
+
+def _flight_polylines(result, profile) -> list[np.ndarray]:
+    """The planned base-point polyline of each flight, as the controller flies it (``flight_polyline``)."""
+    pos, modes = result.positions(), result.mode_indices()
+    out = []
+    for walks, i, j in runs_of(edge_walks(modes[:-1], modes[1:])):
+        if not walks:
+            out.append(np.array(flight_polyline(pos[i : j + 1], modes[i] == Mode.WALK.index, modes[j] == Mode.WALK.index, profile)))
+    return out
+
+
+def _off_polyline_m(q: np.ndarray, polylines: list) -> np.ndarray:
+    """Distance of each point of q (n, 3) to the nearest polyline."""
+    best = np.full(len(q), np.inf)
+    for poly in polylines:
+        for a, b in zip(poly[:-1], poly[1:]):
+            d = b - a
+            t = np.clip((q - a) @ d / max(float(d @ d), 1e-18), 0.0, 1.0)
+            best = np.minimum(best, np.linalg.norm(q - a - t[:, None] * d, axis=1))
+    return best
 
 
 def main() -> int:
@@ -53,7 +80,15 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as out:
             for name, result in (("defaults", ours), ("grid 0.25 m", grid)):
                 rep = simulate_experiment(e, result, Path(out) / name.split()[0], progress=False, figures=False)
-                print(f"{name}: planned {rep.planned_energy_J:.1f} J, simulated {rep.energy_J:.1f} J ({rep.energy_ratio:.3f}), reached {rep.reached}")
+                rec = np.load(rep.files["trajectory"])
+                flying = rec["phase"] == PHASES.index(Phase.FLY)
+                x = rec["x"][flying]
+                tilt = np.arccos(np.clip(np.cos(x[:, 3]) * np.cos(x[:, 4]), -1.0, 1.0))
+                off = _off_polyline_m(rec["base_W"][flying], _flight_polylines(result, e.costs.flight_profile))
+                print(
+                    f"{name}: planned {rep.planned_energy_J:.1f} J, simulated {rep.energy_J:.1f} J ({rep.energy_ratio:.3f}), reached {rep.reached}; "
+                    f"in flight: tilt up to {tilt.max():.3f} rad (limit {e.simulation.fly.max_tilt_rad}), {off.max():.3f} m off the planned polylines at most"
+                )
     return 0
 
 
