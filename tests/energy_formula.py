@@ -65,7 +65,16 @@ def envelope_edge_times_s(points, v_max, accel, corner_min_frac, lateral_accel=N
     def inv_speed(x):
         return 1.0 / min([v_max] + [math.sqrt(v * v + 2 * accel * abs(x - sk)) for v, sk in zip(limits, s)])
 
-    times = [quad(inv_speed, a, b, limit=200, epsabs=1e-10, epsrel=1e-10)[0] for a, b in zip(s[:-1], s[1:])]
+    # the envelope's kinks, where quad needs a breakpoint to stay accurate to 1e-10 s: where a vertex's
+    # ramps reach v_max, and where the ramps of neighbouring vertices cross
+    kinks = [sk + d * (v_max * v_max - v * v) / (2 * accel) for v, sk in zip(limits, s) for d in (-1, 1)]
+    kinks += [(v1 * v1 - v0 * v0 + 2 * accel * (s0 + s1)) / (4 * accel) for v0, v1, s0, s1 in zip(limits[:-1], limits[1:], s[:-1], s[1:])]
+
+    def integral(a, b):
+        inside = sorted(k for k in kinks if a < k < b)
+        return quad(inv_speed, a, b, points=inside or None, limit=200, epsabs=1e-10, epsrel=1e-10)[0]
+
+    times = [integral(a, b) for a, b in zip(s[:-1], s[1:])]
     return list(zip(pts[:-1], pts[1:])), times
 
 
