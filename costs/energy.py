@@ -114,8 +114,8 @@ def corner_speed_mps(a, b, speed_mps: float, corner_min_frac: float, lateral_acc
     centripetal acceleration v²/r by ``lateral_accel_mps2``: r is the radius of the largest circular
     fillet tangent to both edges that leaves each edge's other half to the next corner (its tangent
     points are d from the vertex), so a corner rounded by many short edges is as slow as the circle
-    it approximates, and a corner between long edges is bounded by a wide fillet (not at all below
-    θ = 0).  None: no lateral bound (the rule before it had one)."""
+    it approximates, a corner between long edges is bounded by a wide fillet, a straight vertex
+    (θ = 0) not at all and a reversal (θ = π) stops.  None: no lateral bound (the rule before it had one)."""
     length_a = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
     length_b = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
     return _corner_mps(a, b, length_a, length_b, speed_mps, corner_min_frac, lateral_accel_mps2)
@@ -125,13 +125,14 @@ def _corner_mps(a: tuple, b: tuple, length_a: float, length_b: float, speed_mps:
     """``corner_speed_mps`` with the edges' lengths given."""
     cos = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / (length_a * length_b)
     cos = cos if cos > -1.0 else -1.0
-    theta = math.acos(cos if cos < 1.0 else 1.0)
-    frac = 1.0 - theta / math.pi
+    cos = cos if cos < 1.0 else 1.0
+    frac = 1.0 - math.acos(cos) / math.pi
     v = speed_mps * (frac if frac > corner_min_frac else corner_min_frac)
-    if lateral_accel_mps2 is None or theta <= 0.0:
+    if lateral_accel_mps2 is None or cos == 1.0:
         return v
+    # r = d / tan(θ/2) = d·√((1 + cos θ) / (1 − cos θ)): 0 at a reversal, without trigonometry
     half_m = 0.5 * (length_a if length_a < length_b else length_b)
-    v_lat = math.sqrt(lateral_accel_mps2 * half_m / math.tan(0.5 * theta))
+    v_lat = math.sqrt(lateral_accel_mps2 * half_m * math.sqrt((1.0 + cos) / (1.0 - cos)))
     return v_lat if v_lat < v else v
 
 
