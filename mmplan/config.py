@@ -308,8 +308,7 @@ class Experiment(ConfigModel):
                 ("flight_profile.takeoff_height_m", fly.takeoff_height_m, "simulation.fly.takeoff_height_m"),
                 ("flight_profile.approach_height_m", fly.takeoff_height_m, "simulation.fly.takeoff_height_m"),
             ]
-        if profile is not None:
-            from mmplan.sim.control_fly import corner_lateral_accel_mps2
+            from mmplan.sim.control_fly import corner_lateral_accel_mps2  # the simulator's, imported where it is compared
 
             pairs.append(("flight_profile.lateral_accel_mps2", corner_lateral_accel_mps2(fly, self.model.gravity_mps2),
                           "sim.control_fly.corner_lateral_accel_mps2(simulation.fly, model.gravity_mps2)"))

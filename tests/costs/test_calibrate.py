@@ -15,7 +15,7 @@ from mmplan.config_sim import SimulationConfig
 from mmplan.costs.calibrate import COST_KEYS, DEFAULT_TABLE, calibrate_costs, format_report, run_calibration, write_cost_table
 from mmplan.costs.energy import EnergyModel, segment_energies_J
 from mmplan.errors import ConfigError
-from mmplan.sim.control_fly import CORNER_MIN_FRAC
+from mmplan.sim.control_fly import CORNER_MIN_FRAC, corner_lateral_accel_mps2
 
 
 @pytest.fixture(scope="module")
@@ -71,6 +71,7 @@ def test_flight_terms_come_from_the_flight_controller(report):
     assert c.flight_profile.accel_mps2 == SimulationConfig().fly.accel_mps2
     assert c.flight_profile.takeoff_height_m == c.flight_profile.approach_height_m == SimulationConfig().fly.takeoff_height_m
     assert c.flight_profile.corner_min_frac == CORNER_MIN_FRAC
+    assert c.flight_profile.lateral_accel_mps2 == corner_lateral_accel_mps2(SimulationConfig().fly, ModelConfig().gravity_mps2)
     # flight power: the rotors near hover plus the hips holding the thrust moment
     assert report.hover_ideal_power_W < c.hover_power_W < 1.1 * report.hover_ideal_power_W
     # landing (settling, a 0.3 m descent at 0.3 m/s, thrust ramp-off) costs about a second of flight

@@ -72,3 +72,20 @@ def test_the_reference_passes_each_vertex_at_the_speed_the_price_caps_it(lateral
         ref = PolylineReference(pts, 1.3, 0.8, lateral)
         profile = energy._Profile.of(energy._distinct(pts.tolist()), 1.3, 0.8, 0.25, lateral)
         assert ref.v_vertex.tolist() == profile.caps
+
+
+def test_the_packaged_costs_carry_the_simulators_bound_and_a_missing_or_other_one_is_refused():
+    from mmplan import load_experiment
+    from mmplan.errors import ConfigError
+    from tests.conftest import ROOT
+
+    e = load_experiment(ROOT / "configs" / "env_a.yaml")
+    assert e.costs.flight_profile.lateral_accel_mps2 == pytest.approx(corner_lateral_accel_mps2(e.simulation.fly, e.model.gravity_mps2), rel=1e-12)
+    e.check_costs_match_model()
+    for value in (None, 3.0):
+        other = e.model_copy(update={"costs": e.costs.model_copy(update={"flight_profile": e.costs.flight_profile.model_copy(update={"lateral_accel_mps2": value})})})
+        with pytest.raises(ConfigError, match=r"^costs\.flight_profile\.lateral_accel_mps2 = .* but sim\.control_fly\.corner_lateral_accel_mps2"):
+            other.check_costs_match_model()
+    tilted = e.model_copy(update={"simulation": e.simulation.model_copy(update={"fly": e.simulation.fly.model_copy(update={"max_tilt_rad": 0.3})})})
+    with pytest.raises(ConfigError, match="lateral_accel_mps2"):
+        tilted.check_costs_match_model()
