@@ -543,6 +543,110 @@ def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_Flig
     return flight, _FlightParts(pts, dists, rises, headings, ups, downs, profile, yaw_steps, flight)
 
 
+class _TrialFlight:
+    """The trial moves of a window's waypoints ``changed`` (refinement prices a waypoint's 8 or 26
+    compass steps one after another): the segments they touch and, when the flight they lie in has a
+    profile, what its price shares across them.  Each trial's flight is priced from the window's as
+    ``_priced_flight`` would price it (``_Profile.moved``), but its running sums of length, climb and
+    time and its landed heading start from the window's values before the first edge whose value can
+    differ, and are carried on over the later edges in order: the same operations on the same values."""
+
+    __slots__ = ("base", "changed", "first", "last", "segment", "parts", "start", "at", "edges", "length", "climb", "first_heading", "arrival", "times", "headings")
+
+    def __init__(self, base: "_Window", changed: list, first: int, last: int, segment: int):
+        self.base, self.changed, self.first, self.last, self.segment = base, changed, first, last, segment
+
+    def share(self, model: EnergyModel, parts: _FlightParts, start: int, arrival: Optional[float]) -> None:
+        prof = model.config.flight_profile
+        self.parts, self.start = parts, start
+        n = len(parts.pts)
+        ch = [k - start for k in self.changed]
+        takes_off = self.base.modes[start] == WALK
+        at = ([0, 1] if takes_off else [0]) if ch[0] == 0 else []
+        self.at = at + [k + takes_off for k in ch if k > 0]  # the profile's points of the changed ones
+        edges = []
+        for k in ch:
+            for e in (k - 1, k):
+                if 0 <= e < n - 1 and (not edges or e > edges[-1]):
+                    edges.append(e)
+        self.edges = edges
+        e0 = edges[0]
+        length = climb_m = 0  # the running sums before the first changed edge, as _priced_flight adds them up
+        for d in parts.dists[:e0]:
+            length += d
+        for r in parts.rises[:e0]:
+            climb_m += r
+        self.length, self.climb = length, climb_m
+        self.first_heading = next((h for h in parts.headings[:e0] if h is not None), None)
+        # the landed heading is a fold over the profile's edges from the heading the flight is entered with
+        self.arrival = parts.flight.first_heading_rad if arrival is None else arrival
+        fly_s, heading = 0, self.arrival
+        times, headings = [fly_s], [heading]
+        for t, step in zip(parts.profile.times, parts.yaw_steps):
+            fly_s += t
+            if step is not None:
+                heading = _landed_heading((step,), heading, prof.yaw_rate_radps)
+            times.append(fly_s)
+            headings.append(heading)
+        self.times, self.headings = times, headings
+
+    def priced(self, model: EnergyModel, points_m: list, arrival: Optional[float], onward: bool) -> tuple:
+        """(The six energy terms, the heading it lands with) of the flight in a trial window, or None
+        where the profile cannot be taken from the window's (``_segment`` prices it then)."""
+        c = model.config
+        prof = c.flight_profile
+        parts, start = self.parts, self.start
+        pts = points_m[start : start + len(parts.pts)]
+        n = len(pts)
+        dists, rises = parts.dists[:], parts.rises[:]
+        headings = parts.headings
+        first = self.first_heading
+        if first is None:
+            headings = headings[:]
+        for e in self.edges:
+            a, b = pts[e], pts[e + 1]
+            dists[e], rises[e] = math.dist(a, b), max(b[2] - a[2], 0.0)
+            if first is None:
+                headings[e] = _heading(a, b)
+        e0 = self.edges[0]
+        length, climb_m = self.length, self.climb
+        for d in dists[e0:]:
+            length += d
+        for r in rises[e0:]:
+            climb_m += r
+        if first is None:
+            first = next((h for h in headings[e0:] if h is not None), None)
+        modes = self.base.modes
+        poly = _flight_polyline(pts, modes[start] == WALK, modes[start + n - 1] == WALK, prof)
+        moved = parts.profile.moved(poly, self.at, c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+        if moved is None:
+            return None
+        profile, retimed = moved
+        r0 = retimed[0]
+        fly_s = self.times[r0]
+        for t in profile.times[r0:]:
+            fly_s += t
+        terms = (0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, parts.flight.terms[3], 0.0, 0.0)
+        if not onward:
+            return terms, None
+        if arrival is None:  # the path starts with this flight: the start faces its first edge
+            arrival = first
+        yaw = parts.yaw_steps
+        if arrival == self.arrival:
+            heading, steps = self.headings[r0], []
+            for e in range(r0, len(yaw)):
+                step = _yaw_step(profile.seg[e], profile.times[e]) if e <= retimed[-1] else yaw[e]
+                if step is not None:
+                    steps.append(step)
+        else:
+            heading, steps = arrival, []
+            for e in range(len(yaw)):
+                step = _yaw_step(profile.seg[e], profile.times[e]) if r0 <= e <= retimed[-1] else yaw[e]
+                if step is not None:
+                    steps.append(step)
+        return terms, _landed_heading(steps, heading, prof.yaw_rate_radps)
+
+
 class _Window:
     """A path priced from scratch, segment by segment: its six running sums before each segment and
     the heading each is entered with."""
@@ -566,6 +670,7 @@ class PathPricer:
         self._flights: dict[tuple, list] = {}  # (number of points, modes) -> the last such flights priced, newest first
         self._runs: dict[tuple, list] = {}
         self._window: Optional[_Window] = None  # the last path priced from scratch
+        self._trial: Optional[_TrialFlight] = None  # what the trials moving the same points of it share
 
     def walk_piece(self, a: list, b: list) -> _WalkPiece:
         key = (*a, *b)
@@ -610,12 +715,10 @@ class PathPricer:
         if len(changed) > MOVED_MAX:  # not a trial of the path remembered: price it whole and remember it instead
             return self._priced_window(points_m, modes, heading_in)
         runs = base.runs
-        s = 0
-        while runs[s][2] < changed[0]:
-            s += 1
-        last_touched = s  # the last segment holding a changed waypoint
-        while last_touched + 1 < len(runs) and runs[last_touched + 1][1] <= changed[-1]:
-            last_touched += 1
+        trial = self._trial
+        if trial is None or trial.base is not base or trial.changed != changed:
+            trial = self._trial = self._trial_flight(base, changed)
+        s, last_touched = trial.first, trial.last  # the segments holding the first and the last changed waypoint
         walk, fly, climb, transition, turn, run = base.sums[s]
         arrival = base.arrivals[s]
         priced = []
@@ -624,7 +727,11 @@ class PathPricer:
                 priced.extend(base.terms[s:])
                 break
             walks, i, j = runs[s]
-            terms, _, arrival = _segment(self.model, points_m, modes, walks, i, j, arrival, self, s < len(runs) - 1)
+            priced_here = trial.priced(self.model, points_m, arrival, s < len(runs) - 1) if s == trial.segment else None
+            if priced_here is None:
+                terms, _, arrival = _segment(self.model, points_m, modes, walks, i, j, arrival, self, s < len(runs) - 1)
+            else:
+                terms, arrival = priced_here
             priced.append(terms)
         for walk_J, fly_J, climb_J, transition_J, turn_J, run_J in priced:
             walk += walk_J
@@ -656,6 +763,40 @@ class PathPricer:
         total = float(walk + fly + climb + transition + turn + run)
         self._window = _Window([q[:] for q in points_m], list(modes), heading_in, runs, terms_of, arrivals, sums, total)
         return total
+
+    def _trial_flight(self, base: _Window, changed: list) -> "_TrialFlight":
+        """What the trial moves of ``base``'s waypoints ``changed`` share: the segments they touch and,
+        when they lie in one flight of a flight profile, that flight's sums and landed heading before
+        the first edge they can change."""
+        runs = base.runs
+        first = 0
+        while runs[first][2] < changed[0]:
+            first += 1
+        last = first
+        while last + 1 < len(runs) and runs[last + 1][1] <= changed[-1]:
+            last += 1
+        segment, parts = -1, None
+        if self.model.config.flight_profile is not None:
+            for s in range(first, last + 1):
+                walks, i, j = runs[s]
+                if not walks and i <= changed[0] and changed[-1] <= j:
+                    pts, ms = base.points[i : j + 1], base.modes[i : j + 1]
+                    parts = self._flight_parts(pts, ms)
+                    segment = s if parts.profile is not None else -1
+                    break
+        trial = _TrialFlight(base, changed, first, last, segment)
+        if segment >= 0:
+            trial.share(self.model, parts, runs[segment][1], base.arrivals[segment])
+        return trial
+
+    def _flight_parts(self, pts: list, ms: list) -> _FlightParts:
+        """The remembered parts of a flight, priced now if none are."""
+        key = tuple(map(tuple, pts))
+        for parts in self._flights.get((len(pts), tuple(ms)), ()):
+            if parts.pts == key:
+                return parts
+        self.flight(pts, ms)
+        return self._flights[(len(pts), tuple(ms))][0]
 
     def segment_headings(self, positions_m, modes) -> list[Optional[float]]:
         return [t[3] for t in _terms(self.model, *_as_lists(positions_m, modes), None, self)]
