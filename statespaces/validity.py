@@ -30,11 +30,14 @@ from scipy.spatial import ConvexHull
 from mmplan.costs.energy import edge_walks
 from mmplan.costs.surfaces import unwalkable_near
 from mmplan.modes import Mode
-from mmplan.world import World, swept_boxes_collide
+from mmplan.world import World, overlapping_pairs, swept_boxes_collide
 from mmplan.statespaces.robot import BodyBox, RobotShape
 from mmplan.statespaces.space import read_mode, read_position
 
 _EPS = 1e-9
+# A body whose bounds, widened by this, overlap no box's collides with none (fcl's broad phase would
+# not even reach its narrow phase): ``states_valid`` asks fcl only about the others.
+_CLEAR_PAD_M = 1e-3
 
 
 def _cylinder_object(body: BodyBox, p_m) -> fcl.CollisionObject:
@@ -63,6 +66,37 @@ def _state_problem(world: World, shape: RobotShape, p: np.ndarray, mode: Mode) -
 def state_is_valid(world: World, shape: RobotShape, p_m, mode: Mode) -> bool:
     """The state rules of ``state_rejection``, without building a message (for hot loops)."""
     return _state_problem(world, shape, np.asarray(p_m, dtype=float), mode) is None
+
+
+def states_valid(world: World, shape: RobotShape, points_m: np.ndarray, mode: Mode) -> np.ndarray:
+    """(n,) bool: ``state_is_valid`` of each base point, in one pass.  The bound and surface rules are
+    the same comparisons on arrays, and fcl decides only for the bodies whose bounds come within
+    _CLEAR_PAD_M of a box's (the rest overlap no box's bounds, so fcl finds no collision)."""
+    p = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    body = shape.body(mode)
+    r = body.turn_radius_m
+    lo, hi = world.bounds_min_m, world.bounds_max_m
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    ok = (lo[0] + r <= x) & (x <= hi[0] - r) & (lo[1] + r <= y) & (y <= hi[1] - r)
+    ok &= ~((z < lo[2] - _EPS) | (z + body.top_m > hi[2]))
+    if mode is Mode.WALK:  # world.surface_under(p, margin_m=r) is not None
+        on = np.zeros(len(p), dtype=bool)
+        for surface in world.surfaces:
+            on |= (np.abs(z - surface.z_m) <= 1e-6) & (surface.xy_min[0] + r <= x) & (x <= surface.xy_max[0] - r) & (surface.xy_min[1] + r <= y) & (y <= surface.xy_max[1] - r)
+        ok &= on
+        if world.walk_regions:
+            idx = np.flatnonzero(ok)
+            ok[idx] = [unwalkable_near(world.walk_regions, q, q, r) is None for q in p[idx]]
+    idx = np.flatnonzero(ok)
+    if idx.size and world.n_boxes:
+        q = p[idx]
+        reach = r + _CLEAR_PAD_M
+        body_lo = q + np.array([-reach, -reach, body.clearance_m - _CLEAR_PAD_M])
+        body_hi = q + np.array([reach, reach, body.top_m + _CLEAR_PAD_M])
+        near, _ = overlapping_pairs(body_lo, body_hi, world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m)
+        for i in idx[np.unique(near)]:
+            ok[i] = not world.collides(_cylinder_object(body, p[i]))
+    return ok
 
 
 def state_rejection(world: World, shape: RobotShape, p_m, mode: Mode) -> Optional[str]:
@@ -168,7 +202,7 @@ def edge_rejection(
 
 def transform_clearance(world: World, shape: RobotShape, p_m: np.ndarray) -> np.ndarray:
     """(n,) bool: the fly body is valid at each base point (room to transform in place)."""
-    return np.array([state_is_valid(world, shape, p, Mode.FLY) for p in np.asarray(p_m).reshape(-1, 3)], dtype=bool)
+    return states_valid(world, shape, p_m, Mode.FLY)
 
 
 def batch_edge_validity(
