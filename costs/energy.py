@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from functools import reduce
+from operator import add
 from typing import NamedTuple, Optional
 
 import numpy as np
@@ -551,10 +553,11 @@ class _TrialFlight:
     time and its landed heading start from the window's values before the first edge whose value can
     differ, and are carried on over the later edges in order: the same operations on the same values."""
 
-    __slots__ = ("base", "changed", "first", "last", "segment", "parts", "start", "at", "edges", "length", "climb", "first_heading", "arrival", "times", "headings")
+    __slots__ = ("base", "changed", "first", "last", "segment", "walks", "parts", "start", "at", "edges", "length", "climb", "first_heading", "arrival", "times", "headings")
 
     def __init__(self, base: "_Window", changed: list, first: int, last: int, segment: int):
         self.base, self.changed, self.first, self.last, self.segment = base, changed, first, last, segment
+        self.walks: dict[int, list] = {}  # a walk segment after the touched ones -> its pieces
 
     def share(self, model: EnergyModel, parts: _FlightParts, start: int, arrival: Optional[float]) -> None:
         prof = model.config.flight_profile
@@ -590,60 +593,44 @@ class _TrialFlight:
             headings.append(heading)
         self.times, self.headings = times, headings
 
-    def priced(self, model: EnergyModel, points_m: list, arrival: Optional[float], onward: bool) -> tuple:
+    def priced(self, model: EnergyModel, points_m: list, arrival: Optional[float], onward: bool) -> Optional[tuple]:
         """(The six energy terms, the heading it lands with) of the flight in a trial window, or None
         where the profile cannot be taken from the window's (``_segment`` prices it then)."""
         c = model.config
         prof = c.flight_profile
-        parts, start = self.parts, self.start
+        parts, start, e0 = self.parts, self.start, self.edges[0]
         pts = points_m[start : start + len(parts.pts)]
-        n = len(pts)
-        dists, rises = parts.dists[:], parts.rises[:]
-        headings = parts.headings
-        first = self.first_heading
-        if first is None:
-            headings = headings[:]
+        dists, rises = parts.dists[e0:], parts.rises[e0:]  # from the first edge that can change on
+        headings = None if self.first_heading is not None else parts.headings[e0:]
         for e in self.edges:
             a, b = pts[e], pts[e + 1]
-            dists[e], rises[e] = math.dist(a, b), max(b[2] - a[2], 0.0)
-            if first is None:
-                headings[e] = _heading(a, b)
-        e0 = self.edges[0]
-        length, climb_m = self.length, self.climb
-        for d in dists[e0:]:
-            length += d
-        for r in rises[e0:]:
-            climb_m += r
-        if first is None:
-            first = next((h for h in headings[e0:] if h is not None), None)
+            dists[e - e0], rises[e - e0] = math.dist(a, b), max(b[2] - a[2], 0.0)
+            if headings is not None:
+                headings[e - e0] = _heading(a, b)
+        # reduce(add, ...) adds left to right, as _priced_flight's loops do
+        length = reduce(add, dists, self.length)
+        climb_m = reduce(add, rises, self.climb)
         modes = self.base.modes
-        poly = _flight_polyline(pts, modes[start] == WALK, modes[start + n - 1] == WALK, prof)
+        poly = _flight_polyline(pts, modes[start] == WALK, modes[start + len(pts) - 1] == WALK, prof)
         moved = parts.profile.moved(poly, self.at, c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
         if moved is None:
             return None
         profile, retimed = moved
-        r0 = retimed[0]
-        fly_s = self.times[r0]
-        for t in profile.times[r0:]:
-            fly_s += t
+        r0, r1 = retimed[0], retimed[-1] + 1
+        times, seg = profile.times, profile.seg
+        fly_s = reduce(add, times[r0:], self.times[r0])
         terms = (0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, parts.flight.terms[3], 0.0, 0.0)
         if not onward:
             return terms, None
         if arrival is None:  # the path starts with this flight: the start faces its first edge
-            arrival = first
+            arrival = self.first_heading if headings is None else next((h for h in headings if h is not None), None)
         yaw = parts.yaw_steps
-        if arrival == self.arrival:
-            heading, steps = self.headings[r0], []
-            for e in range(r0, len(yaw)):
-                step = _yaw_step(profile.seg[e], profile.times[e]) if e <= retimed[-1] else yaw[e]
-                if step is not None:
-                    steps.append(step)
+        steps = [step for step in (_yaw_step(seg[e], times[e]) for e in range(r0, r1)) if step is not None]
+        steps += [step for step in yaw[r1:] if step is not None]
+        if arrival == self.arrival:  # the fold over the edges before r0 as the window's
+            heading = self.headings[r0]
         else:
-            heading, steps = arrival, []
-            for e in range(len(yaw)):
-                step = _yaw_step(profile.seg[e], profile.times[e]) if r0 <= e <= retimed[-1] else yaw[e]
-                if step is not None:
-                    steps.append(step)
+            heading, steps = arrival, [step for step in yaw[:r0] if step is not None] + steps
         return terms, _landed_heading(steps, heading, prof.yaw_rate_radps)
 
 
@@ -728,10 +715,15 @@ class PathPricer:
                 break
             walks, i, j = runs[s]
             priced_here = trial.priced(self.model, points_m, arrival, s < len(runs) - 1) if s == trial.segment else None
-            if priced_here is None:
-                terms, _, arrival = _segment(self.model, points_m, modes, walks, i, j, arrival, self, s < len(runs) - 1)
-            else:
+            if priced_here is not None:
                 terms, arrival = priced_here
+            elif walks and s > last_touched:  # entered with another heading: its edges are the window's
+                pieces = trial.walks.get(s)
+                if pieces is None:
+                    pieces = trial.walks[s] = [self.walk_piece(a, b) for a, b in zip(points_m[i:j], points_m[i + 1 : j + 1])]
+                terms, _, arrival = _walk_terms(self.model, pieces, arrival)
+            else:
+                terms, _, arrival = _segment(self.model, points_m, modes, walks, i, j, arrival, self, s < len(runs) - 1)
             priced.append(terms)
         for walk_J, fly_J, climb_J, transition_J, turn_J, run_J in priced:
             walk += walk_J
@@ -833,17 +825,7 @@ def _segment(model: EnergyModel, p: list, m: list, walks: bool, i: int, j: int, 
     if walks:
         pairs = zip(pts[:-1], pts[1:])
         pieces = [_walk_piece(model, a, b) for a, b in pairs] if memo is None else [memo.walk_piece(a, b) for a, b in pairs]
-        heading, turn_J = arrival, 0.0
-        length = priced_m = 0  # running sums, as sum() adds them up
-        for piece in pieces:
-            if piece.heading_rad is not None:
-                turn_J += _turn_J(c, heading, piece.heading_rad)
-                heading = piece.heading_rad
-            length += piece.length_m
-            # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
-            priced_m += piece.priced_m
-        run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
-        return (model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, turn_J, run_J), length, heading
+        return _walk_terms(model, pieces, arrival)
     flight = _flight(model, pts, m[i : j + 1]) if memo is None else memo.flight(pts, m[i : j + 1])
     if not onward:
         return flight.terms, flight, None
@@ -854,6 +836,22 @@ def _segment(model: EnergyModel, p: list, m: list, walks: bool, i: int, j: int, 
     elif flight.last_heading_rad is not None:
         arrival = flight.last_heading_rad
     return flight.terms, flight, arrival
+
+
+def _walk_terms(model: EnergyModel, pieces: list, arrival: Optional[float]) -> tuple:
+    """``_segment`` of a walk made of ``pieces`` (its edges' _WalkPiece) entered with heading ``arrival``."""
+    c = model.config
+    heading, turn_J = arrival, 0.0
+    length = priced_m = 0  # running sums, as sum() adds them up
+    for piece in pieces:
+        if piece.heading_rad is not None:
+            turn_J += _turn_J(c, heading, piece.heading_rad)
+            heading = piece.heading_rad
+        length += piece.length_m
+        # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
+        priced_m += piece.priced_m
+    run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
+    return (model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, turn_J, run_J), length, heading
 
 
 def _breakdown(t: tuple) -> EnergyBreakdown:
