@@ -236,6 +236,39 @@ def swept_boxes_collide(
     return out
 
 
+def swept_edges_collide(
+    world: World,
+    points_m: np.ndarray,
+    ia: np.ndarray,
+    ib: np.ndarray,
+    half_length_m: float,
+    half_width_m: float,
+    z_bottom_m: float,
+    height_m: float,
+    chunk: int = 65536,
+) -> np.ndarray:
+    """``swept_boxes_collide(world, points_m[ia], points_m[ib], ...)`` for many edges among few points
+    (a roadmap's candidates): the same answers.  An edge's bounds are the min and max of its two
+    ends' (shifted by the body), and a binary search is monotone, so each end's place among the
+    sorted box bounds is searched once per point and an edge's is the min or max of its two."""
+    ia, ib = np.asarray(ia, np.int64), np.asarray(ib, np.int64)
+    out = np.zeros(len(ia), dtype=bool)
+    if world.n_boxes == 0 or len(ia) == 0:
+        return out
+    p = np.asarray(points_m, dtype=float).reshape(-1, 3)
+    reach = float(np.hypot(half_length_m, half_width_m)) + _BOUND_PAD_M
+    boxes = _SortedBoxes(world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m)
+    # min(a, b) + c == min(a + c, b + c): rounding to the nearest double is monotone
+    below_upper = boxes.below_upper(p + np.array([reach, reach, z_bottom_m + height_m + _BOUND_PAD_M]))
+    above_lower = boxes.above_lower(p + np.array([-reach, -reach, z_bottom_m - _BOUND_PAD_M]))
+    edge, box = boxes.pairs(len(ia), lambda s: (np.maximum(below_upper[ia[s]], below_upper[ib[s]]), np.minimum(above_lower[ia[s]], above_lower[ib[s]])))
+    for start in range(0, len(edge), chunk):
+        e, k = edge[start : start + chunk], box[start : start + chunk]
+        hit = _swept_pairs(p[ia[e]], p[ib[e]], world.box_center_m[k], world.box_half_m[k], half_length_m, half_width_m, z_bottom_m, height_m)
+        out[e[hit]] = True
+    return out
+
+
 # Bounds are padded by this much so that rounding never drops a pair the exact test would call a hit.
 _BOUND_PAD_M = 1e-6
 # Items are paired with boxes this many at a time (bounds the (items x box words) masks in memory).
@@ -255,37 +288,58 @@ def overlapping_pairs(lo: np.ndarray, hi: np.ndarray, box_lo: np.ndarray, box_hi
     """
     lo, hi = np.asarray(lo, float).reshape(-1, 3), np.asarray(hi, float).reshape(-1, 3)
     box_lo, box_hi = np.asarray(box_lo, float).reshape(-1, 3), np.asarray(box_hi, float).reshape(-1, 3)
-    m, k = len(lo), len(box_lo)
-    if m == 0 or k == 0:
+    if len(lo) == 0 or len(box_lo) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    words = (k + 63) // 64
-    one_hot = np.zeros((k, words), np.uint64)
-    one_hot[np.arange(k), np.arange(k) // 64] = np.left_shift(np.uint64(1), (np.arange(k) % 64).astype(np.uint64))
-    zero = np.zeros((1, words), np.uint64)
-    below, above, lo_sorted, hi_sorted = [], [], [], []
-    for axis in range(3):
-        by_lo = np.argsort(box_lo[:, axis], kind="stable")
-        by_hi = np.argsort(box_hi[:, axis], kind="stable")
-        lo_sorted.append(box_lo[by_lo, axis])
-        hi_sorted.append(box_hi[by_hi, axis])
-        # below[c]: the c boxes of smallest lower bound; above[c]: all but the c of smallest upper bound
-        below.append(np.concatenate([zero, np.bitwise_or.accumulate(one_hot[by_lo], axis=0)]))
-        above.append(np.concatenate([np.bitwise_or.accumulate(one_hot[by_hi][::-1], axis=0)[::-1], zero]))
-    items, boxes = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
-    for start in range(0, m, _ITEMS_PER_CHUNK):
-        l, h = lo[start : start + _ITEMS_PER_CHUNK], hi[start : start + _ITEMS_PER_CHUNK]
-        mask = None
+    boxes = _SortedBoxes(box_lo, box_hi)
+    return boxes.pairs(len(lo), lambda s: (boxes.below_upper(hi[s]), boxes.above_lower(lo[s])))
+
+
+class _SortedBoxes:
+    """``overlapping_pairs``' boxes: per axis sorted by lower and by upper bound, with the masks of
+    every prefix and suffix of those orders."""
+
+    def __init__(self, box_lo: np.ndarray, box_hi: np.ndarray):
+        k = len(box_lo)
+        words = (k + 63) // 64
+        one_hot = np.zeros((k, words), np.uint64)
+        one_hot[np.arange(k), np.arange(k) // 64] = np.left_shift(np.uint64(1), (np.arange(k) % 64).astype(np.uint64))
+        zero = np.zeros((1, words), np.uint64)
+        self.below, self.above, self.lo_sorted, self.hi_sorted = [], [], [], []
         for axis in range(3):
-            # boxes with lower bound < the item's upper bound, and upper bound > the item's lower bound
-            part = below[axis][np.searchsorted(lo_sorted[axis], h[:, axis], side="left")]
-            part &= above[axis][np.searchsorted(hi_sorted[axis], l[:, axis], side="right")]
-            mask = part if mask is None else mask & part
-        row, word = np.nonzero(mask)
-        bits = np.unpackbits(mask[row, word].astype("<u8").view(np.uint8).reshape(-1, 8), axis=1, bitorder="little")
-        hit, bit = np.nonzero(bits)
-        items.append(start + row[hit])
-        boxes.append(64 * word[hit] + bit)
-    return np.concatenate(items).astype(np.int64), np.concatenate(boxes).astype(np.int64)
+            by_lo = np.argsort(box_lo[:, axis], kind="stable")
+            by_hi = np.argsort(box_hi[:, axis], kind="stable")
+            self.lo_sorted.append(box_lo[by_lo, axis])
+            self.hi_sorted.append(box_hi[by_hi, axis])
+            # below[c]: the c boxes of smallest lower bound; above[c]: all but the c of smallest upper bound
+            self.below.append(np.concatenate([zero, np.bitwise_or.accumulate(one_hot[by_lo], axis=0)]))
+            self.above.append(np.concatenate([np.bitwise_or.accumulate(one_hot[by_hi][::-1], axis=0)[::-1], zero]))
+
+    def below_upper(self, hi: np.ndarray) -> np.ndarray:
+        """(n, 3): per axis, how many boxes have a lower bound below each upper bound ``hi``."""
+        return np.column_stack([np.searchsorted(self.lo_sorted[axis], hi[:, axis], side="left") for axis in range(3)])
+
+    def above_lower(self, lo: np.ndarray) -> np.ndarray:
+        """(n, 3): per axis, how many boxes have an upper bound at or below each lower bound ``lo``."""
+        return np.column_stack([np.searchsorted(self.hi_sorted[axis], lo[:, axis], side="right") for axis in range(3)])
+
+    def pairs(self, m: int, places) -> tuple[np.ndarray, np.ndarray]:
+        """The (item, box) pairs of ``m`` items whose places among the sorted bounds ``places(slice)``
+        gives, a chunk of items at a time (below_upper and above_lower of their bounds)."""
+        items, boxes = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+        for start in range(0, m, _ITEMS_PER_CHUNK):
+            upper, lower = places(slice(start, start + _ITEMS_PER_CHUNK))
+            mask = None
+            for axis in range(3):
+                # boxes with lower bound < the item's upper bound, and upper bound > the item's lower bound
+                part = self.below[axis][upper[:, axis]]
+                part &= self.above[axis][lower[:, axis]]
+                mask = part if mask is None else mask & part
+            row, word = np.nonzero(mask)
+            bits = np.unpackbits(mask[row, word].astype("<u8").view(np.uint8).reshape(-1, 8), axis=1, bitorder="little")
+            hit, bit = np.nonzero(bits)
+            items.append(start + row[hit])
+            boxes.append(64 * word[hit] + bit)
+        return np.concatenate(items).astype(np.int64), np.concatenate(boxes).astype(np.int64)
 
 
 def _swept_one(a, b, o, oh, half_l, half_w, z_bottom, height) -> bool:

@@ -30,7 +30,7 @@ from scipy.spatial import ConvexHull
 from mmplan.costs.energy import edge_walks
 from mmplan.costs.surfaces import unwalkable_near
 from mmplan.modes import Mode
-from mmplan.world import World, overlapping_pairs, swept_boxes_collide
+from mmplan.world import World, overlapping_pairs, swept_boxes_collide, swept_edges_collide
 from mmplan.statespaces.robot import BodyBox, RobotShape
 from mmplan.statespaces.space import read_mode, read_position
 
@@ -243,7 +243,7 @@ def batch_edge_validity(
         if idx.size == 0:
             continue
         body = shape.body(kind)
-        hit = swept_boxes_collide(world, a[idx], b[idx], body.length_m / 2, body.width_m / 2, body.clearance_m, body.height_m)
+        hit = swept_edges_collide(world, positions_m, ia[idx], ib[idx], body.length_m / 2, body.width_m / 2, body.clearance_m, body.height_m)
         ok[idx[hit]] = False
     return ok
 

@@ -103,6 +103,30 @@ def test_one_edge_at_a_time_gives_the_batch_answers():
     assert 0.05 < batch.mean() < 0.95 and batch.tolist() == one
 
 
+def test_edges_among_points_give_the_answers_of_their_end_points():
+    """swept_edges_collide (each point's place among the box bounds searched once) answers as
+    swept_boxes_collide on the gathered ends: edges between points, both ways round, repeated,
+    vertical, level and of zero length, with bounds that touch a box's to the last bit."""
+    from mmplan.world import swept_edges_collide
+
+    rng = np.random.default_rng(2)
+    boxes = [{"center": list(rng.uniform(0, 20, 3)), "size": list(rng.uniform(0.5, 4, 3)), "walkable": bool(rng.uniform() < 0.3)} for _ in range(70)]
+    w = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [20, 20, 8]}, "boxes": boxes}), 0.25)
+    p = rng.uniform(0, 20, (400, 3))
+    p[::9, :2] = p[1::9, :2][: len(p[::9])]  # vertical edges between neighbours
+    p[::13, 2] = 0.0  # on the ground
+    reach = float(np.hypot(0.45, 0.45)) + 1e-6
+    p[5] = w.box_center_m[0] + w.box_half_m[0] + [reach, 0.0, 0.0]  # bounds exactly at a box's
+    ia, ib = rng.integers(0, len(p), 20000), rng.integers(0, len(p), 20000)
+    ia[:50] = ib[:50]  # zero length
+    ia[50:60], ib[50:60] = 5, rng.integers(0, len(p), 10)
+    hit = swept_edges_collide(w, p, ia, ib, 0.45, 0.45, 0.02, 0.3)
+    assert 0.05 < hit.mean() < 0.95
+    assert hit.tolist() == swept_boxes_collide(w, p[ia], p[ib], 0.45, 0.45, 0.02, 0.3).tolist()
+    assert hit.tolist() == swept_edges_collide(w, p, ib, ia, 0.45, 0.45, 0.02, 0.3).tolist()  # an edge either way round
+    assert swept_edges_collide(w, p, ia[:0], ib[:0], 0.45, 0.45, 0.02, 0.3).shape == (0,)
+
+
 def test_friction_regions_give_each_surface_its_friction():
     from mmplan.config import experiment_from_dict
     from mmplan.world import friction_regions, region_under

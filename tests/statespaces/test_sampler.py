@@ -1,10 +1,11 @@
 import numpy as np
+import pytest
 
 from mmplan.config import RobotConfig, WorldConfig
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
-from mmplan.statespaces.sampler import draw_nodes
-from mmplan.statespaces.validity import state_rejection
+from mmplan.statespaces.sampler import MAX_ATTEMPTS_PER_NODE, draw_nodes
+from mmplan.statespaces.validity import state_is_valid, state_rejection, states_valid
 from mmplan.world import World
 
 WORLD = World(
@@ -57,3 +58,73 @@ def test_same_seed_same_nodes_bit_for_bit():
     c = draw_nodes(WORLD, SHAPE, 50, 50, np.random.default_rng(12))
     assert np.array_equal(a.positions_m, b.positions_m) and np.array_equal(a.yaws_rad, b.yaws_rad)
     assert not np.array_equal(a.positions_m, c.positions_m)
+
+
+def _drawn_one_at_a_time(world, shape, n_walk, n_fly, rng):
+    """The draws as a loop makes them: one candidate at a time from the stream (a surface by area and
+    x, y on it; or x, y, z in the bounds), each checked by state_is_valid, until enough are valid or
+    MAX_ATTEMPTS_PER_NODE per node are spent."""
+    walk_r = shape.walk.turn_radius_m
+    areas = np.array([s.area_m2(walk_r) for s in world.surfaces])
+    positions, surfaces, attempts = [], [], 0
+    if n_walk > 0 and areas.sum() > 0:
+        budget = n_walk * MAX_ATTEMPTS_PER_NODE
+        while len(positions) < n_walk and attempts < budget:
+            attempts += 1
+            s = world.surfaces[rng.choice(len(world.surfaces), p=areas / areas.sum())]
+            p = np.array([rng.uniform(s.xy_min[0] + walk_r, s.xy_max[0] - walk_r), rng.uniform(s.xy_min[1] + walk_r, s.xy_max[1] - walk_r), s.z_m])
+            if state_is_valid(world, shape, p, Mode.WALK):
+                positions.append(p)
+                surfaces.append(s.surface_id)
+    n_walk_drawn = len(positions)
+    lo = world.bounds_min_m + np.array([shape.fly.turn_radius_m, shape.fly.turn_radius_m, 0.0])
+    hi = world.bounds_max_m - np.array([shape.fly.turn_radius_m, shape.fly.turn_radius_m, shape.fly.top_m])
+    if n_fly > 0:
+        budget = attempts + n_fly * MAX_ATTEMPTS_PER_NODE
+        while len(positions) - n_walk_drawn < n_fly and attempts < budget:
+            attempts += 1
+            p = rng.uniform(lo, hi)
+            if state_is_valid(world, shape, p, Mode.FLY):
+                positions.append(p)
+                surfaces.append(-1)
+    return np.array(positions).reshape(-1, 3), np.array(surfaces, dtype=np.int64), rng.uniform(-np.pi, np.pi, size=len(positions)), attempts
+
+
+# the ground all under one box: no walk node fits anywhere but on its top, and there only at its centre
+CROWDED = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [6, 6, 3]}, "boxes": [{"center": [3, 3, 0.5], "size": [6, 6, 1], "walkable": True}, {"center": [3, 3, 2.0], "size": [5.0, 5.0, 2.0]}]}), 0.0)
+
+
+@pytest.mark.parametrize("world, n_walk, n_fly, seed", [(WORLD, 300, 200, 0), (WORLD, 1, 1, 5), (WORLD, 0, 40, 6), (WORLD, 40, 0, 7), (CROWDED, 3, 2, 8)])
+def test_draws_checked_in_batches_are_the_draws_one_at_a_time(world, n_walk, n_fly, seed):
+    """The same nodes, attempts and yaws as drawing and checking one candidate at a time, and the
+    stream left where that leaves it; in the crowded world the attempts run out."""
+    rng, reference_rng = np.random.default_rng(seed), np.random.default_rng(seed)
+    nodes = draw_nodes(world, SHAPE, n_walk, n_fly, rng)
+    positions, surfaces, yaws, attempts = _drawn_one_at_a_time(world, SHAPE, n_walk, n_fly, reference_rng)
+    assert nodes.positions_m.tobytes() == positions.tobytes() and nodes.surface_ids.tolist() == surfaces.tolist()
+    assert nodes.yaws_rad.tobytes() == yaws.tobytes() and nodes.attempts == attempts
+    assert rng.random() == reference_rng.random()
+    if world is CROWDED:
+        assert len(nodes) < n_walk + n_fly and attempts == (n_walk + n_fly) * MAX_ATTEMPTS_PER_NODE
+
+
+def test_states_checked_together_are_the_states_checked_one_by_one():
+    """states_valid against state_is_valid on points in and around the bounds, on and off the surfaces,
+    near box faces (where only fcl can tell), in both modes, and with slippery regions."""
+    from tests.statespaces.test_slippery import WORLD as SLIPPERY
+
+    rng = np.random.default_rng(9)
+    for world in (WORLD, CROWDED, SLIPPERY):
+        lo, hi = world.bounds_min_m, world.bounds_max_m
+        free = rng.uniform(lo - 0.5, hi + 0.5, (1500, 3))
+        k = rng.integers(0, len(world.surfaces), 1500)
+        s_lo = np.array([s.xy_min for s in world.surfaces])[k] - 0.5
+        s_hi = np.array([s.xy_max for s in world.surfaces])[k] + 0.5
+        on = np.column_stack([rng.uniform(s_lo, s_hi), np.array([s.z_m for s in world.surfaces])[k]])
+        face = world.box_center_m[rng.integers(0, world.n_boxes, 1500)] + rng.choice([-1, 1], (1500, 3)) * (world.box_half_m[0] + rng.uniform(0.2, 0.6, (1500, 3)))
+        for points in (free, on, face):
+            for mode in (Mode.WALK, Mode.FLY):
+                want = [state_is_valid(world, SHAPE, q, mode) for q in points]
+                got = states_valid(world, SHAPE, points, mode)
+                assert got.dtype == bool and got.tolist() == want
+    assert states_valid(WORLD, SHAPE, np.zeros((0, 3)), Mode.FLY).shape == (0,)
