@@ -553,7 +553,7 @@ class _TrialFlight:
     time and its landed heading start from the window's values before the first edge whose value can
     differ, and are carried on over the later edges in order: the same operations on the same values."""
 
-    __slots__ = ("base", "changed", "first", "last", "segment", "walks", "parts", "start", "at", "edges", "length", "climb", "first_heading", "arrival", "times", "headings")
+    __slots__ = ("base", "changed", "first", "last", "segment", "walks", "parts", "start", "at", "profile_edges", "edges", "length", "climb", "first_heading", "arrival", "times", "headings")
 
     def __init__(self, base: "_Window", changed: list, first: int, last: int, segment: int):
         self.base, self.changed, self.first, self.last, self.segment = base, changed, first, last, segment
@@ -567,6 +567,8 @@ class _TrialFlight:
         takes_off = self.base.modes[start] == WALK
         at = ([0, 1] if takes_off else [0]) if ch[0] == 0 else []
         self.at = at + [k + takes_off for k in ch if k > 0]  # the profile's points of the changed ones
+        last_edge = len(parts.profile.poly) - 2
+        self.profile_edges = {e for k in self.at for e in (k - 1, k) if 0 <= e <= last_edge}  # the profile's edges they move
         edges = []
         for k in ch:
             for e in (k - 1, k):
@@ -625,7 +627,13 @@ class _TrialFlight:
         if arrival is None:  # the path starts with this flight: the start faces its first edge
             arrival = self.first_heading if headings is None else next((h for h in headings if h is not None), None)
         yaw = parts.yaw_steps
-        steps = [step for step in (_yaw_step(seg[e], times[e]) for e in range(r0, r1)) if step is not None]
+        # a retimed edge's heading, and whether it has one, are the window's unless the edge moved
+        moved_edges = self.profile_edges
+        steps = []
+        for e in range(r0, r1):
+            step = _yaw_step(seg[e], times[e]) if e in moved_edges else yaw[e] and (yaw[e][0], times[e])
+            if step is not None:
+                steps.append(step)
         steps += [step for step in yaw[r1:] if step is not None]
         if arrival == self.arrival:  # the fold over the edges before r0 as the window's
             heading = self.headings[r0]
