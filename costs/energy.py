@@ -467,6 +467,12 @@ def _yaw_step(d: tuple, t: float) -> Optional[tuple]:
     return (math.atan2(dy, dx), t) if math.hypot(dx, dy) > FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz) else None
 
 
+def _profile_args(c: CostConfig) -> tuple:
+    """The profile's settings as ``_Profile.of`` and ``_Profile.moved`` take them (one place for both callers)."""
+    prof = c.flight_profile
+    return (c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+
+
 def _flight(model: EnergyModel, pts: list, ms: list) -> _Flight:
     return _priced_flight(model, pts, ms, None)[0]
 
@@ -512,7 +518,7 @@ def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_Flig
     prof = c.flight_profile
     profile, yaw_steps, steps, last = None, [], (), None
     if prof is not None:
-        args = (c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+        args = _profile_args(c)
         takes_off = ms[0] == WALK
         poly = _flight_polyline(pts, takes_off, ms[-1] == WALK, prof)
         moved = None
@@ -614,7 +620,7 @@ class _TrialFlight:
         climb_m = reduce(add, rises, self.climb)
         modes = self.base.modes
         poly = _flight_polyline(pts, modes[start] == WALK, modes[start + len(pts) - 1] == WALK, prof)
-        moved = parts.profile.moved(poly, self.at, c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac)
+        moved = parts.profile.moved(poly, self.at, *_profile_args(c))
         if moved is None:
             return None
         profile, retimed = moved
@@ -631,7 +637,7 @@ class _TrialFlight:
         moved_edges = self.profile_edges
         steps = []
         for e in range(r0, r1):
-            step = _yaw_step(seg[e], times[e]) if e in moved_edges else yaw[e] and (yaw[e][0], times[e])
+            step = _yaw_step(seg[e], times[e]) if e in moved_edges else None if yaw[e] is None else (yaw[e][0], times[e])
             if step is not None:
                 steps.append(step)
         steps += [step for step in yaw[r1:] if step is not None]
