@@ -159,7 +159,7 @@ def main() -> int:
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.loglog(n, [r["build_cpu_s"] for r in rows], "o-", label="build CPU time [s]")
         ax.loglog(n, [r["cpu_s"] for r in rows], "s-", label="total CPU time [s] (build + query + refinement)")
-        ax.loglog(n, [statistics.median([r["query_cpu_s"]] + [q["query_cpu_s"] for q in r["more_queries"]]) for r in rows], "d-", label="query CPU time [s] (connect + A*, median)")
+        ax.loglog(n, [statistics.median([r["query_cpu_s"]] + [q["query_cpu_s"] for q in r["more_queries"]]) for r in rows], "d-", color="tab:red", label="query CPU time [s] (connect + A*, median)")
         ax2 = ax.twinx()
         ax2.loglog(n, [r["edges"] for r in rows], "^--", color="tab:green", label="valid edges")
         ax2.set_ylabel("edges")
