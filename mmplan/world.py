@@ -98,6 +98,10 @@ class World:
         self.box_source = np.array(source, dtype=np.int64)
         self.box_center_m = (lo + hi) / 2.0
         self.box_half_m = (hi - lo) / 2.0
+        # the boxes' bounds as the edge tests take them (centre -/+ half), computed once, and per box for
+        # one edge at a time in a world of few boxes
+        self._box_lo_m, self._box_hi_m = self.box_center_m - self.box_half_m, self.box_center_m + self.box_half_m
+        self._box_rows = list(zip(self._box_lo_m.tolist(), self._box_hi_m.tolist(), self.box_center_m.tolist(), self.box_half_m.tolist()))
         ground = Surface(
             GROUND_SURFACE_ID,
             float(self.bounds_min_m[2]),
@@ -218,16 +222,24 @@ def swept_boxes_collide(
     if world.n_boxes == 0 or len(a_m) == 0:
         return out
     reach = float(np.hypot(half_length_m, half_width_m)) + _BOUND_PAD_M
-    lo = np.minimum(a_m, b_m) + np.array([-reach, -reach, z_bottom_m - _BOUND_PAD_M])
-    hi = np.maximum(a_m, b_m) + np.array([reach, reach, z_bottom_m + height_m + _BOUND_PAD_M])
-    box_lo, box_hi = world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m
+    box_lo, box_hi = world._box_lo_m, world._box_hi_m
     if len(a_m) == 1:
         # one edge (path refinement asks one at a time): plain floats beat numpy's per-call overhead
         a, b = a_m[0].tolist(), b_m[0].tolist()
-        near = np.flatnonzero(np.all((lo[0] < box_hi) & (hi[0] > box_lo), axis=1))
-        oc, oh = world.box_center_m[near].tolist(), world.box_half_m[near].tolist()
-        out[0] = any(_swept_one(a, b, c, h, half_length_m, half_width_m, z_bottom_m, height_m) for c, h in zip(oc, oh))
+        x0, x1 = (a[0], b[0]) if a[0] < b[0] else (b[0], a[0])
+        y0, y1 = (a[1], b[1]) if a[1] < b[1] else (b[1], a[1])
+        z0, z1 = (a[2], b[2]) if a[2] < b[2] else (b[2], a[2])
+        x0, x1, y0, y1 = x0 - reach, x1 + reach, y0 - reach, y1 + reach
+        z0, z1 = z0 + (z_bottom_m - _BOUND_PAD_M), z1 + (z_bottom_m + height_m + _BOUND_PAD_M)
+        if world.n_boxes <= _FEW_BOXES:
+            near = [(c, h) for lo, hi, c, h in world._box_rows if lo[0] < x1 and hi[0] > x0 and lo[1] < y1 and hi[1] > y0 and lo[2] < z1 and hi[2] > z0]
+        else:
+            idx = np.flatnonzero((box_lo[:, 0] < x1) & (box_hi[:, 0] > x0) & (box_lo[:, 1] < y1) & (box_hi[:, 1] > y0) & (box_lo[:, 2] < z1) & (box_hi[:, 2] > z0))
+            near = zip(world.box_center_m[idx].tolist(), world.box_half_m[idx].tolist())
+        out[0] = any(_swept_one(a, b, c, h, half_length_m, half_width_m, z_bottom_m, height_m) for c, h in near)
         return out
+    lo = np.minimum(a_m, b_m) + np.array([-reach, -reach, z_bottom_m - _BOUND_PAD_M])
+    hi = np.maximum(a_m, b_m) + np.array([reach, reach, z_bottom_m + height_m + _BOUND_PAD_M])
     edge, box = overlapping_pairs(lo, hi, box_lo, box_hi)
     for start in range(0, len(edge), chunk):
         e, k = edge[start : start + chunk], box[start : start + chunk]
@@ -257,7 +269,7 @@ def swept_edges_collide(
         return out
     p = np.asarray(points_m, dtype=float).reshape(-1, 3)
     reach = float(np.hypot(half_length_m, half_width_m)) + _BOUND_PAD_M
-    boxes = _SortedBoxes(world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m)
+    boxes = _SortedBoxes(world._box_lo_m, world._box_hi_m)
     # min(a, b) + c == min(a + c, b + c): rounding to the nearest double is monotone
     below_upper = boxes.below_upper(p + np.array([reach, reach, z_bottom_m + height_m + _BOUND_PAD_M]))
     above_lower = boxes.above_lower(p + np.array([-reach, -reach, z_bottom_m - _BOUND_PAD_M]))
@@ -271,6 +283,9 @@ def swept_edges_collide(
 
 # Bounds are padded by this much so that rounding never drops a pair the exact test would call a hit.
 _BOUND_PAD_M = 1e-6
+# Up to this many boxes a single edge's broad phase is a loop over them in plain floats (numpy's
+# per-call overhead is more than a few dozen comparisons).
+_FEW_BOXES = 64
 # Items are paired with boxes this many at a time (bounds the (items x box words) masks in memory).
 _ITEMS_PER_CHUNK = 65536
 

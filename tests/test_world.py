@@ -90,7 +90,11 @@ def test_broad_phase_finds_every_overlapping_pair_once():
     assert set(zip(item.tolist(), box.tolist())) == set(zip(*map(np.ndarray.tolist, np.nonzero(brute))))
 
 
-def test_one_edge_at_a_time_gives_the_batch_answers():
+@pytest.mark.parametrize("few_boxes", [0, 10**6])  # one edge's broad phase in numpy, or a loop over the boxes
+def test_one_edge_at_a_time_gives_the_batch_answers(few_boxes, monkeypatch):
+    import mmplan.world
+
+    monkeypatch.setattr(mmplan.world, "_FEW_BOXES", few_boxes)
     rng = np.random.default_rng(1)
     boxes = [{"center": list(rng.uniform(0, 20, 3)), "size": list(rng.uniform(0.5, 4, 3)), "walkable": bool(rng.uniform() < 0.3)} for _ in range(30)]
     w = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [20, 20, 8]}, "boxes": boxes}), 0.25)
