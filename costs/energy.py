@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from functools import reduce
+from operator import add
 from typing import NamedTuple, Optional
 
 import numpy as np
@@ -491,6 +493,12 @@ def _yaw_step(d: tuple, t: float) -> Optional[tuple]:
     return (math.atan2(dy, dx), t) if math.hypot(dx, dy) > FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz) else None
 
 
+def _profile_args(c: CostConfig) -> tuple:
+    """The profile's settings as ``_Profile.of`` and ``_Profile.moved`` take them (one place for both callers)."""
+    prof = c.flight_profile
+    return (c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac, prof.lateral_accel_mps2)
+
+
 def _flight(model: EnergyModel, pts: list, ms: list) -> _Flight:
     return _priced_flight(model, pts, ms, None)[0]
 
@@ -536,7 +544,7 @@ def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_Flig
     prof = c.flight_profile
     profile, yaw_steps, steps, last = None, [], (), None
     if prof is not None:
-        args = (c.flight_speed_mps, prof.accel_mps2, prof.corner_min_frac, prof.lateral_accel_mps2)
+        args = _profile_args(c)
         takes_off = ms[0] == WALK
         poly = _flight_polyline(pts, takes_off, ms[-1] == WALK, prof)
         moved = None
@@ -569,6 +577,103 @@ def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_Flig
     return flight, _FlightParts(pts, dists, rises, headings, ups, downs, profile, yaw_steps, flight)
 
 
+class _TrialFlight:
+    """The trial moves of a window's waypoints ``changed`` (refinement prices a waypoint's 8 or 26
+    compass steps one after another): the segments they touch and, when the flight they lie in has a
+    profile, what its price shares across them.  Each trial's flight is priced from the window's as
+    ``_priced_flight`` would price it (``_Profile.moved``), but its running sums of length, climb and
+    time and its landed heading start from the window's values before the first edge whose value can
+    differ, and are carried on over the later edges in order: the same operations on the same values."""
+
+    __slots__ = ("base", "changed", "first", "last", "segment", "walks", "parts", "start", "at", "profile_edges", "edges", "length", "climb", "first_heading", "arrival", "times", "headings")
+
+    def __init__(self, base: "_Window", changed: list, first: int, last: int, segment: int):
+        self.base, self.changed, self.first, self.last, self.segment = base, changed, first, last, segment
+        self.walks: dict[int, list] = {}  # a walk segment after the touched ones -> its pieces
+
+    def share(self, model: EnergyModel, parts: _FlightParts, start: int, arrival: Optional[float]) -> None:
+        prof = model.config.flight_profile
+        self.parts, self.start = parts, start
+        n = len(parts.pts)
+        ch = [k - start for k in self.changed]
+        takes_off = self.base.modes[start] == WALK
+        at = ([0, 1] if takes_off else [0]) if ch[0] == 0 else []
+        self.at = at + [k + takes_off for k in ch if k > 0]  # the profile's points of the changed ones
+        last_edge = len(parts.profile.poly) - 2
+        self.profile_edges = {e for k in self.at for e in (k - 1, k) if 0 <= e <= last_edge}  # the profile's edges they move
+        edges = []
+        for k in ch:
+            for e in (k - 1, k):
+                if 0 <= e < n - 1 and (not edges or e > edges[-1]):
+                    edges.append(e)
+        self.edges = edges
+        e0 = edges[0]
+        length = climb_m = 0  # the running sums before the first changed edge, as _priced_flight adds them up
+        for d in parts.dists[:e0]:
+            length += d
+        for r in parts.rises[:e0]:
+            climb_m += r
+        self.length, self.climb = length, climb_m
+        self.first_heading = next((h for h in parts.headings[:e0] if h is not None), None)
+        # the landed heading is a fold over the profile's edges from the heading the flight is entered with
+        self.arrival = parts.flight.first_heading_rad if arrival is None else arrival
+        fly_s, heading = 0, self.arrival
+        times, headings = [fly_s], [heading]
+        for t, step in zip(parts.profile.times, parts.yaw_steps):
+            fly_s += t
+            if step is not None:
+                heading = _landed_heading((step,), heading, prof.yaw_rate_radps)
+            times.append(fly_s)
+            headings.append(heading)
+        self.times, self.headings = times, headings
+
+    def priced(self, model: EnergyModel, points_m: list, arrival: Optional[float], onward: bool) -> Optional[tuple]:
+        """(The six energy terms, the heading it lands with) of the flight in a trial window, or None
+        where the profile cannot be taken from the window's (``_segment`` prices it then)."""
+        c = model.config
+        prof = c.flight_profile
+        parts, start, e0 = self.parts, self.start, self.edges[0]
+        pts = points_m[start : start + len(parts.pts)]
+        dists, rises = parts.dists[e0:], parts.rises[e0:]  # from the first edge that can change on
+        headings = None if self.first_heading is not None else parts.headings[e0:]
+        for e in self.edges:
+            a, b = pts[e], pts[e + 1]
+            dists[e - e0], rises[e - e0] = math.dist(a, b), max(b[2] - a[2], 0.0)
+            if headings is not None:
+                headings[e - e0] = _heading(a, b)
+        # reduce(add, ...) adds left to right, as _priced_flight's loops do
+        length = reduce(add, dists, self.length)
+        climb_m = reduce(add, rises, self.climb)
+        modes = self.base.modes
+        poly = _flight_polyline(pts, modes[start] == WALK, modes[start + len(pts) - 1] == WALK, prof)
+        moved = parts.profile.moved(poly, self.at, *_profile_args(c))
+        if moved is None:
+            return None
+        profile, retimed = moved
+        r0, r1 = retimed[0], retimed[-1] + 1
+        times, seg = profile.times, profile.seg
+        fly_s = reduce(add, times[r0:], self.times[r0])
+        terms = (0.0, c.hover_power_W * fly_s, model.climb_J_per_m * climb_m, parts.flight.terms[3], 0.0, 0.0)
+        if not onward:
+            return terms, None
+        if arrival is None:  # the path starts with this flight: the start faces its first edge
+            arrival = self.first_heading if headings is None else next((h for h in headings if h is not None), None)
+        yaw = parts.yaw_steps
+        # a retimed edge's heading, and whether it has one, are the window's unless the edge moved
+        moved_edges = self.profile_edges
+        steps = []
+        for e in range(r0, r1):
+            step = _yaw_step(seg[e], times[e]) if e in moved_edges else None if yaw[e] is None else (yaw[e][0], times[e])
+            if step is not None:
+                steps.append(step)
+        steps += [step for step in yaw[r1:] if step is not None]
+        if arrival == self.arrival:  # the fold over the edges before r0 as the window's
+            heading = self.headings[r0]
+        else:
+            heading, steps = arrival, [step for step in yaw[:r0] if step is not None] + steps
+        return terms, _landed_heading(steps, heading, prof.yaw_rate_radps)
+
+
 class _Window:
     """A path priced from scratch, segment by segment: its six running sums before each segment and
     the heading each is entered with."""
@@ -592,6 +697,7 @@ class PathPricer:
         self._flights: dict[tuple, list] = {}  # (number of points, modes) -> the last such flights priced, newest first
         self._runs: dict[tuple, list] = {}
         self._window: Optional[_Window] = None  # the last path priced from scratch
+        self._trial: Optional[_TrialFlight] = None  # what the trials moving the same points of it share
 
     def walk_piece(self, a: list, b: list) -> _WalkPiece:
         key = (*a, *b)
@@ -636,12 +742,10 @@ class PathPricer:
         if len(changed) > MOVED_MAX:  # not a trial of the path remembered: price it whole and remember it instead
             return self._priced_window(points_m, modes, heading_in)
         runs = base.runs
-        s = 0
-        while runs[s][2] < changed[0]:
-            s += 1
-        last_touched = s  # the last segment holding a changed waypoint
-        while last_touched + 1 < len(runs) and runs[last_touched + 1][1] <= changed[-1]:
-            last_touched += 1
+        trial = self._trial
+        if trial is None or trial.base is not base or trial.changed != changed:
+            trial = self._trial = self._trial_flight(base, changed)
+        s, last_touched = trial.first, trial.last  # the segments holding the first and the last changed waypoint
         walk, fly, climb, transition, turn, run = base.sums[s]
         arrival = base.arrivals[s]
         priced = []
@@ -650,7 +754,16 @@ class PathPricer:
                 priced.extend(base.terms[s:])
                 break
             walks, i, j = runs[s]
-            terms, _, arrival = _segment(self.model, points_m, modes, walks, i, j, arrival, self, s < len(runs) - 1)
+            priced_here = trial.priced(self.model, points_m, arrival, s < len(runs) - 1) if s == trial.segment else None
+            if priced_here is not None:
+                terms, arrival = priced_here
+            elif walks and s > last_touched:  # entered with another heading: its edges are the window's
+                pieces = trial.walks.get(s)
+                if pieces is None:
+                    pieces = trial.walks[s] = [self.walk_piece(a, b) for a, b in zip(points_m[i:j], points_m[i + 1 : j + 1])]
+                terms, _, arrival = _walk_terms(self.model, pieces, arrival)
+            else:
+                terms, _, arrival = _segment(self.model, points_m, modes, walks, i, j, arrival, self, s < len(runs) - 1)
             priced.append(terms)
         for walk_J, fly_J, climb_J, transition_J, turn_J, run_J in priced:
             walk += walk_J
@@ -682,6 +795,40 @@ class PathPricer:
         total = float(walk + fly + climb + transition + turn + run)
         self._window = _Window([q[:] for q in points_m], list(modes), heading_in, runs, terms_of, arrivals, sums, total)
         return total
+
+    def _trial_flight(self, base: _Window, changed: list) -> "_TrialFlight":
+        """What the trial moves of ``base``'s waypoints ``changed`` share: the segments they touch and,
+        when they lie in one flight of a flight profile, that flight's sums and landed heading before
+        the first edge they can change."""
+        runs = base.runs
+        first = 0
+        while runs[first][2] < changed[0]:
+            first += 1
+        last = first
+        while last + 1 < len(runs) and runs[last + 1][1] <= changed[-1]:
+            last += 1
+        segment, parts = -1, None
+        if self.model.config.flight_profile is not None:
+            for s in range(first, last + 1):
+                walks, i, j = runs[s]
+                if not walks and i <= changed[0] and changed[-1] <= j:
+                    pts, ms = base.points[i : j + 1], base.modes[i : j + 1]
+                    parts = self._flight_parts(pts, ms)
+                    segment = s if parts.profile is not None else -1
+                    break
+        trial = _TrialFlight(base, changed, first, last, segment)
+        if segment >= 0:
+            trial.share(self.model, parts, runs[segment][1], base.arrivals[segment])
+        return trial
+
+    def _flight_parts(self, pts: list, ms: list) -> _FlightParts:
+        """The remembered parts of a flight, priced now if none are."""
+        key = tuple(map(tuple, pts))
+        for parts in self._flights.get((len(pts), tuple(ms)), ()):
+            if parts.pts == key:
+                return parts
+        self.flight(pts, ms)
+        return self._flights[(len(pts), tuple(ms))][0]
 
     def segment_headings(self, positions_m, modes) -> list[Optional[float]]:
         return [t[3] for t in _terms(self.model, *_as_lists(positions_m, modes), None, self)]
@@ -718,17 +865,7 @@ def _segment(model: EnergyModel, p: list, m: list, walks: bool, i: int, j: int, 
     if walks:
         pairs = zip(pts[:-1], pts[1:])
         pieces = [_walk_piece(model, a, b) for a, b in pairs] if memo is None else [memo.walk_piece(a, b) for a, b in pairs]
-        heading, turn_J = arrival, 0.0
-        length = priced_m = 0  # running sums, as sum() adds them up
-        for piece in pieces:
-            if piece.heading_rad is not None:
-                turn_J += _turn_J(c, heading, piece.heading_rad)
-                heading = piece.heading_rad
-            length += piece.length_m
-            # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
-            priced_m += piece.priced_m
-        run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
-        return (model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, turn_J, run_J), length, heading
+        return _walk_terms(model, pieces, arrival)
     flight = _flight(model, pts, m[i : j + 1]) if memo is None else memo.flight(pts, m[i : j + 1])
     if not onward:
         return flight.terms, flight, None
@@ -739,6 +876,22 @@ def _segment(model: EnergyModel, p: list, m: list, walks: bool, i: int, j: int, 
     elif flight.last_heading_rad is not None:
         arrival = flight.last_heading_rad
     return flight.terms, flight, arrival
+
+
+def _walk_terms(model: EnergyModel, pieces: list, arrival: Optional[float]) -> tuple:
+    """``_segment`` of a walk made of ``pieces`` (its edges' _WalkPiece) entered with heading ``arrival``."""
+    c = model.config
+    heading, turn_J = arrival, 0.0
+    length = priced_m = 0  # running sums, as sum() adds them up
+    for piece in pieces:
+        if piece.heading_rad is not None:
+            turn_J += _turn_J(c, heading, piece.heading_rad)
+            heading = piece.heading_rad
+        length += piece.length_m
+        # each piece at its surface's trot (costs.surfaces); the plain length when every surface walks alike
+        priced_m += piece.priced_m
+    run_J = c.walk_run_J if length > 0.0 else 0.0  # standing still (a goal at the start) neither starts nor stops
+    return (model.walk_J_per_m * priced_m, 0.0, 0.0, 0.0, turn_J, run_J), length, heading
 
 
 def _breakdown(t: tuple) -> EnergyBreakdown:
