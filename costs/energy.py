@@ -969,3 +969,26 @@ def heuristic_J(model: EnergyModel, p_m, mode: int, goal_m, goal_mode: int) -> f
         h_f = min(horizontal, vertical * cw / float(np.sqrt(cf * cf - cw * cw)))
         motion = cw * (horizontal - h_f) + cf * float(np.hypot(h_f, vertical))
     return motion + 0.5 * model.climb_J_per_m * vertical + model.change_weight_J * min_transitions(mode, float(p[2]), goal_mode, float(g[2]))
+
+
+def heuristics_J(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray, goal_m, goal_mode: int, tol_m: float = 1e-6) -> np.ndarray:
+    """``heuristic_J`` of every state (n,) of (n, 3) positions to one goal, the same floats.
+
+    A* asks for nearly every roadmap state's heuristic, and the per-call form re-derives the
+    cheapest walking factor over all friction regions each time; here the same operations run in
+    the same order on arrays (elementwise IEEE ops, so each entry equals the scalar one bit for bit).
+    """
+    p = np.asarray(positions_m, dtype=float).reshape(-1, 3)
+    g = np.asarray(goal_m, dtype=float)
+    modes = np.asarray(modes)
+    horizontal = np.hypot(g[0] - p[:, 0], g[1] - p[:, 1])
+    vertical = np.abs(g[2] - p[:, 2])
+    cw, cf = model.walk_J_per_m * cheapest_walk_factor(model.walk_regions), model.fly_J_per_m
+    if cw >= cf:
+        motion = cf * np.hypot(horizontal, vertical)
+    else:
+        h_f = np.minimum(horizontal, vertical * cw / float(np.sqrt(cf * cf - cw * cw)))
+        motion = cw * (horizontal - h_f) + cf * np.hypot(h_f, vertical)
+    # min_transitions per state: 1 across modes, 2 for walking to another height, else 0
+    changes = np.where(modes != goal_mode, 1.0, np.where((modes == WALK) & (np.abs(g[2] - p[:, 2]) > tol_m), 2.0, 0.0))
+    return motion + 0.5 * model.climb_J_per_m * vertical + model.change_weight_J * changes

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import ompl.base as ob
 
-from mmplan.costs.energy import EnergyModel, heuristic_J
+from mmplan.costs.energy import EnergyModel, heuristics_J
 from mmplan.costs.objective import EnergyObjective
 from mmplan.statespaces.validity import EdgeTable
 
@@ -22,7 +22,9 @@ class RoadmapObjective(EnergyObjective):
         super().__init__(si, model)
         self._table = table
         self._weight = table.weight  # bound once: PRM calls motionCost for every edge it adds
-        self._to_goal: dict[int, float] = {}  # state id -> heuristic to the goal state ``_goal``
+        # every table state's heuristic to the goal state ``_goal`` (A* asks for nearly all of them,
+        # four times each at 10,000 nodes): computed in one pass when the goal changes
+        self._to_goal: list[float] = []
         self._goal = -1
 
     def motionCost(self, s1, s2) -> ob.Cost:
@@ -34,15 +36,12 @@ class RoadmapObjective(EnergyObjective):
         i, j = t.state_id(s1), t.state_id(s2)
         if i is None or j is None:
             return super().motionCostHeuristic(s1, s2)
-        if j != self._goal:
-            self._to_goal.clear()
+        if j != self._goal or i >= len(self._to_goal):  # a new goal, or states added since
+            self._to_goal = heuristics_J(self._model, t.positions_m, t.modes, t.positions_m[j], int(t.modes[j])).tolist()
             self._goal = j
-        h = self._to_goal.get(i)
-        if h is None:
-            h = self._to_goal[i] = heuristic_J(self._model, t.positions_m[i], int(t.modes[i]), t.positions_m[j], int(t.modes[j]))
-        return ob.Cost(h)
+        return _Cost(self._to_goal[i])
 
     def clear_heuristic_cache(self) -> None:
         super().clear_heuristic_cache()
-        self._to_goal.clear()
+        self._to_goal = []
         self._goal = -1

@@ -380,3 +380,30 @@ def test_one_path_pricer_prices_many_related_paths_as_path_energy_does(profiled)
     # and against the README's formula for the first few
     for p, m in list(_random_paths(5, 60))[:5]:
         assert pricer.total_J(p.tolist(), m.tolist()) == pytest.approx(_readme_total(costs, p, m)["total_J"], rel=1e-6, abs=1e-6)
+
+
+@pytest.mark.parametrize("which", ["defaults", "walk_as_dear_as_flight", "friction_regions"])
+def test_heuristics_of_many_states_are_the_scalar_heuristic_bit_for_bit(which):
+    """The roadmap objective prices every state to the goal at once: each entry must be the float
+    ``heuristic_J`` gives for that state alone (A*'s order of expansion depends on it)."""
+    import dataclasses
+    import math
+
+    from mmplan.costs.energy import heuristics_J
+    from mmplan.world import FrictionRegion
+
+    model = EnergyModel.from_config(CostConfig())
+    if which == "walk_as_dear_as_flight":
+        model = EnergyModel.from_config(CostConfig(walk_power_W=650.0 * 0.3, hover_power_W=650.0, flight_speed_mps=1.0, walk_speed_mps=0.3))
+    elif which == "friction_regions":  # the cheapest walkable region sets the walking price; ice does not count
+        regions = (FrictionRegion("wet", 0.0, (0.0, 0.0), (5.0, 5.0), 0.5, 0.4, True, 1.3), FrictionRegion("ice", 0.0, (5.0, 0.0), (9.0, 5.0), 0.5, 0.4, False, math.inf))
+        model = dataclasses.replace(model, walk_regions=regions)
+    rng = np.random.default_rng(3)
+    p = rng.uniform(-20.0, 20.0, (400, 3))
+    p[::3, 2] = 0.0  # many at the goal's height, some within the transitions' 1e-6 m tolerance of it
+    p[1::7, 2] = 1e-7
+    modes = rng.integers(0, 2, 400)
+    for goal, goal_mode in (((1.0, -2.0, 0.0), W), ((3.0, 4.0, 2.5), F), (tuple(p[5]), int(modes[5]))):
+        got = heuristics_J(model, p, modes, goal, goal_mode)
+        want = [heuristic_J(model, p[k], int(modes[k]), goal, goal_mode) for k in range(len(p))]
+        assert [x.hex() for x in got.tolist()] == [x.hex() for x in want]
