@@ -193,9 +193,11 @@ class _Profile:
                     edges.append(e)
         seg, lengths, caps = self.seg[:], self.lengths[:], self.caps[:]
         for e in edges:
-            if math.dist(poly[e + 1], poly[e]) <= 1e-6:
+            a, b = poly[e], poly[e + 1]
+            if math.dist(b, a) <= 1e-6:
                 return None
-            seg[e], lengths[e] = _edge(poly[e], poly[e + 1])
+            x, y, z = b[0] - a[0], b[1] - a[1], b[2] - a[2]  # _edge, inlined: a trial moves one or two edges
+            seg[e], lengths[e] = (x, y, z), math.sqrt(x * x + y * y + z * z)
         corner = 0
         for e in edges:
             for k in (e, e + 1):
@@ -472,7 +474,9 @@ class _Flight(NamedTuple):
 
 def _walk_piece(model: EnergyModel, a: list, b: list) -> _WalkPiece:
     length = math.dist(a, b)
-    priced = length * walk_factor(model.walk_regions, a, b) if model.walk_regions else length
+    regions = model.walk_regions
+    # surfaces that all cost alike: walk_factor is Σ d·1.0 / Σ d = 1.0 exactly, so skip splitting the edge
+    priced = length * walk_factor(regions, a, b) if regions and any(r.speed_factor != 1.0 for r in regions) else length
     return _WalkPiece(length, priced, _heading(a, b))
 
 
