@@ -589,7 +589,7 @@ class _TrialFlight:
     time and its landed heading start from the window's values before the first edge whose value can
     differ, and are carried on over the later edges in order: the same operations on the same values."""
 
-    __slots__ = ("base", "changed", "first", "last", "segment", "walks", "parts", "start", "at", "profile_edges", "edges", "length", "climb", "first_heading", "arrival", "times", "headings")
+    __slots__ = ("base", "changed", "first", "last", "segment", "walks", "parts", "start", "at", "profile_edges", "edges", "length", "climb", "first_heading", "arrival", "times", "headings", "args")
 
     def __init__(self, base: "_Window", changed: list, first: int, last: int, segment: int):
         self.base, self.changed, self.first, self.last, self.segment = base, changed, first, last, segment
@@ -598,6 +598,7 @@ class _TrialFlight:
     def share(self, model: EnergyModel, parts: _FlightParts, start: int, arrival: Optional[float]) -> None:
         prof = model.config.flight_profile
         self.parts, self.start = parts, start
+        self.args = _profile_args(model.config)  # every trial's _Profile.moved takes them
         n = len(parts.pts)
         ch = [k - start for k in self.changed]
         takes_off = self.base.modes[start] == WALK
@@ -650,7 +651,7 @@ class _TrialFlight:
         climb_m = reduce(add, rises, self.climb)
         modes = self.base.modes
         poly = _flight_polyline(pts, modes[start] == WALK, modes[start + len(pts) - 1] == WALK, prof)
-        moved = parts.profile.moved(poly, self.at, *_profile_args(c))
+        moved = parts.profile.moved(poly, self.at, *self.args)
         if moved is None:
             return None
         profile, retimed = moved
