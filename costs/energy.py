@@ -472,11 +472,18 @@ class _Flight(NamedTuple):
         return EnergyBreakdown(0.0, fly_J, climb_J, fixed_J, self.transitions, 0.0, self.length_m, 0.0, 0.0, self.fly_s)
 
 
-def _walk_piece(model: EnergyModel, a: list, b: list) -> _WalkPiece:
+def _by_surface(model: EnergyModel) -> bool:
+    """Whether walking costs differ between the world's surfaces: where all cost alike, walk_factor
+    is Σ d·1.0 / Σ d = 1.0 exactly, and an edge's priced length is its length without splitting it."""
+    return any(r.speed_factor != 1.0 for r in model.walk_regions)
+
+
+def _walk_piece(model: EnergyModel, a: list, b: list, by_surface: Optional[bool] = None) -> _WalkPiece:
+    """``by_surface``: ``_by_surface(model)``, if the caller knows it."""
     length = math.dist(a, b)
-    regions = model.walk_regions
-    # surfaces that all cost alike: walk_factor is Σ d·1.0 / Σ d = 1.0 exactly, so skip splitting the edge
-    priced = length * walk_factor(regions, a, b) if regions and any(r.speed_factor != 1.0 for r in regions) else length
+    if by_surface is None:
+        by_surface = _by_surface(model)
+    priced = length * walk_factor(model.walk_regions, a, b) if by_surface else length
     return _WalkPiece(length, priced, _heading(a, b))
 
 
@@ -699,6 +706,7 @@ class PathPricer:
     def __init__(self, model: EnergyModel):
         self.model = model
         self._pieces: dict[tuple, _WalkPiece] = {}
+        self._by_surface = _by_surface(model)  # asked for every new walk edge
         self._flights: dict[tuple, list] = {}  # (number of points, modes) -> the last such flights priced, newest first
         self._runs: dict[tuple, list] = {}
         self._window: Optional[_Window] = None  # the last path priced from scratch
@@ -708,7 +716,7 @@ class PathPricer:
         key = (*a, *b)
         piece = self._pieces.get(key)
         if piece is None:
-            piece = self._pieces[key] = _walk_piece(self.model, a, b)
+            piece = self._pieces[key] = _walk_piece(self.model, a, b, self._by_surface)
         return piece
 
     def flight(self, pts: list, ms: list) -> _Flight:
