@@ -126,3 +126,25 @@ def test_a_waypoint_shared_by_two_runs_moved_along_its_walk_edge_reprices_the_ru
             q = p.copy()
             q[k] += shift
             assert pricer.total_J(q.tolist(), m) == path_energy(model, q, np.array(m)).total_J, (k, shift)
+
+
+@pytest.mark.parametrize("wet_factor", [1.0, 1.7])
+def test_walk_trials_over_surfaces_are_priced_as_from_scratch_and_at_each_surfaces_price(wet_factor):
+    """A pricer skips splitting walk edges only where every surface walks alike: with a slower patch
+    its walk trials pay the patch (and equal path_energy bit for bit); with all alike they pay the length."""
+    import dataclasses
+
+    from mmplan.world import FrictionRegion
+
+    regions = (FrictionRegion("ground", 0.0, (-10.0, -10.0), (10.0, 10.0), 0.6, 0.5), FrictionRegion("wet", 0.0, (1.0, -1.0), (3.0, 1.0), 0.3, 0.2, True, wet_factor))
+    model = dataclasses.replace(PROFILED, walk_regions=regions)
+    pts = [[0.0, 0.0, 0.0], [2.0, 0.2, 0.0], [4.0, 0.0, 0.0], [5.0, 1.0, 1.0], [6.0, 0.0, 0.0]]
+    ms = [W, W, W, F, W]
+    pricer, plain = PathPricer(model), PathPricer(dataclasses.replace(PROFILED, walk_regions=()))
+    for d in DIRECTIONS:
+        trial = [p[:] for p in pts]
+        trial[1] = [pts[1][0] + 0.3 * d[0], pts[1][1] + 0.3 * d[1], 0.0]
+        want = path_energy(model, np.array(trial), np.array(ms)).total_J
+        assert pricer.total_J(trial, ms) == want
+        alike = plain.total_J(trial, ms)
+        assert (alike == want) if wet_factor == 1.0 else (want > alike)
