@@ -193,9 +193,11 @@ class _Profile:
                     edges.append(e)
         seg, lengths, caps = self.seg[:], self.lengths[:], self.caps[:]
         for e in edges:
-            if math.dist(poly[e + 1], poly[e]) <= 1e-6:
+            a, b = poly[e], poly[e + 1]
+            if math.dist(b, a) <= 1e-6:
                 return None
-            seg[e], lengths[e] = _edge(poly[e], poly[e + 1])
+            x, y, z = b[0] - a[0], b[1] - a[1], b[2] - a[2]  # _edge, inlined: a trial moves one or two edges
+            seg[e], lengths[e] = (x, y, z), math.sqrt(x * x + y * y + z * z)
         corner = 0
         for e in edges:
             for k in (e, e + 1):
@@ -470,9 +472,18 @@ class _Flight(NamedTuple):
         return EnergyBreakdown(0.0, fly_J, climb_J, fixed_J, self.transitions, 0.0, self.length_m, 0.0, 0.0, self.fly_s)
 
 
-def _walk_piece(model: EnergyModel, a: list, b: list) -> _WalkPiece:
+def _by_surface(model: EnergyModel) -> bool:
+    """Whether walking costs differ between the world's surfaces: where all cost alike, walk_factor
+    is Σ d·1.0 / Σ d = 1.0 exactly, and an edge's priced length is its length without splitting it."""
+    return any(r.speed_factor != 1.0 for r in model.walk_regions)
+
+
+def _walk_piece(model: EnergyModel, a: list, b: list, by_surface: Optional[bool] = None) -> _WalkPiece:
+    """``by_surface``: ``_by_surface(model)``, if the caller knows it."""
     length = math.dist(a, b)
-    priced = length * walk_factor(model.walk_regions, a, b) if model.walk_regions else length
+    if by_surface is None:
+        by_surface = _by_surface(model)
+    priced = length * walk_factor(model.walk_regions, a, b) if by_surface else length
     return _WalkPiece(length, priced, _heading(a, b))
 
 
@@ -585,7 +596,7 @@ class _TrialFlight:
     time and its landed heading start from the window's values before the first edge whose value can
     differ, and are carried on over the later edges in order: the same operations on the same values."""
 
-    __slots__ = ("base", "changed", "first", "last", "segment", "walks", "parts", "start", "at", "profile_edges", "edges", "length", "climb", "first_heading", "arrival", "times", "headings")
+    __slots__ = ("base", "changed", "first", "last", "segment", "walks", "parts", "start", "at", "profile_edges", "edges", "length", "climb", "first_heading", "arrival", "times", "headings", "args")
 
     def __init__(self, base: "_Window", changed: list, first: int, last: int, segment: int):
         self.base, self.changed, self.first, self.last, self.segment = base, changed, first, last, segment
@@ -594,6 +605,7 @@ class _TrialFlight:
     def share(self, model: EnergyModel, parts: _FlightParts, start: int, arrival: Optional[float]) -> None:
         prof = model.config.flight_profile
         self.parts, self.start = parts, start
+        self.args = _profile_args(model.config)  # every trial's _Profile.moved takes them
         n = len(parts.pts)
         ch = [k - start for k in self.changed]
         takes_off = self.base.modes[start] == WALK
@@ -646,7 +658,7 @@ class _TrialFlight:
         climb_m = reduce(add, rises, self.climb)
         modes = self.base.modes
         poly = _flight_polyline(pts, modes[start] == WALK, modes[start + len(pts) - 1] == WALK, prof)
-        moved = parts.profile.moved(poly, self.at, *_profile_args(c))
+        moved = parts.profile.moved(poly, self.at, *self.args)
         if moved is None:
             return None
         profile, retimed = moved
@@ -694,6 +706,7 @@ class PathPricer:
     def __init__(self, model: EnergyModel):
         self.model = model
         self._pieces: dict[tuple, _WalkPiece] = {}
+        self._by_surface = _by_surface(model)  # asked for every new walk edge
         self._flights: dict[tuple, list] = {}  # (number of points, modes) -> the last such flights priced, newest first
         self._runs: dict[tuple, list] = {}
         self._window: Optional[_Window] = None  # the last path priced from scratch
@@ -703,7 +716,7 @@ class PathPricer:
         key = (*a, *b)
         piece = self._pieces.get(key)
         if piece is None:
-            piece = self._pieces[key] = _walk_piece(self.model, a, b)
+            piece = self._pieces[key] = _walk_piece(self.model, a, b, self._by_surface)
         return piece
 
     def flight(self, pts: list, ms: list) -> _Flight:
@@ -969,3 +982,26 @@ def heuristic_J(model: EnergyModel, p_m, mode: int, goal_m, goal_mode: int) -> f
         h_f = min(horizontal, vertical * cw / float(np.sqrt(cf * cf - cw * cw)))
         motion = cw * (horizontal - h_f) + cf * float(np.hypot(h_f, vertical))
     return motion + 0.5 * model.climb_J_per_m * vertical + model.change_weight_J * min_transitions(mode, float(p[2]), goal_mode, float(g[2]))
+
+
+def heuristics_J(model: EnergyModel, positions_m: np.ndarray, modes: np.ndarray, goal_m, goal_mode: int, tol_m: float = 1e-6) -> np.ndarray:
+    """``heuristic_J`` of every state (n,) of (n, 3) positions to one goal, the same floats.
+
+    A* asks for nearly every roadmap state's heuristic, and the per-call form re-derives the
+    cheapest walking factor over all friction regions each time; here the same operations run in
+    the same order on arrays (elementwise IEEE ops, so each entry equals the scalar one bit for bit).
+    """
+    p = np.asarray(positions_m, dtype=float).reshape(-1, 3)
+    g = np.asarray(goal_m, dtype=float)
+    modes = np.asarray(modes)
+    horizontal = np.hypot(g[0] - p[:, 0], g[1] - p[:, 1])
+    vertical = np.abs(g[2] - p[:, 2])
+    cw, cf = model.walk_J_per_m * cheapest_walk_factor(model.walk_regions), model.fly_J_per_m
+    if cw >= cf:
+        motion = cf * np.hypot(horizontal, vertical)
+    else:
+        h_f = np.minimum(horizontal, vertical * cw / float(np.sqrt(cf * cf - cw * cw)))
+        motion = cw * (horizontal - h_f) + cf * np.hypot(h_f, vertical)
+    # min_transitions per state: 1 across modes, 2 for walking to another height, else 0
+    changes = np.where(modes != goal_mode, 1.0, np.where((modes == WALK) & (np.abs(g[2] - p[:, 2]) > tol_m), 2.0, 0.0))
+    return motion + 0.5 * model.climb_J_per_m * vertical + model.change_weight_J * changes
