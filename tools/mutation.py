@@ -134,6 +134,28 @@ MODULES: dict[str, tuple[str, ...]] = {
     "mmplan/world.py::walk_regions": _FRICTION_TESTS,
     "mmplan/world.py::FrictionRegion": _FRICTION_TESTS,
     "mmplan/config_sim.py::gait_at": _FRICTION_TESTS,  # walk_regions' trot per friction
+    # 23 Dec 2026 (run with --changed-since 9af8cdd): the roadmap's edge broad phase (each point's place among the
+    # sorted box bounds once) and one edge's loop over a few boxes, against brute force, fcl and each other
+    "mmplan/world.py::swept_boxes_collide+swept_edges_collide+_SortedBoxes+overlapping_pairs": (
+        "tests/test_world.py",
+        "tests/test_world_mutants.py",
+        "tests/test_roadmap_build.py::test_the_broad_phase_across_several_mask_words_and_item_chunks",
+    ),
+    # the corner speed with the lateral bound (price and flight reference) and A*'s heuristic of every state at once
+    "costs/energy.py::corner_speed_mps+_corner_mps+heuristics_J": (
+        "tests/costs/test_corner_bound.py",
+        "tests/costs/test_energy_mutants.py",
+        "tests/costs/test_energy.py",
+    ),
+    # the states checked in one pass and the sampler's batched draws: the nodes of the one-at-a-time loop
+    "statespaces/validity.py::states_valid": (
+        "tests/statespaces/test_sampler.py",
+        "tests/statespaces/test_validity.py",
+        "tests/test_validity_mutants.py",
+    ),
+    "statespaces/sampler.py": ("tests/statespaces/test_sampler.py",),
+    # a trial's flight priced from the shared one: the prices from scratch
+    "costs/energy.py::_TrialFlight": _PRICER_TESTS,
     # the walkable-region rule (the feet r off unwalkable surfaces) in the state rule, the single edge and the batch
     "statespaces/validity.py::_state_problem": _WALKABLE_RULE_TESTS,
     "statespaces/validity.py::edge_rejection": _WALKABLE_RULE_TESTS,
