@@ -236,3 +236,58 @@ def test_an_edge_that_ends_touching_a_face_is_free():
     for edges, want in (([(a, touch)], [False]), ([(a, into)], [True]), ([(a, touch), (a, into)], [False, True])):
         got = swept_boxes_collide(world, np.array([e[0] for e in edges]), np.array([e[1] for e in edges]), 0.25, 0.2, 0.02, 0.45)
         assert got.tolist() == want, edges
+
+
+@pytest.mark.parametrize("few_boxes", [0, 10**6])  # one edge's broad phase in numpy, or a loop over the boxes
+def test_an_edge_a_micrometre_into_a_boxs_top_or_bottom_hits_it_in_every_broad_phase(few_boxes, monkeypatch):
+    """The broad phase pads the body's bounds (1e-6 m) so that it never drops a box the exact test hits:
+    a level flight whose body dips half a micrometre into a box's top, or rises as far into its underside,
+    collides whether it is asked alone, in a batch or among a roadmap's points."""
+    import mmplan.world
+    from mmplan.world import swept_edges_collide
+
+    monkeypatch.setattr(mmplan.world, "_FEW_BOXES", few_boxes)
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 8]}, "boxes": [{"center": [5, 5, 3], "size": [2, 2, 2]}]}), 0.0)
+    z_bottom_m, height_m, dip_m = 0.02, 0.3, 0.5e-6
+    over = 4.0 - z_bottom_m - dip_m  # the body's bottom half a micrometre below the top at z = 4
+    under = 2.0 - z_bottom_m - height_m + dip_m  # its top half a micrometre above the underside at z = 2
+    for z, clear in ((over, over + 2 * dip_m), (under, under - 2 * dip_m)):
+        a, b = np.array([[3.0, 5.0, z], [3.0, 5.0, clear]]), np.array([[7.0, 5.0, z], [7.0, 5.0, clear]])
+        want = [True, False]
+        assert swept_boxes_collide(world, a, b, 0.3, 0.3, z_bottom_m, height_m).tolist() == want
+        assert [bool(swept_boxes_collide(world, a[i : i + 1], b[i : i + 1], 0.3, 0.3, z_bottom_m, height_m)[0]) for i in range(2)] == want
+        points = np.concatenate([a, b])
+        assert swept_edges_collide(world, points, [0, 1], [2, 3], 0.3, 0.3, z_bottom_m, height_m).tolist() == want
+        assert swept_edges_collide(world, points, [2, 3], [0, 1], 0.3, 0.3, z_bottom_m, height_m).tolist() == want
+
+
+@pytest.mark.parametrize("few_boxes", [0, 10**6])
+def test_a_diagonal_body_a_micrometre_into_a_boxs_side_hits_it_in_every_broad_phase(few_boxes, monkeypatch):
+    """Flying at 45 degrees a square body reaches exactly its turn radius ahead in x, the broad phase's
+    reach: a body whose corner ends half a micrometre inside a box's side collides, one a micrometre
+    short of it does not, in every form of the check."""
+    import mmplan.world
+    from mmplan.world import swept_edges_collide
+
+    monkeypatch.setattr(mmplan.world, "_FEW_BOXES", few_boxes)
+    world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 8]}, "boxes": [{"center": [5, 5, 3], "size": [2, 2, 2]}]}), 0.0)
+    corner_m = float(np.hypot(0.3, 0.3))
+    end_x = [4.0 + 0.5e-6 - corner_m, 4.0 - 0.5e-6 - corner_m]  # the corner's x at the end: into the side at x = 4, short of it
+    b = np.array([[x, 5.0, 2.5] for x in end_x])
+    a = b - [1.0, 1.0, 0.0]
+    want = [True, False]
+    assert swept_boxes_collide(world, a, b, 0.3, 0.3, 0.02, 0.3).tolist() == want
+    assert [bool(swept_boxes_collide(world, a[i : i + 1], b[i : i + 1], 0.3, 0.3, 0.02, 0.3)[0]) for i in range(2)] == want
+    assert swept_edges_collide(world, np.concatenate([a, b]), [0, 1], [2, 3], 0.3, 0.3, 0.02, 0.3).tolist() == want
+
+
+def test_edges_among_points_in_a_world_of_one_box_of_none_and_one_edge_at_a_time():
+    from mmplan.world import swept_edges_collide
+
+    one = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}, "boxes": [{"center": [5, 5, 1], "size": [1, 4, 2]}]}), 0.0)
+    points = np.array([[2.0, 5.0, 0.0], [8.0, 5.0, 0.0], [2.0, 9.0, 0.0], [8.0, 9.0, 0.0]])
+    assert swept_edges_collide(one, points, [0, 2], [1, 3], 0.3, 0.2, 0.02, 0.45).tolist() == [True, False]  # its only box
+    assert swept_edges_collide(one, points, [0], [1], 0.3, 0.2, 0.02, 0.45).tolist() == [True]  # one edge
+    assert swept_edges_collide(one, points, [2], [3], 0.3, 0.2, 0.02, 0.45).tolist() == [False]
+    empty = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 5]}}), 0.0)
+    assert swept_edges_collide(empty, points, [0, 2], [1, 3], 0.3, 0.2, 0.02, 0.45).tolist() == [False, False]
