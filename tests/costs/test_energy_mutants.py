@@ -402,6 +402,8 @@ def test_heuristics_of_many_states_are_the_scalar_heuristic_bit_for_bit(which):
     p = rng.uniform(-20.0, 20.0, (400, 3))
     p[::3, 2] = 0.0  # many at the goal's height, some within the transitions' 1e-6 m tolerance of it
     p[1::7, 2] = 1e-7
+    p[2::11, 2] = 1e-6  # exactly the tolerance from a goal at z = 0: no walk at another height
+    p[3::13, 2] = 1.5e-6  # just beyond it: two transitions
     modes = rng.integers(0, 2, 400)
     for goal, goal_mode in (((1.0, -2.0, 0.0), W), ((3.0, 4.0, 2.5), F), (tuple(p[5]), int(modes[5]))):
         got = heuristics_J(model, p, modes, goal, goal_mode)
