@@ -238,8 +238,9 @@ def test_an_edge_that_ends_touching_a_face_is_free():
         assert got.tolist() == want, edges
 
 
+@pytest.mark.parametrize("z_bottom_m", [0.02, 0.0])  # the body's clearance: the default's, none
 @pytest.mark.parametrize("few_boxes", [0, 10**6])  # one edge's broad phase in numpy, or a loop over the boxes
-def test_an_edge_a_micrometre_into_a_boxs_top_or_bottom_hits_it_in_every_broad_phase(few_boxes, monkeypatch):
+def test_an_edge_a_micrometre_into_a_boxs_top_or_bottom_hits_it_in_every_broad_phase(few_boxes, z_bottom_m, monkeypatch):
     """The broad phase pads the body's bounds (1e-6 m) so that it never drops a box the exact test hits:
     a level flight whose body dips half a micrometre into a box's top, or rises as far into its underside,
     collides whether it is asked alone, in a batch or among a roadmap's points."""
@@ -248,7 +249,7 @@ def test_an_edge_a_micrometre_into_a_boxs_top_or_bottom_hits_it_in_every_broad_p
 
     monkeypatch.setattr(mmplan.world, "_FEW_BOXES", few_boxes)
     world = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 8]}, "boxes": [{"center": [5, 5, 3], "size": [2, 2, 2]}]}), 0.0)
-    z_bottom_m, height_m, dip_m = 0.02, 0.3, 0.5e-6
+    height_m, dip_m = 0.3, 0.5e-6
     over = 4.0 - z_bottom_m - dip_m  # the body's bottom half a micrometre below the top at z = 4
     under = 2.0 - z_bottom_m - height_m + dip_m  # its top half a micrometre above the underside at z = 2
     for z, clear in ((over, over + 2 * dip_m), (under, under - 2 * dip_m)):
