@@ -130,34 +130,45 @@ def test_states_checked_together_are_the_states_checked_one_by_one():
     assert states_valid(WORLD, SHAPE, np.zeros((0, 3)), Mode.FLY).shape == (0,)
 
 
-def test_states_on_the_bounds_exactly_are_checked_together_as_one_by_one():
+# bounds that start at a different place on each axis (each bound's own coordinate must be compared)
+OFFSET = World(
+    WorldConfig.model_validate(
+        {"bounds": {"min": [-3, 2, -1], "max": [17, 25, 6]}, "boxes": [{"center": [12, 6, 0], "size": [8, 8, 2], "walkable": True}]}
+    ),
+    0.0,
+)
+
+
+@pytest.mark.parametrize("world", [WORLD, OFFSET], ids=["from_zero", "offset"])
+def test_states_on_the_bounds_exactly_are_checked_together_as_one_by_one(world):
     """A base point exactly a turn radius inside the bounds or a surface's edges, at the floor's 1e-9 m
     tolerance, with its top at the ceiling or 1e-6 m above the ground is valid alone and in a batch
     (and a hair beyond each is not)."""
     for mode in (Mode.WALK, Mode.FLY):
         body = SHAPE.body(mode)
         r = body.turn_radius_m
-        lo, hi = WORLD.bounds_min_m, WORLD.bounds_max_m
-        z_floor = 1e-6 if mode is Mode.WALK else lo[2] - 1e-9  # the ground's tolerance; the floor's
-        z = 0.0 if mode is Mode.WALK else 3.0  # a flying body on the ground beside the platform would touch it
+        lo, hi = world.bounds_min_m, world.bounds_max_m
+        # the ground's 1e-6 m tolerance (exact in floats only about z = 0); the floor's 1e-9 m
+        z_floor = (1e-6 if lo[2] == 0.0 else lo[2]) if mode is Mode.WALK else lo[2] - 1e-9
+        z = lo[2] if mode is Mode.WALK else 3.0  # a flying body on the ground beside the platform would touch it
         on = [[lo[0] + r, lo[1] + r, z_floor], [lo[0] + r, hi[1] - r, z], [hi[0] - r, lo[1] + r, z]]
         if mode is Mode.FLY:
             on.append([hi[0] - r, hi[1] - r, hi[2] - body.top_m])
         else:  # the platform's corners
-            s = WORLD.surfaces[1]
+            s = world.surfaces[1]
             on += [[s.xy_min[0] + r, s.xy_min[1] + r, s.z_m], [s.xy_max[0] - r, s.xy_max[1] - r, s.z_m]]
         on = np.array(on)
         beyond = on.copy()
         beyond[0, 0] = np.nextafter(beyond[0, 0], -np.inf)
         beyond[1, 1] = np.nextafter(beyond[1, 1], np.inf)
         beyond[2, 0] = np.nextafter(beyond[2, 0], np.inf)
-        beyond[0, 2] = np.nextafter(beyond[0, 2], np.inf if mode is Mode.WALK else -np.inf)
+        beyond[0, 2] = np.nextafter(z_floor, np.inf if mode is Mode.WALK else -np.inf) if lo[2] == 0.0 or mode is Mode.FLY else lo[2] + 1.5e-6
         if mode is Mode.FLY:
             beyond[3, 2] += 1e-12  # the next double up can still round to the ceiling when the top is added
         else:
             beyond[3, 0] = np.nextafter(beyond[3, 0], -np.inf)
             beyond[4, 1] = np.nextafter(beyond[4, 1], np.inf)
         points = np.concatenate([on, beyond])
-        want = [state_is_valid(WORLD, SHAPE, q, mode) for q in points]
+        want = [state_is_valid(world, SHAPE, q, mode) for q in points]
         assert want == [True] * len(on) + [False] * len(on), (mode, want)
-        assert states_valid(WORLD, SHAPE, points, mode).tolist() == want
+        assert states_valid(world, SHAPE, points, mode).tolist() == want
