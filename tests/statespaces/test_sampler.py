@@ -142,8 +142,8 @@ OFFSET = World(
 @pytest.mark.parametrize("world", [WORLD, OFFSET], ids=["from_zero", "offset"])
 def test_states_on_the_bounds_exactly_are_checked_together_as_one_by_one(world):
     """A base point exactly a turn radius inside the bounds or a surface's edges, at the floor's 1e-9 m
-    tolerance, with its top at the ceiling or 1e-6 m above the ground is valid alone and in a batch
-    (and a hair beyond each is not)."""
+    tolerance, with its top at the ceiling or 1e-6 m above the ground is valid alone and in a batch,
+    and one moved a hair beyond any one of them is not."""
     for mode in (Mode.WALK, Mode.FLY):
         body = SHAPE.body(mode)
         r = body.turn_radius_m
@@ -152,23 +152,22 @@ def test_states_on_the_bounds_exactly_are_checked_together_as_one_by_one(world):
         z_floor = (1e-6 if lo[2] == 0.0 else lo[2]) if mode is Mode.WALK else lo[2] - 1e-9
         z = lo[2] if mode is Mode.WALK else 3.0  # a flying body on the ground beside the platform would touch it
         on = [[lo[0] + r, lo[1] + r, z_floor], [lo[0] + r, hi[1] - r, z], [hi[0] - r, lo[1] + r, z]]
+        down, up = -np.inf, np.inf
+        below_floor = np.nextafter(z_floor, up if mode is Mode.WALK else down) if lo[2] == 0.0 or mode is Mode.FLY else lo[2] + 1.5e-6
+        beyond = [(0, 0, np.nextafter(on[0][0], down)), (0, 1, np.nextafter(on[0][1], down)), (0, 2, below_floor), (1, 1, np.nextafter(on[1][1], up)), (2, 0, np.nextafter(on[2][0], up))]
         if mode is Mode.FLY:
             on.append([hi[0] - r, hi[1] - r, hi[2] - body.top_m])
+            beyond.append((3, 2, on[3][2] + 1e-12))  # the next double up can still round to the ceiling when the top is added
         else:  # the platform's corners
             s = world.surfaces[1]
             on += [[s.xy_min[0] + r, s.xy_min[1] + r, s.z_m], [s.xy_max[0] - r, s.xy_max[1] - r, s.z_m]]
-        on = np.array(on)
-        beyond = on.copy()
-        beyond[0, 0] = np.nextafter(beyond[0, 0], -np.inf)
-        beyond[1, 1] = np.nextafter(beyond[1, 1], np.inf)
-        beyond[2, 0] = np.nextafter(beyond[2, 0], np.inf)
-        beyond[0, 2] = np.nextafter(z_floor, np.inf if mode is Mode.WALK else -np.inf) if lo[2] == 0.0 or mode is Mode.FLY else lo[2] + 1.5e-6
-        if mode is Mode.FLY:
-            beyond[3, 2] += 1e-12  # the next double up can still round to the ceiling when the top is added
-        else:
-            beyond[3, 0] = np.nextafter(beyond[3, 0], -np.inf)
-            beyond[4, 1] = np.nextafter(beyond[4, 1], np.inf)
-        points = np.concatenate([on, beyond])
+            beyond += [(3, 0, np.nextafter(on[3][0], down)), (3, 1, np.nextafter(on[3][1], down)), (4, 0, np.nextafter(on[4][0], up)), (4, 1, np.nextafter(on[4][1], up))]
+        moved = []
+        for k, axis, value in beyond:
+            q = list(on[k])
+            q[axis] = value
+            moved.append(q)
+        points = np.array(on + moved, dtype=float)
         want = [state_is_valid(world, SHAPE, q, mode) for q in points]
-        assert want == [True] * len(on) + [False] * len(on), (mode, want)
+        assert want == [True] * len(on) + [False] * len(moved), (mode, want)
         assert states_valid(world, SHAPE, points, mode).tolist() == want
