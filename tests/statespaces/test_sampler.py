@@ -171,3 +171,37 @@ def test_states_on_the_bounds_exactly_are_checked_together_as_one_by_one(world):
         want = [state_is_valid(world, SHAPE, q, mode) for q in points]
         assert want == [True] * len(on) + [False] * len(moved), (mode, want)
         assert states_valid(world, SHAPE, points, mode).tolist() == want
+
+
+# a box off the ground, so that a flying body can touch it from below as well as from every side and above
+FLOATING = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 8]}, "boxes": [{"center": [5, 5, 4], "size": [2, 2, 2]}]}), 0.0)
+
+
+def test_states_half_a_millimetre_into_a_box_or_clear_of_it_are_checked_together_as_one_by_one():
+    """states_valid asks fcl only about bodies whose bounds come near a box's: a flying body half a
+    millimetre into a box's side, top or underside collides alone and in a batch; half a millimetre
+    clear of it does not."""
+    body = SHAPE.body(Mode.FLY)
+    r, d = body.turn_radius_m, 0.5e-3
+    points = []
+    for depth in (d, -d):  # into the box, clear of it
+        points += [
+            [4.0 - r + depth, 5.0, 3.5],  # the x sides at 4 and 6
+            [6.0 + r - depth, 5.0, 3.5],
+            [5.0, 4.0 - r + depth, 3.5],  # the y sides
+            [5.0, 6.0 + r - depth, 3.5],
+            [5.0, 5.0, 5.0 - body.clearance_m - depth],  # the body's bottom on the top at z = 5
+            [5.0, 5.0, 3.0 - body.top_m + depth],  # its top under the underside at z = 3
+        ]
+    points = np.array(points)
+    want = [state_is_valid(FLOATING, SHAPE, q, Mode.FLY) for q in points]
+    assert want == [False] * 6 + [True] * 6
+    assert states_valid(FLOATING, SHAPE, points, Mode.FLY).tolist() == want
+
+
+def test_a_walk_state_whose_body_would_reach_the_ceiling_is_invalid_in_a_batch_too():
+    low = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [10, 10, 2.3]}, "boxes": [{"center": [5, 5, 1], "size": [4, 4, 2], "walkable": True}]}), 0.0)
+    points = np.array([[5.0, 5.0, 2.0], [1.0, 1.0, 0.0]])  # on the platform, under the 0.3 m ceiling; on the ground
+    want = [state_is_valid(low, SHAPE, q, Mode.WALK) for q in points]
+    assert SHAPE.walk.top_m > 0.3 and want == [False, True]
+    assert states_valid(low, SHAPE, points, Mode.WALK).tolist() == want
