@@ -94,7 +94,27 @@ def _drawn_one_at_a_time(world, shape, n_walk, n_fly, rng):
 CROWDED = World(WorldConfig.model_validate({"bounds": {"min": [0, 0, 0], "max": [6, 6, 3]}, "boxes": [{"center": [3, 3, 0.5], "size": [6, 6, 1], "walkable": True}, {"center": [3, 3, 2.0], "size": [5.0, 5.0, 2.0]}]}), 0.0)
 
 
-@pytest.mark.parametrize("world, n_walk, n_fly, seed", [(WORLD, 300, 200, 0), (WORLD, 1, 1, 5), (WORLD, 0, 40, 6), (WORLD, 40, 0, 7), (CROWDED, 3, 2, 8)])
+# sixteen pillars, three of them low walkable ones of different heights: four surfaces, and about a third of
+# the flying candidates valid, so that a batch falls short and the next one finds more than are still wanted
+PILLARS = World(
+    WorldConfig.model_validate(
+        {
+            "bounds": {"min": [0, 0, 0], "max": [20, 20, 8]},
+            "boxes": [
+                {"center": [2.5 + 5 * i, 2.5 + 5 * j, 1 + 0.5 * i if (i + j) % 5 == 0 else 4], "size": [2.5, 2.5, 2 + i if (i + j) % 5 == 0 else 8], "walkable": (i + j) % 5 == 0}
+                for i in range(4)
+                for j in range(4)
+            ],
+        }
+    ),
+    0.0,
+)
+
+
+@pytest.mark.parametrize(
+    "world, n_walk, n_fly, seed",
+    [(WORLD, 300, 200, 0), (WORLD, 1, 1, 5), (WORLD, 0, 40, 6), (WORLD, 40, 0, 7), (CROWDED, 3, 2, 8), (PILLARS, 300, 250, 2), (PILLARS, 40, 300, 3)],
+)
 def test_draws_checked_in_batches_are_the_draws_one_at_a_time(world, n_walk, n_fly, seed):
     """The same nodes, attempts and yaws as drawing and checking one candidate at a time, and the
     stream left where that leaves it; in the crowded world the attempts run out."""
@@ -103,6 +123,7 @@ def test_draws_checked_in_batches_are_the_draws_one_at_a_time(world, n_walk, n_f
     positions, surfaces, yaws, attempts = _drawn_one_at_a_time(world, SHAPE, n_walk, n_fly, reference_rng)
     assert nodes.positions_m.tobytes() == positions.tobytes() and nodes.surface_ids.tolist() == surfaces.tolist()
     assert nodes.yaws_rad.tobytes() == yaws.tobytes() and nodes.attempts == attempts
+    assert nodes.modes.tolist() == [Mode.WALK.index if s >= 0 else Mode.FLY.index for s in surfaces.tolist()]
     assert rng.random() == reference_rng.random()
     if world is CROWDED:
         assert len(nodes) < n_walk + n_fly and attempts == (n_walk + n_fly) * MAX_ATTEMPTS_PER_NODE
