@@ -148,3 +148,22 @@ def test_walk_trials_over_surfaces_are_priced_as_from_scratch_and_at_each_surfac
         assert pricer.total_J(trial, ms) == want
         alike = plain.total_J(trial, ms)
         assert (alike == want) if wet_factor == 1.0 else (want > alike)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_trials_of_a_path_that_starts_with_a_vertical_climb_are_priced_as_from_scratch(seed):
+    """A path that starts in the air with a vertical edge (no heading) faces its first horizontal
+    edge: a trial moving a later waypoint of the flight, with a walk after its landing, must take
+    that edge's new heading (not the window's) for the start, as path_energy does."""
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        pts = [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0 + rng.uniform(0.5, 2)], [rng.uniform(1, 3), rng.uniform(-1, 1), 2.0], [rng.uniform(3, 5), rng.uniform(-1, 1), 1.5], [6.0, 1.0, 0.0], [7.0, 3.0, 0.0]]
+        ms = [F, F, F, F, W, W]
+        pricer = PathPricer(PROFILED)
+        assert pricer.total_J(pts, ms) == path_energy(PROFILED, np.array(pts), np.array(ms)).total_J
+        for _ in range(8):
+            q = [list(p) for p in pts]
+            k = int(rng.integers(2, 4))
+            q[k][0] += rng.uniform(-0.5, 0.5)
+            q[k][1] += rng.uniform(-0.5, 0.5)
+            assert pricer.total_J(q, ms) == path_energy(PROFILED, np.array(q), np.array(ms)).total_J, (pts, q)
