@@ -592,11 +592,11 @@ class _TrialFlight:
     """The trial moves of a window's waypoints ``changed`` (refinement prices a waypoint's 8 or 26
     compass steps one after another): the segments they touch and, when the flight they lie in has a
     profile, what its price shares across them.  Each trial's flight is priced from the window's as
-    ``_priced_flight`` would price it (``_Profile.moved``), but its running sums of length, climb and
-    time and its landed heading start from the window's values before the first edge whose value can
+    ``_priced_flight`` would price it (``_Profile.moved``), but its running sums of climb and time and
+    its landed heading start from the window's values before the first edge whose value can
     differ, and are carried on over the later edges in order: the same operations on the same values."""
 
-    __slots__ = ("base", "changed", "first", "last", "segment", "walks", "parts", "start", "at", "profile_edges", "edges", "length", "climb", "first_heading", "arrival", "times", "headings", "args")
+    __slots__ = ("base", "changed", "first", "last", "segment", "walks", "parts", "start", "at", "profile_edges", "edges", "climb", "first_heading", "arrival", "times", "headings", "args")
 
     def __init__(self, base: "_Window", changed: list, first: int, last: int, segment: int):
         self.base, self.changed, self.first, self.last, self.segment = base, changed, first, last, segment
@@ -620,12 +620,10 @@ class _TrialFlight:
                     edges.append(e)
         self.edges = edges
         e0 = edges[0]
-        length = climb_m = 0  # the running sums before the first changed edge, as _priced_flight adds them up
-        for d in parts.dists[:e0]:
-            length += d
+        climb_m = 0  # the running sum before the first changed edge, as _priced_flight adds it up
         for r in parts.rises[:e0]:
             climb_m += r
-        self.length, self.climb = length, climb_m
+        self.climb = climb_m
         self.first_heading = next((h for h in parts.headings[:e0] if h is not None), None)
         # the landed heading is a fold over the profile's edges from the heading the flight is entered with
         self.arrival = parts.flight.first_heading_rad if arrival is None else arrival
@@ -646,15 +644,14 @@ class _TrialFlight:
         prof = c.flight_profile
         parts, start, e0 = self.parts, self.start, self.edges[0]
         pts = points_m[start : start + len(parts.pts)]
-        dists, rises = parts.dists[e0:], parts.rises[e0:]  # from the first edge that can change on
+        rises = parts.rises[e0:]  # from the first edge that can change on
         headings = None if self.first_heading is not None else parts.headings[e0:]
         for e in self.edges:
             a, b = pts[e], pts[e + 1]
-            dists[e - e0], rises[e - e0] = math.dist(a, b), max(b[2] - a[2], 0.0)
+            rises[e - e0] = max(b[2] - a[2], 0.0)
             if headings is not None:
                 headings[e - e0] = _heading(a, b)
         # reduce(add, ...) adds left to right, as _priced_flight's loops do
-        length = reduce(add, dists, self.length)
         climb_m = reduce(add, rises, self.climb)
         modes = self.base.modes
         poly = _flight_polyline(pts, modes[start] == WALK, modes[start + len(pts) - 1] == WALK, prof)
