@@ -739,8 +739,7 @@ def improvement_nodes(world: World, shape: RobotShape, positions: np.ndarray, mo
                 candidates.append((p + np.array([d[0], d[1], 0.0]), Mode.WALK))
             else:
                 candidates.append((p + d, Mode.FLY))
-    lo = world.box_center_m - world.box_half_m
-    hi = world.box_center_m + world.box_half_m
+    lo, hi = world.box_lo_m, world.box_hi_m
     graze = config.radius / 4.0
     seg_lo = np.minimum(seg_a, seg_b) - graze
     seg_hi = np.maximum(seg_a, seg_b) + np.array([graze, graze, graze + shape.fly.top_m])

@@ -98,10 +98,10 @@ class World:
         self.box_source = np.array(source, dtype=np.int64)
         self.box_center_m = (lo + hi) / 2.0
         self.box_half_m = (hi - lo) / 2.0
-        # the boxes' bounds as the edge tests take them (centre -/+ half), computed once, and per box for
-        # one edge at a time in a world of few boxes
-        self._box_lo_m, self._box_hi_m = self.box_center_m - self.box_half_m, self.box_center_m + self.box_half_m
-        self._box_rows = list(zip(self._box_lo_m.tolist(), self._box_hi_m.tolist(), self.box_center_m.tolist(), self.box_half_m.tolist()))
+        # the boxes' bounds as every broad phase takes them (centre -/+ half), computed once, and per box
+        # for one edge at a time in a world of few boxes
+        self.box_lo_m, self.box_hi_m = self.box_center_m - self.box_half_m, self.box_center_m + self.box_half_m
+        self._box_rows = list(zip(self.box_lo_m.tolist(), self.box_hi_m.tolist(), self.box_center_m.tolist(), self.box_half_m.tolist()))
         ground = Surface(
             GROUND_SURFACE_ID,
             float(self.bounds_min_m[2]),
@@ -177,8 +177,7 @@ class World:
         """Collision-box indices an upright cylinder overlaps (for messages; fcl decides validity)."""
         if self.n_boxes == 0:
             return []
-        lo = self.box_center_m - self.box_half_m
-        hi = self.box_center_m + self.box_half_m
+        lo, hi = self.box_lo_m, self.box_hi_m
         nearest = np.clip(np.asarray(xy_m, dtype=float)[:2], lo[:, :2], hi[:, :2])
         planar = np.linalg.norm(nearest - np.asarray(xy_m, dtype=float)[:2], axis=1) < radius_m
         vertical = (lo[:, 2] < z_hi_m) & (hi[:, 2] > z_lo_m)
@@ -222,7 +221,7 @@ def swept_boxes_collide(
     if world.n_boxes == 0 or len(a_m) == 0:
         return out
     reach = float(np.hypot(half_length_m, half_width_m)) + _BOUND_PAD_M
-    box_lo, box_hi = world._box_lo_m, world._box_hi_m
+    box_lo, box_hi = world.box_lo_m, world.box_hi_m
     if len(a_m) == 1:
         # one edge (path refinement asks one at a time): plain floats beat numpy's per-call overhead
         a, b = a_m[0].tolist(), b_m[0].tolist()
@@ -241,10 +240,7 @@ def swept_boxes_collide(
     lo = np.minimum(a_m, b_m) + np.array([-reach, -reach, z_bottom_m - _BOUND_PAD_M])
     hi = np.maximum(a_m, b_m) + np.array([reach, reach, z_bottom_m + height_m + _BOUND_PAD_M])
     edge, box = overlapping_pairs(lo, hi, box_lo, box_hi)
-    for start in range(0, len(edge), chunk):
-        e, k = edge[start : start + chunk], box[start : start + chunk]
-        hit = _swept_pairs(a_m[e], b_m[e], world.box_center_m[k], world.box_half_m[k], half_length_m, half_width_m, z_bottom_m, height_m)
-        out[e[hit]] = True
+    _mark_swept_hits(out, world, a_m, b_m, edge, box, half_length_m, half_width_m, z_bottom_m, height_m, chunk)
     return out
 
 
@@ -269,16 +265,22 @@ def swept_edges_collide(
         return out
     p = np.asarray(points_m, dtype=float).reshape(-1, 3)
     reach = float(np.hypot(half_length_m, half_width_m)) + _BOUND_PAD_M
-    boxes = _SortedBoxes(world._box_lo_m, world._box_hi_m)
+    boxes = _SortedBoxes(world.box_lo_m, world.box_hi_m)
     # min(a, b) + c == min(a + c, b + c): rounding to the nearest double is monotone
     below_upper = boxes.below_upper(p + np.array([reach, reach, z_bottom_m + height_m + _BOUND_PAD_M]))
     above_lower = boxes.above_lower(p + np.array([-reach, -reach, z_bottom_m - _BOUND_PAD_M]))
     edge, box = boxes.pairs(len(ia), lambda s: (np.maximum(below_upper[ia[s]], below_upper[ib[s]]), np.minimum(above_lower[ia[s]], above_lower[ib[s]])))
+    _mark_swept_hits(out, world, p[ia], p[ib], edge, box, half_length_m, half_width_m, z_bottom_m, height_m, chunk)
+    return out
+
+
+def _mark_swept_hits(out, world: World, a_m, b_m, edge, box, half_length_m, half_width_m, z_bottom_m, height_m, chunk: int) -> None:
+    """Sets ``out[e]`` for each broad-phase pair (edge e, box k) the exact sweep test calls a hit,
+    ``chunk`` pairs at a time (bounds the pair arrays in memory)."""
     for start in range(0, len(edge), chunk):
         e, k = edge[start : start + chunk], box[start : start + chunk]
-        hit = _swept_pairs(p[ia[e]], p[ib[e]], world.box_center_m[k], world.box_half_m[k], half_length_m, half_width_m, z_bottom_m, height_m)
+        hit = _swept_pairs(a_m[e], b_m[e], world.box_center_m[k], world.box_half_m[k], half_length_m, half_width_m, z_bottom_m, height_m)
         out[e[hit]] = True
-    return out
 
 
 # Bounds are padded by this much so that rounding never drops a pair the exact test would call a hit.

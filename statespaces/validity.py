@@ -93,7 +93,7 @@ def states_valid(world: World, shape: RobotShape, points_m: np.ndarray, mode: Mo
         reach = r + _CLEAR_PAD_M
         body_lo = q + np.array([-reach, -reach, body.clearance_m - _CLEAR_PAD_M])
         body_hi = q + np.array([reach, reach, body.top_m + _CLEAR_PAD_M])
-        near, _ = overlapping_pairs(body_lo, body_hi, world.box_center_m - world.box_half_m, world.box_center_m + world.box_half_m)
+        near, _ = overlapping_pairs(body_lo, body_hi, world.box_lo_m, world.box_hi_m)
         for i in idx[np.unique(near)]:
             ok[i] = not world.collides(_cylinder_object(body, p[i]))
     return ok
