@@ -177,3 +177,9 @@ class SimulationConfig(ConfigModel):
         if self.record_rate_Hz > self.control_rate_Hz:
             raise ValueError(f"record_rate_Hz ({self.record_rate_Hz}) must not exceed control_rate_Hz ({self.control_rate_Hz})")
         return self
+
+    @property
+    def walk_stop_tolerance_m(self) -> float:
+        """m, how close a walk segment's last waypoint (the goal or a take-off point) is walked to:
+        0.6 of ``goal_tolerance_m``, so that the stop lands inside the goal's tolerance."""
+        return self.goal_tolerance_m * 0.6

@@ -155,7 +155,7 @@ def brake_trial(
     stood still for ``STOP_SETTLE_S`` (or the time a stop should take, twice over)."""
     w = _Walker(model_cfg, sim_cfg, mu_kinetic, power_model)
     wc_cfg, cfg = w.cfg.walk, w.cfg
-    tol_m = 0.6 * cfg.goal_tolerance_m  # the state machine's for the last waypoint
+    tol_m = cfg.walk_stop_tolerance_m  # the state machine's for the last waypoint
     ramp_s, brake_s = speed_mps / wc_cfg.accel_mps2, speed_mps / wc_cfg.brake_mps2
     target = np.array([0.5 * speed_mps * ramp_s + speed_mps * BRAKE_STEADY_S + 0.5 * speed_mps * brake_s + 0.5 * tol_m, 0.0])
     K = int(round(2.0 * (ramp_s + BRAKE_STEADY_S + brake_s + 1.0) / w.dt))

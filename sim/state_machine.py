@@ -282,12 +282,12 @@ class StateMachine:
 
     def _walk_target(self, seg: Segment) -> tuple[bool, float]:
         """(final, tolerance) of the current walk target.  A walk segment's last waypoint -- the goal
-        or a take-off point -- is stopped at within 0.6 of ``goal_tolerance_m``: every metre the walk
+        or a take-off point -- is stopped at within ``walk_stop_tolerance_m``: every metre the walk
         stops short of a take-off is flown instead, at some ten times the energy, and the cost
         calibration fits one walk term, on walks to a goal, for both (docs/simulation.md, "Why
         braking moved the take-off term")."""
         final = self.target == len(seg.points) - 1
-        return final, self.cfg.goal_tolerance_m * 0.6 if final else self.cfg.walk.waypoint_tolerance_m
+        return final, self.cfg.walk_stop_tolerance_m if final else self.cfg.walk.waypoint_tolerance_m
 
     def _block_walk(self, times_s: list, x: np.ndarray, outputs: dict) -> Optional[Block]:
         """Walking periods in one compiled call, up to the first one that needs Python (a target
