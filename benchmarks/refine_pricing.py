@@ -1,15 +1,17 @@
-"""Refinement CPU with the incremental pricer against pricing every trial from scratch, one process.
+"""Refinement CPU with the compiled pricer against the Python ones, one process.
 
     python benchmarks/refine_pricing.py [--repeats 3] [--plan-repeats 3]
 
-Per case, the A* path (what the planner hands to refinement) is refined twice per repeat: with ``costs.energy.PathPricer``
-(a trial move re-prices only the segments it touches and, in a flight, the profile edges and speeds
-it reaches) and with a baseline that prices every trial path from scratch with ``path_energy`` (the
-whole flight profile, as before any memo).  The two must give the same path bit for bit; then where a
-refinement's CPU time goes (pricing, validity checks, the rest) and how many of its pricer calls repeat a
-path priced before in it (the hits a memo of trial prices by geometry would have).  Then the
-whole flight-only plan of env A (``mmplan plan configs/env_a.yaml --set 'planner.modes=[fly]'``:
-refinement and four improvement rounds) is timed.  CPU times (process_time), medians.
+Per case, the A* path (what the planner hands to refinement) is refined three times per repeat:
+with the compiled pricer (``costs.compiled_price``, the default where it applies), with the Python
+``costs.energy.PathPricer`` (the baseline: a trial move re-prices only the segments it touches and,
+in a flight, the profile edges and speeds it reaches) and with every trial path priced from scratch
+by ``path_energy``.  All three must give the same path bit for bit; then where a refinement's CPU
+time goes (pricing, validity checks, the rest) with each of the first two, and how many pricer
+calls repeat a path priced before in it (the hits a memo of trial prices by geometry would have).
+Then the whole flight-only plan of env A (``mmplan plan configs/env_a.yaml --set
+'planner.modes=[fly]'``: refinement and four improvement rounds) is timed.  CPU times
+(process_time), medians.
 """
 
 from __future__ import annotations
@@ -45,6 +47,14 @@ class _FromScratch:
     def total_J(self, points, modes, heading_in=None):
         return path_energy(self.model, np.array(points), np.array(modes), heading_in).total_J
 
+    def trial_energies_J(self, points, modes, heading_in, ks, moved):
+        out = []
+        for trial in moved:
+            q = np.array(points, dtype=float)
+            q[list(ks)] = trial
+            out.append(self.total_J(q, modes, heading_in))
+        return np.array(out)
+
     def segment_headings(self, positions, modes):
         return segment_headings(self.model, positions, modes)
 
@@ -63,10 +73,18 @@ def _astar_path(planner, e) -> tuple[np.ndarray, np.ndarray]:
     return seen[0]
 
 
-def _refine_cpu(planner, settings, p0, m0, from_scratch: bool):
-    refiner = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes, settings)
-    if from_scratch:
+PRICERS = ("compiled", "python", "from scratch")
+
+
+def _refiner(planner, settings, pricer: str) -> PathRefiner:
+    refiner = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes, settings, compiled=pricer == "compiled")
+    if pricer == "from scratch":
         refiner._pricer = _FromScratch(planner.energy)
+    return refiner
+
+
+def _refine_cpu(planner, settings, p0, m0, pricer: str):
+    refiner = _refiner(planner, settings, pricer)
     cpu = time.process_time()
     p, m = refiner.refine(p0, m0)
     return time.process_time() - cpu, p.tobytes() + m.tobytes()
@@ -88,6 +106,19 @@ class _Timed:
         self.calls += 1
         return energy
 
+    def trial_energies_J(self, points, modes, heading_in, ks, moved):
+        if self.keys is not None:
+            for trial in moved.tolist():
+                q = points.tolist()
+                for k, x in zip(ks, trial):
+                    q[k] = x
+                self.keys.add((tuple(map(tuple, q)), tuple(modes.tolist()), heading_in))
+        t = time.perf_counter()
+        energies = self.pricer.trial_energies_J(points, modes, heading_in, ks, moved)
+        self.spent_s += time.perf_counter() - t
+        self.calls += len(moved)
+        return energies
+
     def segment_headings(self, positions, modes):
         t = time.perf_counter()
         headings = self.pricer.segment_headings(positions, modes)
@@ -95,12 +126,12 @@ class _Timed:
         return headings
 
 
-def _split(planner, settings, p0, m0, keys: bool = False) -> dict:
+def _split(planner, settings, p0, m0, pricer: str, keys: bool = False) -> dict:
     """Where one refinement's time goes: pricing, validity checks (edges and states), the rest;
     the trials priced, and how many pricer calls repeat a path already asked about (what a memo of
     trial prices by geometry could answer, with ``keys``).  Wall-clock timers (perf_counter: a CPU-time
     clock costs a system call, microseconds, per reading), so the split is of the timed run's wall time."""
-    refiner = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes, settings)
+    refiner = _refiner(planner, settings, pricer)
     timed = refiner._pricer = _Timed(refiner._pricer, keys)
     checks = [0.0, 0]
 
@@ -133,21 +164,24 @@ def main() -> int:
         planner = MultiModalPlanner.from_experiment(e).build()
         p0, m0 = _astar_path(planner, e)
         settings = RefineSettings.from_config(e.planner)
-        times = {False: [], True: []}
+        times = {k: [] for k in PRICERS}
         paths = {}
         for _ in range(args.repeats):
-            for from_scratch in (True, False):
-                t, paths[from_scratch] = _refine_cpu(planner, settings, p0, m0, from_scratch)
-                times[from_scratch].append(t)
-        new, old = statistics.median(times[False]), statistics.median(times[True])
-        print(f"{name}: refine CPU {new * 1e3:.0f} ms, every trial from scratch {old * 1e3:.0f} ms, {old / new:.2f}x; same path: {paths[True] == paths[False]}")
-        s = sorted((_split(planner, settings, p0, m0) for _ in range(args.repeats)), key=lambda r: r["total_s"])[args.repeats // 2]
-        rest = s["total_s"] - s["pricing_s"] - s["checks_s"]
-        repeats = _split(planner, settings, p0, m0, keys=True)["repeats"]
-        print(f"    where it goes (timed run, wall): {s['total_s'] * 1e3:.0f} ms = pricing {s['pricing_s'] * 1e3:.0f} ms ({s['calls']} calls, "
-              f"{s['pricing_s'] / s['calls'] * 1e6:.1f} us each; {s['trials']} trial moves) + checks {s['checks_s'] * 1e3:.0f} ms "
-              f"({s['checks']} edge and state checks) + the rest {rest * 1e3:.0f} ms; calls repeating a path already priced: "
-              f"{repeats} ({repeats / s['calls']:.1%})")
+            for pricer in PRICERS:
+                t, paths[pricer] = _refine_cpu(planner, settings, p0, m0, pricer)
+                times[pricer].append(t)
+        cpu = {k: statistics.median(v) for k, v in times.items()}
+        same = len(set(paths.values())) == 1
+        print(f"{name}: refine CPU {cpu['compiled'] * 1e3:.0f} ms compiled, {cpu['python'] * 1e3:.0f} ms Python (baseline, "
+              f"{cpu['python'] / cpu['compiled']:.2f}x), every trial from scratch {cpu['from scratch'] * 1e3:.0f} ms; same path from all three: {same}")
+        for pricer in PRICERS[:2]:
+            s = sorted((_split(planner, settings, p0, m0, pricer) for _ in range(args.repeats)), key=lambda r: r["total_s"])[args.repeats // 2]
+            rest = s["total_s"] - s["pricing_s"] - s["checks_s"]
+            repeats = _split(planner, settings, p0, m0, pricer, keys=True)["repeats"]
+            print(f"    {pricer}, where it goes (timed run, wall): {s['total_s'] * 1e3:.0f} ms = pricing {s['pricing_s'] * 1e3:.0f} ms ({s['calls']} paths, "
+                  f"{s['pricing_s'] / s['calls'] * 1e6:.1f} us each; {s['trials']} trial moves) + checks {s['checks_s'] * 1e3:.0f} ms "
+                  f"({s['checks']} edge and state checks) + the rest {rest * 1e3:.0f} ms; paths repeating one already priced: "
+                  f"{repeats} ({repeats / s['calls']:.1%})")
     e = load_experiment(ROOT / "configs" / "env_a.yaml", ["planner.modes=[fly]"])
     cpus, walls = [], []
     for _ in range(args.plan_repeats):

@@ -91,11 +91,19 @@ def _profile_edges(raw: list, speed_mps: float, accel_mps2: float, corner_min_fr
     return ([], []) if profile is None else (profile.seg, profile.times)
 
 
+def _dist(a, b) -> float:
+    """|b − a| as √(x² + y² + z²) in that order.  Not math.dist, whose compensated sum rounds
+    differently from one Python version to the next: every length the path price uses is this one,
+    so the compiled pricer (``costs/path_price.c``) gives the same floats."""
+    x, y, z = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    return math.sqrt(x * x + y * y + z * z)
+
+
 def _distinct(raw: list) -> list:
     """The polyline without the points within 1e-6 m of the one kept before them."""
     pts = [raw[0]] if raw else []
     for q in raw[1:]:
-        if math.dist(q, pts[-1]) > 1e-6:
+        if _dist(pts[-1], q) > 1e-6:
             pts.append(q)
     return pts
 
@@ -165,12 +173,12 @@ class _Profile:
             caps[k] = _corner_mps(seg[k - 1], seg[k], lengths[k - 1], lengths[k], speed_mps, corner_min_frac, lateral_accel_mps2)
         fwd = caps[:]
         for k in range(1, n):  # forward: what acceleration can reach
-            v = math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1])
+            v = math.sqrt(fwd[k - 1] * fwd[k - 1] + 2.0 * accel_mps2 * lengths[k - 1])
             if v < fwd[k]:
                 fwd[k] = v
         u = fwd[:]
         for k in range(n - 2, -1, -1):  # backward: what deceleration allows
-            v = math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k])
+            v = math.sqrt(u[k + 1] * u[k + 1] + 2.0 * accel_mps2 * lengths[k])
             if v < u[k]:
                 u[k] = v
         times = [_segment_time_s(lengths[k], u[k], u[k + 1], speed_mps, accel_mps2) for k in range(n - 1)]
@@ -194,7 +202,7 @@ class _Profile:
         seg, lengths, caps = self.seg[:], self.lengths[:], self.caps[:]
         for e in edges:
             a, b = poly[e], poly[e + 1]
-            if math.dist(b, a) <= 1e-6:
+            if _dist(a, b) <= 1e-6:
                 return None
             x, y, z = b[0] - a[0], b[1] - a[1], b[2] - a[2]  # _edge, inlined: a trial moves one or two edges
             seg[e], lengths[e] = (x, y, z), math.sqrt(x * x + y * y + z * z)
@@ -208,7 +216,7 @@ class _Profile:
         fwd = self.fwd[:]
         k = max(1, edges[0])
         while k < n:
-            v = math.sqrt(fwd[k - 1] ** 2 + 2.0 * accel_mps2 * lengths[k - 1])
+            v = math.sqrt(fwd[k - 1] * fwd[k - 1] + 2.0 * accel_mps2 * lengths[k - 1])
             v = v if v < caps[k] else caps[k]
             if k > last_input and v == fwd[k]:
                 break
@@ -219,7 +227,7 @@ class _Profile:
         u[-1] = fwd[-1]
         k = top
         while k >= 0:
-            v = math.sqrt(u[k + 1] ** 2 + 2.0 * accel_mps2 * lengths[k])
+            v = math.sqrt(u[k + 1] * u[k + 1] + 2.0 * accel_mps2 * lengths[k])
             v = v if v < fwd[k] else fwd[k]
             if k < edges[0] and v == u[k]:
                 break
@@ -262,7 +270,7 @@ def flight_time_s(costs: CostConfig, points_m, takes_off: bool, lands: bool) -> 
     p = costs.flight_profile
     if p is None:
         pts = points_m.tolist() if isinstance(points_m, np.ndarray) else list(points_m)
-        return sum(math.dist(a, b) for a, b in zip(pts[:-1], pts[1:])) / costs.flight_speed_mps
+        return sum(_dist(a, b) for a, b in zip(pts[:-1], pts[1:])) / costs.flight_speed_mps
     return profile_time_s(flight_polyline(points_m, takes_off, lands, p), costs.flight_speed_mps, p.accel_mps2, p.corner_min_frac, p.lateral_accel_mps2)
 
 
@@ -411,7 +419,7 @@ def runs_of(walking) -> list[tuple[bool, int, int]]:
 
 def _heading(a, b) -> Optional[float]:
     dx, dy = b[0] - a[0], b[1] - a[1]
-    return math.atan2(dy, dx) if math.hypot(dx, dy) > 1e-6 else None
+    return math.atan2(dy, dx) if math.sqrt(dx * dx + dy * dy) > 1e-6 else None
 
 
 def _landed_heading(steps: list, heading: Optional[float], rate_radps: float) -> Optional[float]:
@@ -480,7 +488,7 @@ def _by_surface(model: EnergyModel) -> bool:
 
 def _walk_piece(model: EnergyModel, a: list, b: list, by_surface: Optional[bool] = None) -> _WalkPiece:
     """``by_surface``: ``_by_surface(model)``, if the caller knows it."""
-    length = math.dist(a, b)
+    length = _dist(a, b)
     if by_surface is None:
         by_surface = _by_surface(model)
     priced = length * walk_factor(model.walk_regions, a, b) if by_surface else length
@@ -501,7 +509,7 @@ class _FlightParts:
 def _yaw_step(d: tuple, t: float) -> Optional[tuple]:
     """(heading, seconds) of a controller edge it yaws toward, None for a steep one."""
     dx, dy, dz = d
-    return (math.atan2(dy, dx), t) if math.hypot(dx, dy) > FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz) else None
+    return (math.atan2(dy, dx), t) if math.sqrt(dx * dx + dy * dy) > FLY_HEADING_MIN_FRAC * math.sqrt(dx * dx + dy * dy + dz * dz) else None
 
 
 def _profile_args(c: CostConfig) -> tuple:
@@ -525,7 +533,7 @@ def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_Flig
         ups = downs = 0
         for k in range(n - 1):
             a, b = pts[k], pts[k + 1]
-            dists.append(math.dist(a, b))
+            dists.append(_dist(a, b))
             rises.append(max(b[2] - a[2], 0.0))
             headings.append(_heading(a, b))
             ups += ms[k] == WALK and ms[k + 1] != WALK
@@ -540,7 +548,7 @@ def _priced_flight(model: EnergyModel, pts: list, ms: list, base: Optional[_Flig
             for e in (i - 1, i):
                 if done < e < n - 1:
                     a, b = pts[e], pts[e + 1]
-                    dists[e], rises[e], headings[e] = math.dist(a, b), max(b[2] - a[2], 0.0), _heading(a, b)
+                    dists[e], rises[e], headings[e] = _dist(a, b), max(b[2] - a[2], 0.0), _heading(a, b)
                     done = e
     length = climb_m = 0  # running sums, as sum() adds them up
     for d in dists:
@@ -783,6 +791,17 @@ class PathPricer:
             turn += turn_J
             run += run_J
         return float(walk + fly + climb + transition + turn + run)
+
+    def trial_energies_J(self, points_m: np.ndarray, modes: np.ndarray, heading_in: Optional[float], ks: tuple, moved: np.ndarray) -> np.ndarray:
+        """(D,) energies of the path with waypoints ``ks`` at ``moved[d]`` ((D, len(ks), 3)) for each trial d:
+        ``total_J`` of each in turn (each a trial of the path priced last from scratch)."""
+        window, mw = _as_lists(points_m, modes)
+        energies = []
+        for trial in np.asarray(moved, dtype=float).tolist():
+            for k, q in zip(ks, trial):
+                window[k] = q
+            energies.append(self.total_J(window, mw, heading_in))
+        return np.array(energies)
 
     def _priced_window(self, points_m: list, modes: list, heading_in: Optional[float]) -> float:
         """``total_J`` from scratch, remembered segment by segment for the trial moves that follow."""

@@ -44,7 +44,8 @@ from typing import Optional
 import numpy as np
 
 from mmplan.config import PlannerConfig
-from mmplan.costs.energy import EnergyModel, PathPricer, edge_walks, runs_of
+from mmplan.costs.compiled_price import path_pricer
+from mmplan.costs.energy import EnergyModel, edge_walks, runs_of
 from mmplan.modes import Mode
 from mmplan.statespaces.robot import RobotShape
 from mmplan.statespaces.validity import edge_rejection, state_is_valid
@@ -90,10 +91,10 @@ class _Budget:
 
 
 class PathRefiner:
-    def __init__(self, world: World, shape: RobotShape, energy: EnergyModel, modes, settings: RefineSettings = RefineSettings()):
+    def __init__(self, world: World, shape: RobotShape, energy: EnergyModel, modes, settings: RefineSettings = RefineSettings(), compiled: bool = True):
         self._world = world
         self._shape = shape
-        self._pricer = PathPricer(energy)  # trial moves change a few edges: the rest is priced once
+        self._pricer = path_pricer(energy, compiled)  # the compiled pricer where it applies, else PathPricer (same floats)
         self._modes = tuple(modes)
         self._settings = settings
         self._budget = _Budget(settings)
@@ -214,12 +215,7 @@ class PathRefiner:
         current = self._energy_J(window, mw, heading)
         shift = step * directions
         trials = [p[k] + shift for k in ks]
-        lists = [t.tolist() for t in trials]
-        energies = []
-        for i in range(len(directions)):
-            for k, t in zip(ks, lists):
-                window[k - lo] = t[i]
-            energies.append(self._energy_J(window, mw, heading))
+        energies = self._pricer.trial_energies_J(p[lo : hi + 1], m[lo : hi + 1], heading, tuple(k - lo for k in ks), np.stack(trials, axis=1))
         # validity is the expensive part: check candidates cheapest first, stop at the first valid one
         for i in np.argsort(energies):
             if energies[i] >= current:

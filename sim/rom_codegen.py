@@ -26,6 +26,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from mmplan.errors import ModelError
+from mmplan.native import cache_dir, remove_stale
 from mmplan.sim import power_model, rom_model
 from mmplan.sim.rom_model import ADV_CHUNKS, SEQ_LEN, TROT_CTRL_STEPS, TROT_SEQ, build_symbolic
 from mmplan.sim.rom_params import BIG, LEG_SIDE, N_BASE_PARAMS, E, P, U, X, friction_base, layout, n_params
@@ -34,21 +35,6 @@ from mmplan.sim.rom_params import BIG, LEG_SIDE, N_BASE_PARAMS, E, P, U, X, fric
 
 _LIB_LOCK = threading.Lock()
 _LIBS: dict[tuple[int, str, str, bool], dict] = {}
-
-
-def cache_dir() -> Path:
-    """Directory of compiled model libraries (``$MMPLAN_CACHE_DIR`` or ``~/.cache/mmplan``)."""
-    env = os.environ.get("MMPLAN_CACHE_DIR")
-    if env:
-        return Path(env)
-    home = Path.home() / ".cache" / "mmplan"
-    try:
-        home.mkdir(parents=True, exist_ok=True)
-        if os.access(home, os.W_OK):
-            return home
-    except OSError:
-        pass
-    return Path(tempfile.gettempdir()) / "mmplan-cache"
 
 
 def source_key(n_surf: int, integrator: str, contact: str) -> str:
@@ -124,13 +110,7 @@ def compile_units(units: Sequence[CompileUnit]) -> list[bool]:
                 ok.append(False)
                 continue
             os.replace(tmp / "gen.so", unit.so_path)  # atomic: concurrent builders never see a half-written file
-            prefix = unit.so_path.name.rsplit("_", 1)[0] + "_"
-            for old in unit.so_path.parent.glob(prefix + "*.so"):  # stale builds of older sources
-                if old != unit.so_path:
-                    try:
-                        old.unlink()
-                    except OSError:
-                        pass
+            remove_stale(unit.so_path)  # builds of older sources
             ok.append(True)
     return ok
 
