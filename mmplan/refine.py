@@ -21,11 +21,14 @@ construction, not here) and the path's energy strictly falls:
 The energy is the path's (``costs.energy.path_energy``): turning at walk
 waypoints and the flight controller's slow-downs at corners depend on the
 neighbouring edges, so a move is priced on the segments it can change.  Prices
-come from ``costs.energy.PathPricer``, which remembers each walk edge's share,
-the last flights of each shape and the last path priced whole (a trial move
-pays for the segments it touches and, within a flight, for the edges and
-profile speeds it reaches; the same numbers bit for bit), edge and state
-checks are remembered within a call, and a
+come from the compiled pricer (``costs.compiled_price``: an attempt's 8 or 26
+trial paths priced from scratch in one C call) or, where it does not apply
+(surfaces of different walking speeds, no gcc), from ``costs.energy.PathPricer``,
+which remembers each walk edge's share, the last flights of each shape and the
+last path priced whole (a trial move pays for the segments it touches and,
+within a flight, for the edges and profile speeds it reaches); both give the
+reference's numbers bit for bit.  Edge and state checks are remembered within a
+call, and a
 waypoint whose stretch and step are as at its last fruitless attempt is not
 tried again (it would fail the same way).
 

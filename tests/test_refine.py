@@ -54,9 +54,9 @@ def _generated_world():
 
 @pytest.mark.parametrize("world", ["env_a", "generated"])
 def test_cached_pricing_refines_exactly_as_the_plain_path_energy(world, monkeypatch):
-    """The refiner prices its trial moves with a memo of each walk edge's and flight's share
-    (PathPricer): every price equals ``path_energy``'s, bit for bit, and the refined path is the one
-    the plain function gives."""
+    """The Python pricer (PathPricer, refinement's where the compiled one does not apply) prices trial
+    moves with a memo of each walk edge's and flight's share: every price equals ``path_energy``'s,
+    bit for bit, and the refined path is the one the plain function gives."""
     experiment = load_experiment(CONFIGS / "env_a.yaml") if world == "env_a" else _generated_world()
     planner, raw = _raw(experiment)
     p0, m0 = raw.positions(), raw.mode_indices()
@@ -71,12 +71,12 @@ def test_cached_pricing_refines_exactly_as_the_plain_path_energy(world, monkeypa
         return value
 
     monkeypatch.setattr(PathPricer, "total_J", checked)
-    p, m = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes).refine(p0, m0)
+    p, m = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes, compiled=False).refine(p0, m0)
     assert priced[0] > 500 and mismatches == []
 
     monkeypatch.setattr(PathPricer, "total_J", lambda self, points, modes, heading_in=None: path_energy(self.model, np.array(points), np.array(modes), heading_in).total_J)
     monkeypatch.setattr(PathPricer, "segment_headings", lambda self, points, modes: segment_headings(self.model, points, modes))
-    plain_p, plain_m = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes).refine(p0, m0)
+    plain_p, plain_m = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes, compiled=False).refine(p0, m0)
     assert p.tobytes() == plain_p.tobytes() and m.tolist() == plain_m.tolist()
     assert len(p) < len(p0) or not np.array_equal(p, p0)  # refinement did move the path
 

@@ -30,7 +30,7 @@ def test_a_spent_trial_budget_stops_refinement_with_the_best_path_so_far(monkeyp
 
     def refined(max_trials):
         priced[0] = 0
-        p, m = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes, RefineSettings(max_trials=max_trials)).refine(p0, m0)
+        p, m = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes, RefineSettings(max_trials=max_trials), compiled=False).refine(p0, m0)
         return path_energy(planner.energy, p, m).total_J, priced[0], (p.tobytes(), m.tobytes())
 
     full_J, full_priced, _ = refined(RefineSettings().max_trials)
@@ -67,7 +67,7 @@ def _attempts_traced(monkeypatch, planner, p0, m0, max_trials):
 
     monkeypatch.setattr(PathPricer, "total_J", counted)
     monkeypatch.setattr(PathRefiner, "_attempt", traced)
-    refiner = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes, RefineSettings(max_trials=max_trials))
+    refiner = PathRefiner(planner.world, planner.shape, planner.energy, planner.modes, RefineSettings(max_trials=max_trials), compiled=False)
     p, m = refiner.refine(p0, m0)
     return (p, m), trials, paths
 
