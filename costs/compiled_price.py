@@ -17,7 +17,7 @@ from typing import Optional, Union
 
 import numpy as np
 
-from mmplan.costs.energy import FLY_HEADING_MIN_FRAC, WALK, EnergyModel, PathPricer, _by_surface
+from mmplan.costs.energy import FLY_HEADING_MIN_FRAC, MOVED_MAX, WALK, EnergyModel, PathPricer, _by_surface
 from mmplan.native import compiled_library
 
 SOURCE = Path(__file__).with_name("path_price.c")
@@ -47,7 +47,7 @@ def _library() -> Optional[ctypes.CDLL]:
     if lib is None:
         return None
     lib.mm_path_J.argtypes = [ctypes.POINTER(_Params), ctypes.c_int, _DOUBLES, _INTS, ctypes.c_double, _DOUBLES]
-    lib.mm_trial_J.argtypes = [ctypes.POINTER(_Params), ctypes.c_int, _DOUBLES, _INTS, ctypes.c_double, ctypes.c_int, _INTS, ctypes.c_int, _DOUBLES, _DOUBLES]
+    lib.mm_trial_J.argtypes = [ctypes.POINTER(_Params), ctypes.c_int, _DOUBLES, _INTS, ctypes.c_double, ctypes.c_int, _INTS, ctypes.c_int, ctypes.c_int, _DOUBLES, _DOUBLES]
     lib.mm_path_J.restype = lib.mm_trial_J.restype = ctypes.c_int
     return lib
 
@@ -75,37 +75,57 @@ def _heading(heading_in: Optional[float]) -> float:
 class CompiledPathPricer:
     """``PathPricer``'s prices from the compiled pricer: ``total_J`` of a path and ``trial_energies_J``
     of an attempt's moves, each a path priced from scratch in C (a window of a few dozen waypoints
-    costs about a microsecond).  ``segment_headings`` stays ``PathPricer``'s (it is asked once per
-    accepted move)."""
+    costs about a microsecond).  The arguments are copied into buffers whose C pointers are made once
+    (making them per call cost more than the pricing).  ``segment_headings`` stays ``PathPricer``'s
+    (it is asked once per accepted move)."""
 
     def __init__(self, model: EnergyModel, lib: ctypes.CDLL):
         self._lib = lib
-        self._params = _params(model)
+        self._struct = _params(model)
+        self._params = ctypes.byref(self._struct)
         self._python = PathPricer(model)
-        self._out = (ctypes.c_double * 1)()
+        self._points = self._modes = None
+        self._reserve(32, 26)
+
+    def _reserve(self, n: int, trials: int) -> None:
+        """Buffers for paths of ``n`` waypoints and ``trials`` moves of up to MOVED_MAX waypoints."""
+        if self._points is not None and n <= len(self._points) and trials <= len(self._out):
+            return
+        n, trials = max(n, 0 if self._points is None else len(self._points)), max(trials, 0 if self._points is None else len(self._out))
+        self._points, self._modes = np.zeros((n, 3)), np.zeros(n, dtype=np.intc)
+        self._ks, self._moved, self._out = np.zeros(MOVED_MAX, dtype=np.intc), np.zeros((trials, MOVED_MAX, 3)), np.zeros(trials)
+        self._ptr = {name: getattr(self, "_" + name).ctypes.data_as(_INTS if name in ("modes", "ks") else _DOUBLES) for name in ("points", "modes", "ks", "moved", "out")}
+
+    def _load(self, points_m, modes) -> int:
+        m = np.asarray(modes).reshape(-1)
+        n = len(m)
+        self._reserve(n, 0)
+        self._points[:n] = points_m
+        self._modes[:n] = m
+        return n
 
     def total_J(self, points_m, modes, heading_in: Optional[float] = None) -> float:
         """The path's energy (``PathPricer.total_J``); waypoints (n, 3) and modes (n,) as arrays or lists."""
-        p = np.ascontiguousarray(points_m, dtype=np.float64).reshape(-1, 3)
-        m = np.ascontiguousarray(modes, dtype=np.intc).reshape(-1)
-        if self._lib.mm_path_J(ctypes.byref(self._params), len(p), p.ctypes.data_as(_DOUBLES), m.ctypes.data_as(_INTS), _heading(heading_in), self._out):
+        n = self._load(points_m, modes)
+        ptr = self._ptr
+        if self._lib.mm_path_J(self._params, n, ptr["points"], ptr["modes"], _heading(heading_in), ptr["out"]):
             raise MemoryError("the compiled path pricer ran out of memory")
-        return self._out[0]
+        return float(self._out[0])
 
     def trial_energies_J(self, points_m: np.ndarray, modes: np.ndarray, heading_in: Optional[float], ks: tuple, moved: np.ndarray) -> np.ndarray:
-        """(D,) energies of the path with waypoints ``ks`` at ``moved[d]`` ((D, len(ks), 3)) for each trial d."""
-        p = np.ascontiguousarray(points_m, dtype=np.float64).reshape(-1, 3)
-        m = np.ascontiguousarray(modes, dtype=np.intc).reshape(-1)
-        q = np.ascontiguousarray(moved, dtype=np.float64)
-        k = np.asarray(ks, dtype=np.intc)
-        out = np.empty(len(q))
-        status = self._lib.mm_trial_J(
-            ctypes.byref(self._params), len(p), p.ctypes.data_as(_DOUBLES), m.ctypes.data_as(_INTS), _heading(heading_in),
-            len(k), k.ctypes.data_as(_INTS), len(q), q.ctypes.data_as(_DOUBLES), out.ctypes.data_as(_DOUBLES),
-        )
+        """(D,) energies of the path with waypoints ``ks`` at ``moved[d]`` ((D, len(ks), 3), len(ks) <= MOVED_MAX) for each trial d."""
+        nk, trials = len(ks), len(moved)
+        if nk > MOVED_MAX:
+            raise ValueError(f"a trial moves at most {MOVED_MAX} waypoints, not {nk}")
+        self._reserve(0, trials)
+        n = self._load(points_m, modes)
+        self._ks[:nk] = ks
+        self._moved[:trials, :nk] = moved
+        ptr = self._ptr
+        status = self._lib.mm_trial_J(self._params, n, ptr["points"], ptr["modes"], _heading(heading_in), nk, ptr["ks"], trials, MOVED_MAX, ptr["moved"], ptr["out"])
         if status:
             raise MemoryError("the compiled path pricer ran out of memory")
-        return out
+        return self._out[:trials].copy()
 
     def segment_headings(self, positions_m, modes) -> list[Optional[float]]:
         return self._python.segment_headings(positions_m, modes)

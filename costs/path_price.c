@@ -262,9 +262,9 @@ int mm_path_J(const Params *P, int n, const double *p, const int *m, double head
     return 0;
 }
 
-/* out[d] = the energy of the path with waypoint ks[c] at moved[(d * nk + c) * 3 ...] for c < nk,
-   for each of the nd trials; -1 if memory ran out. */
-int mm_trial_J(const Params *P, int n, const double *p, const int *m, double heading_in, int nk, const int *ks, int nd, const double *moved, double *out)
+/* out[d] = the energy of the path with waypoint ks[c] at moved[(d * stride + c) * 3 ...] for c < nk,
+   for each of the nd trials (a trial's row holds stride >= nk points); -1 if memory ran out. */
+int mm_trial_J(const Params *P, int n, const double *p, const int *m, double heading_in, int nk, const int *ks, int nd, int stride, const double *moved, double *out)
 {
     Scratch S;
     if (scratch_alloc(&S, n))
@@ -277,7 +277,7 @@ int mm_trial_J(const Params *P, int n, const double *p, const int *m, double hea
     memcpy(work, p, sizeof(double) * 3 * (size_t)n);
     for (int d = 0; d < nd; d++) {
         for (int c = 0; c < nk; c++)
-            memcpy(work + 3 * ks[c], moved + 3 * ((size_t)d * nk + c), 3 * sizeof(double));
+            memcpy(work + 3 * ks[c], moved + 3 * ((size_t)d * stride + c), 3 * sizeof(double));
         out[d] = path_J(P, n, work, m, heading_in, &S);
     }
     free(work);
