@@ -12,6 +12,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import subprocess
 import sys
 import tempfile
@@ -52,7 +53,8 @@ def remove_stale(so_path: Path) -> None:
 def compiled_library(source: Path, stem: str, flags: Sequence[str]) -> Optional[ctypes.CDLL]:
     """The shared library of the C file ``source`` built with ``gcc flags``, from the cache or built
     now; None (with a warning) when gcc cannot build it."""
-    key = hashlib.sha256(source.read_bytes() + f"|{' '.join(flags)}|{sys.platform}".encode()).hexdigest()[:16]
+    # a cache shared between machines (a network home) must not hand one architecture another's build
+    key = hashlib.sha256(source.read_bytes() + f"|{' '.join(flags)}|{sys.platform}|{platform.machine()}".encode()).hexdigest()[:16]
     so_path = cache_dir() / f"{stem}_{key}.so"
     with _LOCK:
         if not so_path.exists():
