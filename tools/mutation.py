@@ -7,6 +7,7 @@
     python tools/mutation.py M --jobs 2               # two sandboxes, two mutants at a time
     python tools/mutation.py M --ids 12,40            # (re)test only these mutants (numbers as printed)
     python tools/mutation.py M --changed-since REV    # only the mutants on lines added or changed since git REV
+    python tools/mutation.py costs/path_price.c       # the compiled pricer's C (this script's own mutants, below)
 
 Each module is mutated in throw-away copies of the work tree (never in
 place, so the tree stays importable and other runs are unaffected) and
@@ -29,6 +30,15 @@ mutants are kept, survivors are tested again when the test files changed.
 Prints killed / survived / timed-out counts per module and the diff of every
 survivor (and of every mutant that timed out); ``--json F`` writes them too.
 docs/testing.md holds the latest results and why each survivor is harmless.
+
+mutmut cannot mutate C, so a ``.c`` module's mutants are made here, line by line, outside
+comments, string literals and preprocessor lines: arithmetic operators and compound
+assignments (+ -, * /), comparisons (< <= >, > >= <, == !=), && ||, float constants (0.0 1.0,
+1.0 2.0 0.0, 0.5 1.0, 2.0 1.0, 1e-6 1e-5), integer constants +1 and -1, the branches of ?:
+swapped, and a simple statement (an assignment, ++, memcpy) made empty.  Each sandbox gets its
+own MMPLAN_CACHE_DIR and the module that loads the library (``NATIVE``) builds it before the
+tests run: a mutant gcc cannot build (or that does not load) is counted "not compiled", never
+judged by tests that would then run the Python fallback.
 """
 
 from __future__ import annotations
@@ -168,16 +178,30 @@ MODULES: dict[str, tuple[str, ...]] = {
     # the walking controller's RG constraint h(pose) (the pyramid of the predicted forces, compiled and numpy) and its mu
     "sim/control_walk.py::_lookahead": ("tests/sim/test_control_compiled.py", "tests/sim/test_control_walk_mutants.py"),
     "sim/control_walk.py::mu_rg_feet": ("tests/sim/test_control_compiled.py", "tests/sim/test_control_walk_mutants.py"),
+    # the compiled pricer's C, judged with the compiled pricer in use (mutants made here, not by mutmut)
+    "costs/path_price.c": ("tests/costs/test_compiled_price.py",),
 }
+# a C module -> the module whose _library() builds and loads it (None when gcc fails)
+NATIVE = {"costs/path_price.c": "mmplan.costs.compiled_price"}
 # the packages setuptools maps from top-level folders (pyproject: package-dir)
 MAPPED = {"costs": "costs", "statespaces": "statespaces", "sim": "sim"}
-KILLED, SURVIVED, TIMEOUT = "killed", "survived", "timeout"
+KILLED, SURVIVED, TIMEOUT, NOT_COMPILED = "killed", "survived", "timeout", "not compiled"
+
+
+@dataclass(frozen=True)
+class CMutation:
+    """One mutation of a C source line: the line as it stands and as mutated (the shape of mutmut's ids)."""
+
+    line_number: int  # 0-based
+    index: int  # among the mutations of this line
+    line: str
+    mutated: str
 
 
 @dataclass(frozen=True)
 class Mutant:
-    number: int  # 1-based, in mutmut's order over the module
-    mid: RelativeMutationID
+    number: int  # 1-based, in mutmut's order over the module (in source order for C)
+    mid: RelativeMutationID | CMutation
 
     @property
     def key(self) -> str:
@@ -203,8 +227,118 @@ def _sandbox() -> Path:
     return box
 
 
+# C tokens: what is never mutated (comments, literals, preprocessor lines) first, then numbers, names, operators
+_C_TOKEN = re.compile(
+    r"(?P<skip>/\*.*?\*/|//[^\n]*|\"(?:\\.|[^\"\\\n])*\"|'(?:\\.|[^'\\\n])*'|^[ \t]*#[^\n]*)"
+    r"|(?P<num>(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?[fFlLuU]*)"
+    r"|(?P<name>[A-Za-z_]\w*)"
+    r"|(?P<op>->|\+\+|--|<<=|>>=|<<|>>|<=|>=|==|!=|&&|\|\||[-+*/%&|^]=|[-+*/%<>=!&|^~?:;,.()\[\]{}])"
+    r"|(?P<space>\s+)",
+    re.S | re.M,
+)
+_C_SWAPS = {
+    "+": ("-",), "-": ("+",), "*": ("/",), "/": ("*",), "+=": ("-=",), "-=": ("+=",), "*=": ("/=",), "/=": ("*=",),
+    "<": ("<=", ">"), "<=": ("<",), ">": (">=", "<"), ">=": (">",), "==": ("!=",), "!=": ("==",), "&&": ("||",), "||": ("&&",),
+}
+_C_FLOATS = {"0.0": ("1.0",), "1.0": ("2.0", "0.0"), "0.5": ("1.0",), "2.0": ("1.0",), "1e-6": ("1e-5",)}
+_C_TYPES = {"void", "char", "short", "int", "long", "float", "double", "signed", "unsigned", "const", "static", "struct", "size_t"}
+# a whole line that is one assignment, increment or memcpy: made the empty statement (';' keeps an if's or a for's body one)
+_C_STATEMENT = re.compile(r"^(\s*)(?:\*?[A-Za-z_][\w\[\]+\-*>. ]*(?:[-+*/]?=(?!=)|\+\+|--)[^;]*|memcpy\(.*\));\s*(?:/\*.*\*/)?\s*$")
+
+
+def _c_tokens(source: str) -> list[tuple[str, str, int]]:
+    """(kind, text, offset) of every token of ``source`` that could be mutated, in order."""
+    tokens, pos = [], 0
+    while pos < len(source):
+        t = _C_TOKEN.match(source, pos)
+        if t is None:
+            raise SystemExit(f"cannot tokenise the C source at offset {pos}: {source[pos:pos + 20]!r}")
+        if t.lastgroup not in ("skip", "space"):
+            tokens.append((t.lastgroup, t[0], pos))
+        pos = t.end()
+    return tokens
+
+
+def _c_ternary_swap(source: str, tokens: list[tuple[str, str, int]], q: int) -> tuple[int, int, str] | None:
+    """(start, end, text) swapping the branches of the ?: at tokens[q], or None when they span lines."""
+    depth, nested, colon = 0, 0, None
+    for j in range(q + 1, len(tokens)):
+        text = tokens[j][1]
+        if text in "([{":
+            depth += 1
+        elif text in ")]}":
+            depth -= 1
+        elif depth == 0 and text == "?":
+            nested += 1
+        elif depth == 0 and text == ":":
+            if nested == 0:
+                colon = j
+                break
+            nested -= 1
+    if colon is None:
+        return None
+    depth, end = 0, None
+    for j in range(colon + 1, len(tokens)):  # the else branch ends where the conditional expression does
+        text = tokens[j][1]
+        if depth == 0 and text in (")", "]", "}", ";", ","):
+            end = j
+            break
+        depth += text in "([{"
+        depth -= text in ")]}"
+    if end is None:
+        return None
+    yes = source[tokens[q + 1][2] : tokens[colon - 1][2] + len(tokens[colon - 1][1])]
+    no = source[tokens[colon + 1][2] : tokens[end - 1][2] + len(tokens[end - 1][1])]
+    start, stop = tokens[q + 1][2], tokens[end - 1][2] + len(tokens[end - 1][1])
+    if "\n" in source[start:stop]:
+        return None
+    return start, stop, f"{no} : {yes}"
+
+
+def c_mutants_of(source: str) -> list[Mutant]:
+    """The mutants of a C source, in source order, each confined to one line (see the module docstring)."""
+    tokens = _c_tokens(source)
+    types = _C_TYPES | set(re.findall(r"}\s*(\w+)\s*;", source)) | set(re.findall(r"typedef\s+[\w\s*]+?(\w+)\s*;", source))
+    edits: list[tuple[int, int, str]] = []  # (start, end, replacement) offsets into source
+    for q, (kind, text, pos) in enumerate(tokens):
+        before = tokens[q - 1] if q else ("op", ";", 0)
+        if kind == "op" and text in _C_SWAPS:
+            # '*' after a type, a '(' or a statement's start is a pointer or a dereference, not a product
+            if text == "*" and (before[1] in types or before[0] == "op" and before[1] not in (")", "]")):
+                continue
+            edits += [(pos, pos + len(text), new) for new in _C_SWAPS[text]]
+        elif kind == "num" and text in _C_FLOATS:
+            edits += [(pos, pos + len(text), new) for new in _C_FLOATS[text]]
+        elif kind == "num" and text.isdigit():
+            edits += [(pos, pos + len(text), str(int(text) + d)) for d in (1, -1) if int(text) + d >= 0]
+        elif kind == "op" and text == "?":
+            swap = _c_ternary_swap(source, tokens, q)
+            if swap:
+                edits.append(swap)
+    lines = source.splitlines(keepends=True)
+    starts = [0]
+    for line in lines:
+        starts.append(starts[-1] + len(line))
+    by_line: dict[int, list[str]] = {}
+    for start, end, new in sorted(edits, key=lambda e: (e[0], e[1])):
+        n = next(i for i in range(len(lines)) if starts[i] <= start < starts[i + 1])
+        off = start - starts[n]
+        by_line.setdefault(n, []).append(lines[n][:off] + new + lines[n][off + end - start :])
+    code_starts = {pos for _, _, pos in tokens}
+    for n, line in enumerate(lines):
+        s = _C_STATEMENT.match(line)
+        if s and starts[n] + len(s[1]) in code_starts and not re.match(r"\s*(?:return\b|" + "|".join(map(re.escape, sorted(types))) + r")\b", line):
+            by_line.setdefault(n, []).append(s[1] + ";\n")
+    ids = [CMutation(n, i, lines[n], new) for n in sorted(by_line) for i, new in enumerate(by_line[n])]
+    return [Mutant(number, mid) for number, mid in enumerate(ids, 1)]
+
+
 def mutants_of(path: str, source: str, function: str = "") -> list[Mutant]:
     """Every mutant mutmut makes of ``source`` (only those inside ``function`` if given: names joined by ``+``)."""
+    if path.endswith(".c"):
+        if function:
+            raise SystemExit(f"{path}: a C module is mutated whole (no ::{function})")
+        return c_mutants_of(source)
     ids = list_mutations(Context(source=source, filename=path))
     if function:
         tree = ast.parse(source)
@@ -226,6 +360,10 @@ def changed_lines(path: str, since: str) -> set[int]:
 
 
 def mutated_source(path: str, source: str, m: Mutant) -> str:
+    if isinstance(m.mid, CMutation):
+        lines = source.splitlines(keepends=True)
+        lines[m.mid.line_number] = m.mid.mutated
+        return "".join(lines)
     return mutate(Context(source=source, filename=path, mutation_id=m.mid))[0]
 
 
@@ -271,10 +409,26 @@ class _State:
 _RUNNING: dict[int, subprocess.Popen] = {}  # test runs under way, by process group (killed if the script is interrupted)
 
 
-def _run_tests(box: Path, tests: list[str], limit_s: float | None) -> tuple[str, float]:
-    """KILLED / SURVIVED / TIMEOUT for the tests run in ``box`` as they stand, and their wall time."""
+def _env(box: Path, cache: Path | None) -> dict[str, str]:
+    """The environment of a process in ``box``: its copy imported first; ``cache`` its own compiled-library cache
+    (a C mutant's build; a shared cache would let one sandbox's build remove another's as stale)."""
     env = dict(os.environ, PYTHONPATH=str(box) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if cache:
+        env["MMPLAN_CACHE_DIR"] = str(cache)
     env.setdefault("MMPLAN_CACHE_DIR", str(Path(tempfile.gettempdir()) / "mmplan-cache-mutation"))
+    return env
+
+
+def _builds(box: Path, module: str, cache: Path) -> bool:
+    """Whether ``module``'s ``_library()`` builds and loads the C in ``box`` (into ``cache``, where the tests find it)."""
+    code = f"import sys, {module} as m; sys.exit(m._library() is None)"
+    job = subprocess.run([sys.executable, "-c", code], cwd=box, env=_env(box, cache), stdin=subprocess.DEVNULL, capture_output=True, timeout=300)
+    return job.returncode == 0
+
+
+def _run_tests(box: Path, tests: list[str], limit_s: float | None, cache: Path | None = None) -> tuple[str, float]:
+    """KILLED / SURVIVED / TIMEOUT for the tests run in ``box`` as they stand, and their wall time."""
+    env = _env(box, cache)
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--timeout", "300", *tests]
     t = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=box, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
@@ -324,9 +478,13 @@ def run_module(
     boxes = [_sandbox() for _ in range(max(1, min(jobs, len(todo))))]
     scope = f" on lines changed since {since}" if since else ""
     print(f"{spec}: {len(mutants)} mutants{scope}, {len(todo)} to test, in {' '.join(map(str, boxes))}", flush=True)
+    native = NATIVE.get(path)
+    caches = {b: (b / ".mmplan-cache" if native else None) for b in boxes}
     t0 = time.perf_counter()
     try:
-        status, base_s = _run_tests(boxes[0], tests, None)
+        if native and not _builds(boxes[0], native, caches[boxes[0]]):
+            raise SystemExit(f"{spec}: {native} does not build the unmutated C")
+        status, base_s = _run_tests(boxes[0], tests, None, caches[boxes[0]])
         if status != SURVIVED:
             raise SystemExit(f"{spec}: the tests fail on the unmutated code: {' '.join(tests)}")
         limit_s = max(60.0, 10.0 * base_s)
@@ -352,7 +510,11 @@ def run_module(
                 target.write_text(mutated_source(path, source, m))
                 _drop_bytecode(target)
                 try:
-                    status, seconds = _run_tests(box, tests, limit_s)
+                    t = time.perf_counter()
+                    if native and not _builds(box, native, caches[box]):  # else the tests would judge the Python fallback
+                        status, seconds = NOT_COMPILED, time.perf_counter() - t
+                    else:
+                        status, seconds = _run_tests(box, tests, limit_s, caches[box])
                 finally:
                     target.write_text(source)
                     _drop_bytecode(target)
@@ -380,15 +542,17 @@ def run_module(
             for b in boxes:
                 shutil.rmtree(b, ignore_errors=True)
     wall_s = time.perf_counter() - t0
-    counts = dict.fromkeys((KILLED, SURVIVED, TIMEOUT, "untested"), 0)
-    survivors = []
+    counts = dict.fromkeys((KILLED, SURVIVED, TIMEOUT, NOT_COMPILED, "untested"), 0)
+    survivors, not_compiled = [], []
     for m in mutants:
         v = state.verdicts.get(m.key)
         status = v["status"] if v else "untested"
         counts[status] += 1
+        if status == NOT_COMPILED:
+            not_compiled.append(m.number)
         if status in (SURVIVED, TIMEOUT):
             survivors.append({"id": m.number, "line": m.mid.line_number + 1, "status": status, "source": m.mid.line.strip(), "diff": diff_of(path, source, m)})
-    return {"module": spec, "since": since, "tests": tests, "mutants": len(mutants), "counts": counts, "survivors": survivors, "wall_s": round(wall_s, 1), "jobs": len(boxes)}
+    return {"module": spec, "since": since, "tests": tests, "mutants": len(mutants), "counts": counts, "survivors": survivors, "not_compiled": not_compiled, "wall_s": round(wall_s, 1), "jobs": len(boxes)}
 
 
 def main(argv=None) -> int:
@@ -428,9 +592,12 @@ def main(argv=None) -> int:
         c = r["counts"]
         print(
             f"{spec}: {r['mutants']} mutants{' changed since ' + r['since'] if r['since'] else ''}: {c[KILLED]} killed, {c[SURVIVED]} survived, {c[TIMEOUT]} timed out,"
+            f"{f' {c[NOT_COMPILED]} not compiled,' if spec.endswith('.c') else ''}"
             f" {c['untested']} untested ({r['wall_s']:.0f} s, {r['jobs']} jobs; tests: {' '.join(r['tests'])})",
             flush=True,
         )
+        if r["not_compiled"]:
+            print(f"  not compiled: {' '.join(map(str, r['not_compiled']))}", flush=True)
         for s in r["survivors"]:
             print(f"  {s['status']} {s['id']} at line {s['line']}: {s['source']}\n" + "\n".join("    " + x for x in s["diff"].splitlines()), flush=True)
     if args.json:
