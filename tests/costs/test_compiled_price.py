@@ -2,6 +2,7 @@
 for bit: refinement compares trial energies, so one differing ulp can move a plan."""
 
 import dataclasses
+import math
 import warnings
 
 import numpy as np
@@ -63,17 +64,72 @@ def _random_path(rng) -> tuple[np.ndarray, np.ndarray, object]:
     return p, m, heading
 
 
+def _degenerate_path(rng) -> tuple[np.ndarray, np.ndarray, object]:
+    """2-12 waypoints whose geometry is exact: a point back where the one before the last was (a
+    reversal), straight on along the edge before (collinear), a flight edge level or vertical (right
+    angles at a take-off): the corner rule's cosine at -1, 1 and 0, and rounded beyond -1 and 1,
+    which random points never give."""
+    n = int(rng.integers(2, 13))
+    m = rng.choice([W, F], n)
+    p = np.zeros((n, 3))
+    p[0] = rng.uniform(-3.0, 3.0, 3)
+    for i in range(1, n):
+        u = rng.uniform()
+        if i >= 2 and u < 0.25:
+            p[i] = p[i - 2]
+        elif i >= 2 and u < 0.5:
+            p[i] = p[i - 1] + rng.choice([0.5, 1.0, 2.0, rng.uniform(0.1, 3.0)]) * (p[i - 1] - p[i - 2])
+        else:
+            p[i] = p[i - 1] + rng.uniform(-2.0, 2.0, 3)
+            v = rng.uniform()
+            if v < 0.3:
+                p[i, 2] = p[i - 1, 2]
+            elif v < 0.5:
+                p[i, :2] = p[i - 1, :2]
+        if m[i] == W and m[i - 1] == W:
+            p[i, 2] = p[i - 1, 2]
+    heading = None if rng.uniform() < 0.4 else float(rng.uniform(-4.0, 4.0))
+    return p, m, heading
+
+
+@pytest.mark.parametrize("paths", [_random_path, _degenerate_path])
 @pytest.mark.parametrize("name", MODELS)
-def test_the_compiled_price_of_a_random_path_is_the_reference_bit_for_bit(name):
+def test_the_compiled_price_of_a_random_path_is_the_reference_bit_for_bit(name, paths):
     model = MODELS[name]
     pricer = _compiled(model)
     rng = np.random.default_rng(11)
     for _ in range(1500):
-        p, m, heading = _random_path(rng)
+        p, m, heading = paths(rng)
         want = path_energy(model, p, m, heading).total_J
         got = pricer.total_J(p, m, heading)
         assert got.hex() == want.hex(), (p.tolist(), m.tolist(), heading, got, want)
         assert pricer.total_J(p.tolist(), m.tolist(), heading).hex() == want.hex()  # lists as the refiner passes them
+
+
+def test_ties_at_the_thresholds_price_as_the_reference():
+    """The strict comparisons at their ties, where coordinates off the origin never land: an edge exactly
+    1e-6 m across (no heading; a polyline point exactly 1e-6 m on is dropped), a turn of exactly
+    turn_in_place_rad (free), a flight edge exactly FLY_HEADING_MIN_FRAC horizontal (not yawed toward:
+    3 m across, 10 m long); 1 J/rad turns, the value a mistaken early return could test.  And a flight
+    that starts the path with edges each under 1e-6 m across (no heading to face) whose polyline, a
+    point dropped, has a level edge: it lands with that edge's heading, which the walk turns from."""
+    model = EnergyModel.from_config(
+        CostConfig(turn_J_per_rad=1.0, turn_in_place_rad=math.pi / 2, flight_profile=FlightProfileConfig(lateral_accel_mps2=1.5))
+    )
+    pricer = _compiled(model)
+    cases = [
+        ([[0.0, 0.0, 0.0], [1e-6, 0.0, 0.0], [1e-6, 2.0, 0.0]], [W, W, W], 3.0),  # 3.0 -> pi/2 is free, 3.0 -> 0.0 is not
+        ([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]], [W, W], 0.0),  # atan2(1, 0) - 0.0 is pi/2 exactly
+        ([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]], [W, W, W], None),  # a reversal: pi J
+        ([[0.0, 0.0, 1.0], [1e-6, 0.0, 1.0], [1.0, 1.0, 1.0]], [F, F, F], None),
+        ([[0.0, 0.0, 1.0], [1e-6, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0]], [F, F, F, W], None),
+        ([[0.0, 0.0, 0.0], [3.0, 0.0, math.sqrt(91.0)], [3.0, 0.0, math.sqrt(91.0)], [3.0, -1.0, math.sqrt(91.0)]], [F, F, W, W], 3.0),
+        ([[0.0, 0.0, 1.0], [0.8e-6, 0.0, 1.0], [1.6e-6, 0.0, 1.0], [1.6e-6, 0.0, 0.0], [-1.0, 0.0, 0.0]], [F, F, F, W, W], None),
+    ]
+    for p, m, heading in cases:
+        want = path_energy(model, np.array(p), np.array(m), heading).total_J
+        assert pricer.total_J(p, m, heading).hex() == want.hex(), (p, m, heading)
+    assert path_energy(model, np.array(cases[2][0]), np.array(cases[2][1])).turn_J == math.pi  # the reversal's turn is priced
 
 
 @pytest.mark.parametrize("name", ["no profile", "profile + lateral bound"])
