@@ -3,7 +3,11 @@ for bit: refinement compares trial energies, so one differing ulp can move a pla
 
 import dataclasses
 import math
+import os
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,9 +17,10 @@ from mmplan.costs import compiled_price
 from mmplan.costs.compiled_price import CompiledPathPricer, path_pricer
 from mmplan.costs.energy import EnergyModel, PathPricer, path_energy
 from mmplan.modes import Mode
-from mmplan.native import compiled_library
+from mmplan.native import cache_dir, compiled_library
 from tests.conftest import CONFIGS
 
+ROOT = Path(__file__).resolve().parents[2]
 W, F = Mode.WALK.index, Mode.FLY.index
 DIRECTIONS = np.array([d for d in np.ndindex(3, 3, 3) if d != (1, 1, 1)], float) - 1.0
 DIRECTIONS /= np.linalg.norm(DIRECTIONS, axis=1, keepdims=True)
@@ -26,7 +31,10 @@ def _model(profiled: bool, lateral_accel_mps2=None, turn_J_per_rad: float = 40.0
         accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.4, corner_min_frac=0.25, yaw_rate_radps=0.15, lateral_accel_mps2=lateral_accel_mps2,
     ) if profiled else None
     return EnergyModel.from_config(
-        CostConfig(turn_J_per_rad=turn_J_per_rad, turn_in_place_rad=0.3, walk_run_J=5.0, takeoff_J=20.0, landing_J=70.0, climb_J_per_m=9.0, flight_profile=prof)
+        CostConfig(
+            turn_J_per_rad=turn_J_per_rad, turn_in_place_rad=0.3, walk_run_J=5.0, takeoff_J=20.0, landing_J=70.0, climb_J_per_m=9.0, flight_profile=prof,
+            flight_speed_mps=1.5,  # not the default 1 m/s, where length / v and length * v are the same
+        )
     )
 
 
@@ -154,6 +162,44 @@ def test_compiled_trial_prices_are_the_python_pricers(name):
         assert [x.hex() for x in got] == [x.hex() for x in want]
         tried += len(moved)
     assert tried > 5000
+
+
+_SANITIZED_PRICES = """
+import numpy as np
+from mmplan.costs import compiled_price
+from mmplan.costs.energy import PathPricer, path_energy
+from tests.costs.test_compiled_price import DIRECTIONS, MODELS, _compiled, _degenerate_path, _random_path
+
+compiled_price.CFLAGS += ("-fsanitize=address", "-fno-omit-frame-pointer")
+rng = np.random.default_rng(5)
+for name in ("no profile", "profile + lateral bound"):
+    model = MODELS[name]
+    pricer, python = _compiled(model), PathPricer(model)
+    for paths in (_random_path, _degenerate_path):
+        for _ in range(150):
+            p, m, heading = paths(rng)
+            assert pricer.total_J(p, m, heading).hex() == path_energy(model, p, m, heading).total_J.hex()
+            if len(p) >= 3:
+                ks = (len(p) - 2, len(p) - 1)  # the last waypoint too: its point is the buffer's last
+                moved = np.stack([p[k] + 0.1 * DIRECTIONS for k in ks], axis=1)
+                python.total_J(p.tolist(), m.tolist(), heading)
+                got, want = pricer.trial_energies_J(p, m, heading, ks, moved), python.trial_energies_J(p, m, heading, ks, moved)
+                assert [x.hex() for x in got] == [x.hex() for x in want]
+print("priced")
+"""
+
+
+def test_the_compiled_pricer_stays_within_its_buffers():
+    """Random and exact paths priced by the C built with AddressSanitizer, in a Python that loads its
+    runtime first: an access past a buffer (a loop one step too far, a copy of one double too many)
+    aborts the run even where it leaves every price the same."""
+    runtime = subprocess.run(["gcc", "-print-file-name=libasan.so"], capture_output=True, text=True).stdout.strip()
+    if not os.path.isabs(runtime):
+        pytest.skip("gcc has no AddressSanitizer runtime")
+    # a cache of its own: the sanitized build would replace the plain one as stale in theirs (and back)
+    env = dict(os.environ, LD_PRELOAD=runtime, ASAN_OPTIONS="detect_leaks=0", MMPLAN_CACHE_DIR=str(cache_dir() / "sanitized"))
+    job = subprocess.run([sys.executable, "-c", _SANITIZED_PRICES], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert job.returncode == 0 and job.stdout.strip() == "priced", job.stderr[-3000:]
 
 
 def test_refinement_with_the_compiled_pricer_refines_env_a_as_the_python_one():
