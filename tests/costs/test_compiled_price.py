@@ -129,9 +129,11 @@ def test_ties_at_the_thresholds_price_as_the_reference():
         ([[0.0, 0.0, 0.0], [1e-6, 0.0, 0.0], [1e-6, 2.0, 0.0]], [W, W, W], 3.0),  # 3.0 -> pi/2 is free, 3.0 -> 0.0 is not
         ([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]], [W, W], 0.0),  # atan2(1, 0) - 0.0 is pi/2 exactly
         ([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]], [W, W, W], None),  # a reversal: pi J
-        ([[0.0, 0.0, 1.0], [1e-6, 0.0, 1.0], [1.0, 1.0, 1.0]], [F, F, F], None),
-        ([[0.0, 0.0, 1.0], [1e-6, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0]], [F, F, F, W], None),
+        ([[0.0, 0.0, 1.0], [1e-6, 0.0, 1.0], [1.0, 1.0, 1.0]], [F, F, F], None),  # the second point is dropped
+        ([[0.0, 0.0, 1.0], [1e-6, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0]], [F, F, F, W], None),  # and the flight lands
+        # sqrt(3^2 + sqrt(91)^2) is 10.0 and 0.3 * 10.0 is 3.0: entered at 3.0 rad, the flight lands without yawing
         ([[0.0, 0.0, 0.0], [3.0, 0.0, math.sqrt(91.0)], [3.0, 0.0, math.sqrt(91.0)], [3.0, -1.0, math.sqrt(91.0)]], [F, F, W, W], 3.0),
+        # the point 0.8e-6 m on is dropped: the polyline's first edge is 1.6e-6 m, level, heading 0.0; the walk turns pi
         ([[0.0, 0.0, 1.0], [0.8e-6, 0.0, 1.0], [1.6e-6, 0.0, 1.0], [1.6e-6, 0.0, 0.0], [-1.0, 0.0, 0.0]], [F, F, F, W, W], None),
     ]
     for p, m, heading in cases:
