@@ -2,7 +2,12 @@
 for bit: refinement compares trial energies, so one differing ulp can move a plan."""
 
 import dataclasses
+import math
+import os
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,9 +17,10 @@ from mmplan.costs import compiled_price
 from mmplan.costs.compiled_price import CompiledPathPricer, path_pricer
 from mmplan.costs.energy import EnergyModel, PathPricer, path_energy
 from mmplan.modes import Mode
-from mmplan.native import compiled_library
+from mmplan.native import cache_dir, compiled_library
 from tests.conftest import CONFIGS
 
+ROOT = Path(__file__).resolve().parents[2]
 W, F = Mode.WALK.index, Mode.FLY.index
 DIRECTIONS = np.array([d for d in np.ndindex(3, 3, 3) if d != (1, 1, 1)], float) - 1.0
 DIRECTIONS /= np.linalg.norm(DIRECTIONS, axis=1, keepdims=True)
@@ -25,7 +31,10 @@ def _model(profiled: bool, lateral_accel_mps2=None, turn_J_per_rad: float = 40.0
         accel_mps2=0.8, takeoff_height_m=0.3, approach_height_m=0.4, corner_min_frac=0.25, yaw_rate_radps=0.15, lateral_accel_mps2=lateral_accel_mps2,
     ) if profiled else None
     return EnergyModel.from_config(
-        CostConfig(turn_J_per_rad=turn_J_per_rad, turn_in_place_rad=0.3, walk_run_J=5.0, takeoff_J=20.0, landing_J=70.0, climb_J_per_m=9.0, flight_profile=prof)
+        CostConfig(
+            turn_J_per_rad=turn_J_per_rad, turn_in_place_rad=0.3, walk_run_J=5.0, takeoff_J=20.0, landing_J=70.0, climb_J_per_m=9.0, flight_profile=prof,
+            flight_speed_mps=1.5,  # not the default 1 m/s, where length / v and length * v are the same
+        )
     )
 
 
@@ -63,17 +72,74 @@ def _random_path(rng) -> tuple[np.ndarray, np.ndarray, object]:
     return p, m, heading
 
 
+def _degenerate_path(rng) -> tuple[np.ndarray, np.ndarray, object]:
+    """2-12 waypoints whose geometry is exact: a point back where the one before the last was (a
+    reversal), straight on along the edge before (collinear), a flight edge level or vertical (right
+    angles at a take-off): the corner rule's cosine at -1, 1 and 0, and rounded beyond -1 and 1,
+    which random points never give."""
+    n = int(rng.integers(2, 13))
+    m = rng.choice([W, F], n)
+    p = np.zeros((n, 3))
+    p[0] = rng.uniform(-3.0, 3.0, 3)
+    for i in range(1, n):
+        u = rng.uniform()
+        if i >= 2 and u < 0.25:
+            p[i] = p[i - 2]
+        elif i >= 2 and u < 0.5:
+            p[i] = p[i - 1] + rng.choice([0.5, 1.0, 2.0, rng.uniform(0.1, 3.0)]) * (p[i - 1] - p[i - 2])
+        else:
+            p[i] = p[i - 1] + rng.uniform(-2.0, 2.0, 3)
+            v = rng.uniform()
+            if v < 0.3:
+                p[i, 2] = p[i - 1, 2]
+            elif v < 0.5:
+                p[i, :2] = p[i - 1, :2]
+        if m[i] == W and m[i - 1] == W:
+            p[i, 2] = p[i - 1, 2]
+    heading = None if rng.uniform() < 0.4 else float(rng.uniform(-4.0, 4.0))
+    return p, m, heading
+
+
+@pytest.mark.parametrize("paths", [_random_path, _degenerate_path])
 @pytest.mark.parametrize("name", MODELS)
-def test_the_compiled_price_of_a_random_path_is_the_reference_bit_for_bit(name):
+def test_the_compiled_price_of_a_random_path_is_the_reference_bit_for_bit(name, paths):
     model = MODELS[name]
     pricer = _compiled(model)
     rng = np.random.default_rng(11)
     for _ in range(1500):
-        p, m, heading = _random_path(rng)
+        p, m, heading = paths(rng)
         want = path_energy(model, p, m, heading).total_J
         got = pricer.total_J(p, m, heading)
         assert got.hex() == want.hex(), (p.tolist(), m.tolist(), heading, got, want)
         assert pricer.total_J(p.tolist(), m.tolist(), heading).hex() == want.hex()  # lists as the refiner passes them
+
+
+def test_ties_at_the_thresholds_price_as_the_reference():
+    """The strict comparisons at their ties, where coordinates off the origin never land: an edge exactly
+    1e-6 m across (no heading; a polyline point exactly 1e-6 m on is dropped), a turn of exactly
+    turn_in_place_rad (free), a flight edge exactly FLY_HEADING_MIN_FRAC horizontal (not yawed toward:
+    3 m across, 10 m long); 1 J/rad turns, the value a mistaken early return could test.  And a flight
+    that starts the path with edges each under 1e-6 m across (no heading to face) whose polyline, a
+    point dropped, has a level edge: it lands with that edge's heading, which the walk turns from."""
+    model = EnergyModel.from_config(
+        CostConfig(turn_J_per_rad=1.0, turn_in_place_rad=math.pi / 2, flight_profile=FlightProfileConfig(lateral_accel_mps2=1.5))
+    )
+    pricer = _compiled(model)
+    cases = [
+        ([[0.0, 0.0, 0.0], [1e-6, 0.0, 0.0], [1e-6, 2.0, 0.0]], [W, W, W], 3.0),  # 3.0 -> pi/2 is free, 3.0 -> 0.0 is not
+        ([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]], [W, W], 0.0),  # atan2(1, 0) - 0.0 is pi/2 exactly
+        ([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]], [W, W, W], None),  # a reversal: pi J
+        ([[0.0, 0.0, 1.0], [1e-6, 0.0, 1.0], [1.0, 1.0, 1.0]], [F, F, F], None),  # the second point is dropped
+        ([[0.0, 0.0, 1.0], [1e-6, 0.0, 1.0], [1.0, 1.0, 1.0], [1.0, 1.0, 1.0]], [F, F, F, W], None),  # and the flight lands
+        # sqrt(3^2 + sqrt(91)^2) is 10.0 and 0.3 * 10.0 is 3.0: entered at 3.0 rad, the flight lands without yawing
+        ([[0.0, 0.0, 0.0], [3.0, 0.0, math.sqrt(91.0)], [3.0, 0.0, math.sqrt(91.0)], [3.0, -1.0, math.sqrt(91.0)]], [F, F, W, W], 3.0),
+        # the point 0.8e-6 m on is dropped: the polyline's first edge is 1.6e-6 m, level, heading 0.0; the walk turns pi
+        ([[0.0, 0.0, 1.0], [0.8e-6, 0.0, 1.0], [1.6e-6, 0.0, 1.0], [1.6e-6, 0.0, 0.0], [-1.0, 0.0, 0.0]], [F, F, F, W, W], None),
+    ]
+    for p, m, heading in cases:
+        want = path_energy(model, np.array(p), np.array(m), heading).total_J
+        assert pricer.total_J(p, m, heading).hex() == want.hex(), (p, m, heading)
+    assert path_energy(model, np.array(cases[2][0]), np.array(cases[2][1])).turn_J == math.pi  # the reversal's turn is priced
 
 
 @pytest.mark.parametrize("name", ["no profile", "profile + lateral bound"])
@@ -98,6 +164,44 @@ def test_compiled_trial_prices_are_the_python_pricers(name):
         assert [x.hex() for x in got] == [x.hex() for x in want]
         tried += len(moved)
     assert tried > 5000
+
+
+_SANITIZED_PRICES = """
+import numpy as np
+from mmplan.costs import compiled_price
+from mmplan.costs.energy import PathPricer, path_energy
+from tests.costs.test_compiled_price import DIRECTIONS, MODELS, _compiled, _degenerate_path, _random_path
+
+compiled_price.CFLAGS += ("-fsanitize=address", "-fno-omit-frame-pointer")
+rng = np.random.default_rng(5)
+for name in ("no profile", "profile + lateral bound"):
+    model = MODELS[name]
+    pricer, python = _compiled(model), PathPricer(model)
+    for paths in (_random_path, _degenerate_path):
+        for _ in range(150):
+            p, m, heading = paths(rng)
+            assert pricer.total_J(p, m, heading).hex() == path_energy(model, p, m, heading).total_J.hex()
+            if len(p) >= 3:
+                ks = (len(p) - 2, len(p) - 1)  # the last waypoint too: its point is the buffer's last
+                moved = np.stack([p[k] + 0.1 * DIRECTIONS for k in ks], axis=1)
+                python.total_J(p.tolist(), m.tolist(), heading)
+                got, want = pricer.trial_energies_J(p, m, heading, ks, moved), python.trial_energies_J(p, m, heading, ks, moved)
+                assert [x.hex() for x in got] == [x.hex() for x in want]
+print("priced")
+"""
+
+
+def test_the_compiled_pricer_stays_within_its_buffers():
+    """Random and exact paths priced by the C built with AddressSanitizer, in a Python that loads its
+    runtime first: an access past a buffer (a loop one step too far, a copy of one double too many)
+    aborts the run even where it leaves every price the same."""
+    runtime = subprocess.run(["gcc", "-print-file-name=libasan.so"], capture_output=True, text=True).stdout.strip()
+    if not os.path.isabs(runtime):
+        pytest.skip("gcc has no AddressSanitizer runtime")
+    # a cache of its own: the sanitized build would replace the plain one as stale in theirs (and back)
+    env = dict(os.environ, LD_PRELOAD=runtime, ASAN_OPTIONS="detect_leaks=0", MMPLAN_CACHE_DIR=str(cache_dir() / "sanitized"))
+    job = subprocess.run([sys.executable, "-c", _SANITIZED_PRICES], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert job.returncode == 0 and job.stdout.strip() == "priced", job.stderr[-3000:]
 
 
 def test_refinement_with_the_compiled_pricer_refines_env_a_as_the_python_one():
