@@ -78,14 +78,20 @@ def unpack(rev: str, into: Path) -> Path:
     return site
 
 
-def run(n: int, seed: int, pythonpath: str | None) -> dict:
+def run_child(script: str, args: list[str], pythonpath: str | None, what: str) -> dict:
+    """The JSON that ``script`` prints last when run with ``args`` in a fresh process, with ``pythonpath``'s
+    code imported first (the earlier commit's; None: this tree's); a failure ends the benchmark naming ``what``."""
     env = dict(os.environ)
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
-    proc = subprocess.run([sys.executable, __file__, "--one", str(n), "--seed", str(seed)], capture_output=True, text=True, env=env, cwd=tempfile.gettempdir())
+    proc = subprocess.run([sys.executable, script, *args], capture_output=True, text=True, env=env, cwd=tempfile.gettempdir())
     if proc.returncode != 0:
-        raise SystemExit(f"N = {n}: {proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else proc.returncode}")
+        raise SystemExit(f"{what}: {proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else proc.returncode}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run(n: int, seed: int, pythonpath: str | None) -> dict:
+    return run_child(__file__, ["--one", str(n), "--seed", str(seed)], pythonpath, f"N = {n}")
 
 
 def main() -> int:

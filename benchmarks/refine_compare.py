@@ -19,11 +19,12 @@ import hashlib
 import json
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from build_compare import run_child, unpack  # beside this script
 
 HERE = Path(__file__).resolve().parent
 SAME = ("refined_md5", "energy_hex", "waypoints_md5", "modes", "rounds_hex")
@@ -72,14 +73,7 @@ def one(name: str, settings: str, repeats: int) -> dict:
 
 
 def run(name: str, settings: str, repeats: int, pythonpath: str | None) -> dict:
-    env = dict(os.environ)
-    if pythonpath:
-        env["PYTHONPATH"] = pythonpath
-    args = [sys.executable, __file__, "--one", name, "--settings", settings, "--repeats", str(repeats)]
-    proc = subprocess.run(args, capture_output=True, text=True, env=env, cwd=tempfile.gettempdir())
-    if proc.returncode != 0:
-        raise SystemExit(f"{name} ({settings}): {proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else proc.returncode}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_child(__file__, ["--one", name, "--settings", settings, "--repeats", str(repeats)], pythonpath, f"{name} ({settings})")
 
 
 def main() -> int:
@@ -97,8 +91,6 @@ def main() -> int:
         return 0
     if not args.rev:
         parser.error("--rev is required")
-    from build_compare import unpack
-
     rows, all_same = [], True
     with tempfile.TemporaryDirectory() as tmp:
         old_site = unpack(args.rev, Path(tmp))
